@@ -1,1 +1,1 @@
-//! TODO
+//! Trajectory reader (to be written).
