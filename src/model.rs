@@ -29,6 +29,18 @@ pub struct PointColumns {
     pub point_source_id: Vec<u16>,
     /// Index of the point in its file (0-based, in file order).
     pub index: Vec<u64>,
+    /// Per-point extra attributes (LAS extra bytes, PLY properties beyond
+    /// x y z, text columns beyond the third), each as f64 values.
+    pub extra: Vec<ExtraColumn>,
+}
+
+/// One named per-point attribute beyond the standard ones.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ExtraColumn {
+    /// Field name as stored in the file (e.g. `umbral_truth`, `label`).
+    pub name: String,
+    /// One value per point.
+    pub values: Vec<f64>,
 }
 
 impl PointColumns {
@@ -54,6 +66,17 @@ impl PointColumns {
         self.number_of_returns.clear();
         self.point_source_id.clear();
         self.index.clear();
+        for e in &mut self.extra {
+            e.values.clear();
+        }
+    }
+
+    /// The extra column called `name`, if there is one.
+    pub fn extra(&self, name: &str) -> Option<&[f64]> {
+        self.extra
+            .iter()
+            .find(|e| e.name == name)
+            .map(|e| e.values.as_slice())
     }
 
     /// Reserves room for `n` more points in every column.
