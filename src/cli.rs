@@ -1,0 +1,120 @@
+//! Command-line definitions (clap derive), one struct per subcommand, and the
+//! dispatch from a parsed command line to the library.
+
+use crate::error::{Error, Result};
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// umbral: accessibility diagnosis of building entrances from MLS street
+/// point clouds.
+#[derive(Debug, Parser)]
+#[command(name = "umbral", version, about, long_about = None)]
+pub struct Cli {
+    /// Hide progress bars (they are also hidden when stderr is not a terminal).
+    #[arg(long, global = true)]
+    pub quiet: bool,
+    /// Worker threads (default: all cores). Outputs do not depend on it.
+    #[arg(long, global = true, value_name = "N")]
+    pub threads: Option<usize>,
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Header facts, CRS, time base, point count, bounds and density of point
+    /// clouds; with --trajectory, how well the trajectory covers them.
+    Info(InfoArgs),
+    /// Simulate an MLS street with ground truth (cloud.laz, trajectory.csv,
+    /// truth.json).
+    Simulate(SimulateArgs),
+    /// Simulate a street and run on it, into ./umbral-demo/.
+    Demo(DemoArgs),
+}
+
+/// `umbral info`.
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// Point clouds: LAS, LAZ, PLY, XYZ/TXT.
+    #[arg(required = true, value_name = "FILE")]
+    pub files: Vec<PathBuf>,
+    /// MLS trajectory (CSV/TXT: time, x, y, z [, roll, pitch, heading]).
+    #[arg(long, short = 't', value_name = "T")]
+    pub trajectory: Option<PathBuf>,
+    /// Trajectory column mapping, e.g. "time=0,x=1,y=2,z=3" or by header
+    /// names "time=GPSTime,x=Easting,y=Northing,z=Height".
+    #[arg(long, value_name = "SPEC")]
+    pub traj_columns: Option<String>,
+    /// Accept a trajectory without time (a street axis): x y z only.
+    #[arg(long)]
+    pub traj_no_time: bool,
+    /// Read only the headers (no pass over the points: no measured density,
+    /// time range or integrity check).
+    #[arg(long)]
+    pub header_only: bool,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `umbral simulate`.
+#[derive(Debug, Args, Clone)]
+pub struct SimulateArgs {
+    /// Output directory (created if missing).
+    #[arg(long, short = 'o', value_name = "DIR")]
+    pub out: PathBuf,
+    /// Scene and scanner configuration (TOML); defaults to the embedded
+    /// config/simulate.toml. Flags below override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Random seed: the same seed gives byte-identical files.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Street length in metres.
+    #[arg(long, value_name = "M")]
+    pub length: Option<f64>,
+    /// Street kind: straight, curved, sloped, narrow.
+    #[arg(long)]
+    pub kind: Option<String>,
+    /// Multiply the scanner pulse rate (and so the density) by F.
+    #[arg(long, value_name = "F")]
+    pub density_scale: Option<f64>,
+    /// Vehicle speed in km/h.
+    #[arg(long, value_name = "KMH")]
+    pub speed_kmh: Option<f64>,
+}
+
+/// `umbral demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output directory.
+    #[arg(long, short = 'o', default_value = "umbral-demo", value_name = "DIR")]
+    pub out: PathBuf,
+    /// Street length in metres.
+    #[arg(long, default_value_t = 60.0, value_name = "M")]
+    pub length: f64,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    if let Some(n) = cli.threads {
+        if n == 0 {
+            return Err(Error::Usage("--threads must be at least 1".into()));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| Error::Internal(format!("cannot start {n} threads: {e}")))?;
+    }
+    let progress = !cli.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    match cli.command {
+        Command::Info(a) => crate::inspect::run_info(&a),
+        Command::Simulate(a) => crate::commands::simulate(&a, progress),
+        Command::Demo(a) => crate::commands::demo(&a, progress),
+    }
+}
