@@ -10,6 +10,8 @@ pub mod ply;
 pub mod trajectory;
 pub mod xyz;
 
+mod text;
+
 use crate::error::{Error, Result};
 use crate::model::{Bounds3, PointColumns};
 use std::path::{Path, PathBuf};

@@ -1,26 +1,913 @@
-//! Placeholder, replaced by the real reader.
-use crate::error::{Error, Result};
-use crate::io::{CloudInfo, PointSource};
-use crate::model::PointColumns;
-use std::path::Path;
+//! Stanford PLY point clouds, as public MLS datasets ship them
+//! (Paris-rue-Madame, Paris-Lille-3D, NPM3D, CloudCompare exports).
+//!
+//! Supported: `format ascii 1.0`, `binary_little_endian 1.0` and
+//! `binary_big_endian 1.0`; a `vertex` element whose properties are scalars
+//! of any PLY type (`char uchar short ushort int uint float double` and the
+//! sized names `int8 uint8 int16 uint16 int32 uint32 float32 float64`).
+//! Elements before the vertices are skipped, elements after them (faces,
+//! edges) are ignored.
+//!
+//! How vertex properties map onto [`PointColumns`]:
+//! - `x`, `y`, `z` (required; matched case-insensitively when no exact
+//!   lowercase name exists) fill the coordinates. A NaN or infinite
+//!   coordinate is an error.
+//! - the first property whose name is a GPS time (`GPStime`, `gps_time`,
+//!   `time`, `scalar_GPStime`, case-insensitive) fills `gps_time`; without
+//!   one `gps_time` is NaN. A PLY carries no time base, so
+//!   [`CloudInfo::gps_time_type`] stays None.
+//! - every other property becomes an [`crate::model::ExtraColumn`] named as
+//!   in the header (e.g. `scalar_label`, `class`, `reflectance`).
+//! - in addition, the first property called `intensity`, `reflectance` or
+//!   `scalar_intensity` (case-insensitive) fills `intensity` when it has an
+//!   *integer* type, clamped to 0..=65535. A floating-point reflectance
+//!   (often 0–1 or dB) is not forced into a u16: `intensity` stays 0 and
+//!   the values are in the extra column only.
+//! - the other standard columns are 0; `index` is the vertex index.
+//!
+//! Files are read sequentially in bounded chunks; header counts are checked
+//! against the file size before anything is read, and never used to size an
+//! allocation.
 
-/// Chunked reader (not written yet).
+use crate::error::{Error, Result};
+use crate::io::text::{parse_number, show_field, LineReader};
+use crate::io::{CloudFormat, CloudInfo, Crs, PointSource};
+use crate::model::{ExtraColumn, PointColumns};
+use std::fs::File;
+use std::io::{BufReader, ErrorKind, Read};
+use std::path::{Path, PathBuf};
+
+/// The longest PLY header accepted, in bytes.
+const MAX_HEADER_BYTES: u64 = 1 << 20;
+/// The longest PLY header line accepted, in bytes.
+const MAX_HEADER_LINE: usize = 64 * 1024;
+/// The most bytes a binary read block holds.
+const BLOCK_BYTES: usize = 1 << 20;
+/// The most points reserved up front per chunk (columns grow beyond it).
+const MAX_RESERVE: usize = 1 << 16;
+
+/// A PLY scalar type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Scalar {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Scalar {
+    fn parse(name: &str) -> Option<Scalar> {
+        Some(match name {
+            "char" | "int8" => Scalar::I8,
+            "uchar" | "uint8" => Scalar::U8,
+            "short" | "int16" => Scalar::I16,
+            "ushort" | "uint16" => Scalar::U16,
+            "int" | "int32" => Scalar::I32,
+            "uint" | "uint32" => Scalar::U32,
+            "float" | "float32" => Scalar::F32,
+            "double" | "float64" => Scalar::F64,
+            _ => return None,
+        })
+    }
+
+    fn size(self) -> usize {
+        match self {
+            Scalar::I8 | Scalar::U8 => 1,
+            Scalar::I16 | Scalar::U16 => 2,
+            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
+            Scalar::F64 => 8,
+        }
+    }
+
+    fn is_integer(self) -> bool {
+        !matches!(self, Scalar::F32 | Scalar::F64)
+    }
+
+    /// Decodes one value from exactly `self.size()` bytes.
+    fn decode(self, b: &[u8], big: bool) -> f64 {
+        macro_rules! get {
+            ($t:ty, $n:literal) => {{
+                let mut a = [0u8; $n];
+                a.copy_from_slice(&b[..$n]);
+                if big {
+                    <$t>::from_be_bytes(a)
+                } else {
+                    <$t>::from_le_bytes(a)
+                }
+            }};
+        }
+        match self {
+            Scalar::I8 => b[0] as i8 as f64,
+            Scalar::U8 => b[0] as f64,
+            Scalar::I16 => get!(i16, 2) as f64,
+            Scalar::U16 => get!(u16, 2) as f64,
+            Scalar::I32 => get!(i32, 4) as f64,
+            Scalar::U32 => get!(u32, 4) as f64,
+            Scalar::F32 => get!(f32, 4) as f64,
+            Scalar::F64 => get!(f64, 8),
+        }
+    }
+
+    /// Decodes a list count (an integer type) as a length.
+    fn decode_count(self, b: &[u8], big: bool) -> Option<u64> {
+        let v = self.decode(b, big);
+        if v >= 0.0 && v.fract() == 0.0 {
+            Some(v as u64)
+        } else {
+            None
+        }
+    }
+}
+
+/// A property of an element.
+#[derive(Debug, Clone)]
+enum Prop {
+    Scalar { name: String, ty: Scalar },
+    List { count: Scalar, item: Scalar },
+}
+
+/// An element of the header.
+#[derive(Debug, Clone)]
+struct Element {
+    name: String,
+    count: u64,
+    props: Vec<Prop>,
+    /// Header line that declared it.
+    line: u64,
+}
+
+impl Element {
+    /// Bytes of one binary record when every property is a scalar.
+    fn fixed_size(&self) -> Option<u64> {
+        let mut n = 0u64;
+        for p in &self.props {
+            match p {
+                Prop::Scalar { ty, .. } => n += ty.size() as u64,
+                Prop::List { .. } => return None,
+            }
+        }
+        Some(n)
+    }
+
+    /// The fewest bytes one record can take in the file.
+    fn min_size(&self, ascii: bool) -> u64 {
+        if ascii {
+            // Each value takes at least one character and one separator.
+            return 2 * self.props.len().max(1) as u64;
+        }
+        self.props
+            .iter()
+            .map(|p| match p {
+                Prop::Scalar { ty, .. } => ty.size() as u64,
+                Prop::List { count, .. } => count.size() as u64,
+            })
+            .sum()
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Encoding {
+    Ascii,
+    LittleEndian,
+    BigEndian,
+}
+
+/// The parsed header.
+struct Header {
+    encoding: Encoding,
+    elements: Vec<Element>,
+}
+
+/// Where each vertex property goes.
+struct Layout {
+    /// Type of every property, in record order.
+    types: Vec<Scalar>,
+    /// Byte offset of every property in a binary record.
+    offsets: Vec<usize>,
+    /// Bytes per binary record.
+    record: usize,
+    x: usize,
+    y: usize,
+    z: usize,
+    time: Option<usize>,
+    intensity: Option<usize>,
+    /// (property index, extra column name)
+    extras: Vec<(usize, String)>,
+}
+
+enum Body {
+    Ascii(LineReader<BufReader<File>>),
+    Binary {
+        reader: BufReader<File>,
+        big: bool,
+        buf: Vec<u8>,
+        /// Byte offset of the next vertex record.
+        offset: u64,
+    },
+}
+
+/// Chunked reader of the vertices of a PLY file.
 pub struct PlySource {
     info: CloudInfo,
+    path: PathBuf,
+    layout: Layout,
+    body: Body,
+    count: u64,
+    next: u64,
+    vals: Vec<f64>,
+}
+
+fn bad(path: &Path, what: impl Into<String>) -> Error {
+    Error::bad_input(path, what)
+}
+
+/// Parses the header lines up to `end_header`.
+fn parse_header(lines: &mut LineReader<BufReader<File>>, path: &Path) -> Result<Header> {
+    let first = lines.next_line()?;
+    if first.map(str::trim) != Some("ply") {
+        return Err(bad(path, "not a PLY file: the first line is not \"ply\""));
+    }
+    let mut encoding = None;
+    let mut elements: Vec<Element> = Vec::new();
+    loop {
+        if lines.offset() > MAX_HEADER_BYTES {
+            return Err(bad(
+                path,
+                format!(
+                    "the PLY header is longer than {MAX_HEADER_BYTES} bytes without an \
+                     \"end_header\" line"
+                ),
+            ));
+        }
+        let line_no = lines.line_no() + 1;
+        let line = match lines.next_line()? {
+            Some(l) => l,
+            None => {
+                return Err(bad(
+                    path,
+                    format!(
+                        "the PLY header ends at line {} without an \"end_header\" line",
+                        line_no - 1
+                    ),
+                ))
+            }
+        };
+        let mut words = line.split_ascii_whitespace();
+        let Some(keyword) = words.next() else {
+            continue;
+        };
+        let words: Vec<&str> = words.collect();
+        match keyword {
+            "comment" | "obj_info" => {}
+            "format" => {
+                if encoding.is_some() {
+                    return Err(bad(
+                        path,
+                        format!("line {line_no}: a second \"format\" line"),
+                    ));
+                }
+                let (enc, ver) = match words.as_slice() {
+                    [e, v] => (*e, *v),
+                    _ => {
+                        return Err(bad(
+                            path,
+                            format!(
+                                "line {line_no}: expected \"format <ascii|binary_little_endian|\
+                                 binary_big_endian> 1.0\", found {}",
+                                show_field(line)
+                            ),
+                        ))
+                    }
+                };
+                encoding = Some(match enc {
+                    "ascii" => Encoding::Ascii,
+                    "binary_little_endian" => Encoding::LittleEndian,
+                    "binary_big_endian" => Encoding::BigEndian,
+                    other => {
+                        return Err(bad(
+                            path,
+                            format!("line {line_no}: unknown PLY format {}", show_field(other)),
+                        ))
+                    }
+                });
+                if ver != "1.0" && ver != "1" {
+                    return Err(bad(
+                        path,
+                        format!(
+                            "line {line_no}: unsupported PLY version {}, only 1.0 is known",
+                            show_field(ver)
+                        ),
+                    ));
+                }
+            }
+            "element" => {
+                if encoding.is_none() {
+                    return Err(bad(
+                        path,
+                        format!("line {line_no}: \"element\" comes before the \"format\" line"),
+                    ));
+                }
+                let (name, count) = match words.as_slice() {
+                    [n, c] => (*n, *c),
+                    _ => {
+                        return Err(bad(
+                            path,
+                            format!(
+                                "line {line_no}: expected \"element <name> <count>\", found {}",
+                                show_field(line)
+                            ),
+                        ))
+                    }
+                };
+                let count: u64 = count.parse().map_err(|_| {
+                    bad(
+                        path,
+                        format!(
+                            "line {line_no}: the count of element \"{name}\" is {}, not a \
+                             non-negative integer",
+                            show_field(count)
+                        ),
+                    )
+                })?;
+                elements.push(Element {
+                    name: name.to_string(),
+                    count,
+                    props: Vec::new(),
+                    line: line_no,
+                });
+            }
+            "property" => {
+                let Some(el) = elements.last_mut() else {
+                    return Err(bad(
+                        path,
+                        format!("line {line_no}: \"property\" comes before any \"element\""),
+                    ));
+                };
+                let unknown_type = |t: &str| {
+                    bad(
+                        path,
+                        format!(
+                            "line {line_no}: unknown PLY property type {}",
+                            show_field(t)
+                        ),
+                    )
+                };
+                let prop = match words.as_slice() {
+                    ["list", c, i, _name] => {
+                        let count = Scalar::parse(c).ok_or_else(|| unknown_type(c))?;
+                        let item = Scalar::parse(i).ok_or_else(|| unknown_type(i))?;
+                        if !count.is_integer() {
+                            return Err(bad(
+                                path,
+                                format!(
+                                    "line {line_no}: a list count must have an integer type, \
+                                     not {c}"
+                                ),
+                            ));
+                        }
+                        Prop::List { count, item }
+                    }
+                    [t, name] if *t != "list" => Prop::Scalar {
+                        name: name.to_string(),
+                        ty: Scalar::parse(t).ok_or_else(|| unknown_type(t))?,
+                    },
+                    _ => {
+                        return Err(bad(
+                            path,
+                            format!(
+                                "line {line_no}: expected \"property <type> <name>\" or \
+                                 \"property list <count type> <item type> <name>\", found {}",
+                                show_field(line)
+                            ),
+                        ))
+                    }
+                };
+                if el.name == "vertex" {
+                    if let Prop::List { .. } = prop {
+                        return Err(bad(
+                            path,
+                            format!(
+                                "line {line_no}: the vertex element has a list property ({}); \
+                                 only scalar vertex properties are supported",
+                                words.last().copied().unwrap_or("")
+                            ),
+                        ));
+                    }
+                }
+                el.props.push(prop);
+            }
+            "end_header" => break,
+            other => {
+                return Err(bad(
+                    path,
+                    format!(
+                        "line {line_no}: unknown PLY header keyword {}",
+                        show_field(other)
+                    ),
+                ))
+            }
+        }
+    }
+    let encoding = encoding.ok_or_else(|| bad(path, "the PLY header has no \"format\" line"))?;
+    Ok(Header { encoding, elements })
+}
+
+/// True for property names that hold a GPS time.
+fn is_time_name(name: &str) -> bool {
+    let n = name.to_ascii_lowercase();
+    let n = n.strip_prefix("scalar_").unwrap_or(&n).replace('_', "");
+    n == "gpstime" || n == "time"
+}
+
+/// True for property names that may hold a pulse intensity.
+fn is_intensity_name(name: &str) -> bool {
+    let n = name.to_ascii_lowercase();
+    n == "intensity" || n == "reflectance" || n == "scalar_intensity"
+}
+
+fn build_layout(path: &Path, vertex: &Element) -> Result<Layout> {
+    let mut names = Vec::new();
+    let mut types = Vec::new();
+    for p in &vertex.props {
+        match p {
+            Prop::Scalar { name, ty } => {
+                names.push(name.as_str());
+                types.push(*ty);
+            }
+            // Refused while parsing the header.
+            Prop::List { .. } => {
+                return Err(Error::Internal(
+                    "list property in the PLY vertex layout".into(),
+                ))
+            }
+        }
+    }
+    for (i, n) in names.iter().enumerate() {
+        if names[..i].contains(n) {
+            return Err(bad(
+                path,
+                format!("the vertex element declares the property \"{n}\" twice"),
+            ));
+        }
+    }
+    let find = |axis: &str| -> Result<usize> {
+        if let Some(i) = names.iter().position(|n| *n == axis) {
+            return Ok(i);
+        }
+        let ci: Vec<usize> = (0..names.len())
+            .filter(|&i| names[i].eq_ignore_ascii_case(axis))
+            .collect();
+        match ci.as_slice() {
+            [i] => Ok(*i),
+            _ => Err(bad(
+                path,
+                format!(
+                    "the vertex element has no \"{axis}\" property (it has: {})",
+                    if names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                ),
+            )),
+        }
+    };
+    let (x, y, z) = (find("x")?, find("y")?, find("z")?);
+    let time = (0..names.len()).find(|&i| ![x, y, z].contains(&i) && is_time_name(names[i]));
+    let intensity = (0..names.len()).find(|&i| {
+        ![x, y, z].contains(&i)
+            && Some(i) != time
+            && is_intensity_name(names[i])
+            && types[i].is_integer()
+    });
+    let extras = (0..names.len())
+        .filter(|&i| ![x, y, z].contains(&i) && Some(i) != time)
+        .map(|i| (i, names[i].to_string()))
+        .collect();
+    let mut offsets = Vec::with_capacity(types.len());
+    let mut record = 0usize;
+    for t in &types {
+        offsets.push(record);
+        record += t.size();
+    }
+    Ok(Layout {
+        types,
+        offsets,
+        record,
+        x,
+        y,
+        z,
+        time,
+        intensity,
+        extras,
+    })
+}
+
+/// Reads into `buf` until it is full or the input ends; returns the bytes read.
+fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut got = 0;
+    while got < buf.len() {
+        match r.read(&mut buf[got..]) {
+            Ok(0) => break,
+            Ok(n) => got += n,
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(got)
 }
 
 impl PlySource {
-    /// Opens the file.
+    /// Opens a PLY file and reads its header; the vertices are read by
+    /// [`PointSource::read_chunk`].
     pub fn open(path: &Path) -> Result<Self> {
-        Err(Error::bad_input(path, "reader not written yet"))
+        let file = File::open(path).map_err(|e| Error::io(path, e))?;
+        let file_size = file.metadata().map_err(|e| Error::io(path, e))?.len();
+        let mut lines = LineReader::new(BufReader::new(file), path).with_max_line(MAX_HEADER_LINE);
+        let header = parse_header(&mut lines, path)?;
+        let data_offset = lines.offset();
+        let ascii = header.encoding == Encoding::Ascii;
+
+        let Some(vi) = header.elements.iter().position(|e| e.name == "vertex") else {
+            let found: Vec<&str> = header.elements.iter().map(|e| e.name.as_str()).collect();
+            return Err(bad(
+                path,
+                format!(
+                    "the PLY header has no \"vertex\" element (elements: {})",
+                    if found.is_empty() {
+                        "none".to_string()
+                    } else {
+                        found.join(", ")
+                    }
+                ),
+            ));
+        };
+        let vertex = &header.elements[vi];
+        let layout = build_layout(path, vertex)?;
+
+        // The file must be able to hold what the header announces up to and
+        // including the vertices.
+        let remaining = file_size.saturating_sub(data_offset) as u128;
+        let mut needed: u128 = 0;
+        for el in &header.elements[..=vi] {
+            needed += el.count as u128 * el.min_size(ascii) as u128;
+        }
+        if ascii {
+            // The last line may lack its line break.
+            needed = needed.saturating_sub(1);
+        }
+        if needed > remaining {
+            let before: Option<u128> = header.elements[..vi]
+                .iter()
+                .map(|e| e.fixed_size().map(|s| s as u128 * e.count as u128))
+                .sum();
+            let what = match before {
+                Some(before) if !ascii => {
+                    let avail = remaining.saturating_sub(before);
+                    format!(
+                        "the file is truncated: the header (line {}) announces {} vertices of \
+                         {} bytes, but the data ends inside vertex {} ({} bytes of vertex data \
+                         instead of {})",
+                        vertex.line,
+                        vertex.count,
+                        layout.record,
+                        avail / layout.record as u128,
+                        avail,
+                        vertex.count as u128 * layout.record as u128
+                    )
+                }
+                _ if ascii => format!(
+                    "the header (line {}) announces {} vertices, but only {} bytes follow the \
+                     header, too few for that many ASCII lines; the file is truncated or the \
+                     count is wrong",
+                    vertex.line, vertex.count, remaining
+                ),
+                _ => format!(
+                    "the header (line {}) announces {} vertices of {} bytes, which needs at \
+                     least {} bytes after the header, but only {} follow; the file is truncated \
+                     or the count is wrong",
+                    vertex.line, vertex.count, layout.record, needed, remaining
+                ),
+            };
+            return Err(bad(path, what));
+        }
+
+        let body = if ascii {
+            for el in &header.elements[..vi] {
+                skip_ascii_element(&mut lines, path, el)?;
+            }
+            Body::Ascii(lines)
+        } else {
+            let big = header.encoding == Encoding::BigEndian;
+            let mut offset = data_offset;
+            // The buffered reader keeps what it read ahead of the header.
+            let mut reader = lines.into_inner();
+            for el in &header.elements[..vi] {
+                skip_binary_element(&mut reader, path, el, big, &mut offset)?;
+            }
+            Body::Binary {
+                reader,
+                big,
+                buf: Vec::new(),
+                offset,
+            }
+        };
+
+        let extra_fields = layout.extras.iter().map(|(_, n)| n.clone()).collect();
+        let info = CloudInfo {
+            path: path.to_path_buf(),
+            file_size,
+            format: CloudFormat::Ply,
+            version: None,
+            point_format: None,
+            point_count: Some(vertex.count),
+            legacy_point_count: None,
+            bounds: None,
+            scale: None,
+            offset: None,
+            crs: Crs::unknown(),
+            gps_time_type: None,
+            extra_fields,
+            generating_software: None,
+            system_identifier: None,
+            is_copc: false,
+        };
+        Ok(PlySource {
+            info,
+            path: path.to_path_buf(),
+            count: vertex.count,
+            next: 0,
+            vals: vec![0.0; layout.types.len()],
+            layout,
+            body,
+        })
     }
+}
+
+/// Stores the decoded values `v` of vertex `*next` into `out`.
+fn push_vertex(
+    path: &Path,
+    l: &Layout,
+    v: &[f64],
+    next: &mut u64,
+    out: &mut PointColumns,
+    line: Option<u64>,
+) -> Result<()> {
+    let (x, y, z) = (v[l.x], v[l.y], v[l.z]);
+    if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+        let at = match line {
+            Some(n) => format!("line {n} (vertex {next})"),
+            None => format!("vertex {next}"),
+        };
+        return Err(bad(
+            path,
+            format!("{at} has a non-finite coordinate (x = {x}, y = {y}, z = {z})"),
+        ));
+    }
+    out.x.push(x);
+    out.y.push(y);
+    out.z.push(z);
+    out.gps_time.push(l.time.map_or(f64::NAN, |i| v[i]));
+    out.intensity
+        .push(l.intensity.map_or(0, |i| v[i].clamp(0.0, 65535.0) as u16));
+    out.classification.push(0);
+    out.return_number.push(0);
+    out.number_of_returns.push(0);
+    out.point_source_id.push(0);
+    out.index.push(*next);
+    for (col, (pi, _)) in out.extra.iter_mut().zip(&l.extras) {
+        col.values.push(v[*pi]);
+    }
+    *next += 1;
+    Ok(())
+}
+
+fn skip_ascii_element(
+    lines: &mut LineReader<BufReader<File>>,
+    path: &Path,
+    el: &Element,
+) -> Result<()> {
+    let mut left = el.count;
+    while left > 0 {
+        match lines.next_line()? {
+            Some(l) if l.trim().is_empty() => {}
+            Some(_) => left -= 1,
+            None => {
+                return Err(bad(
+                    path,
+                    format!(
+                        "the file ends inside element \"{}\" (item {} of {}), before the \
+                         vertices",
+                        el.name,
+                        el.count - left,
+                        el.count
+                    ),
+                ))
+            }
+        }
+    }
+    Ok(())
+}
+
+fn skip_binary_element(
+    r: &mut BufReader<File>,
+    path: &Path,
+    el: &Element,
+    big: bool,
+    offset: &mut u64,
+) -> Result<()> {
+    let truncated = |item: u64, at: u64| {
+        bad(
+            path,
+            format!(
+                "the file ends inside element \"{}\" (item {item} of {}, byte offset {at}), \
+                 before the vertices",
+                el.name, el.count
+            ),
+        )
+    };
+    if let Some(size) = el.fixed_size() {
+        let n = el.count.saturating_mul(size);
+        let got = std::io::copy(&mut r.by_ref().take(n), &mut std::io::sink())
+            .map_err(|e| Error::io(path, e))?;
+        *offset += got;
+        if got < n {
+            return Err(truncated(got / size.max(1), *offset));
+        }
+        return Ok(());
+    }
+    let mut small = [0u8; 8];
+    for item in 0..el.count {
+        for p in &el.props {
+            let (ty, count) = match p {
+                Prop::Scalar { ty, .. } => (*ty, 1),
+                Prop::List { count, item: it } => {
+                    let s = count.size();
+                    if read_full(r, &mut small[..s]).map_err(|e| Error::io(path, e))? < s {
+                        return Err(truncated(item, *offset));
+                    }
+                    let c = count.decode_count(&small[..s], big).ok_or_else(|| {
+                        bad(
+                            path,
+                            format!(
+                                "element \"{}\" item {item} has a negative list length (byte \
+                                 offset {})",
+                                el.name, *offset
+                            ),
+                        )
+                    })?;
+                    *offset += s as u64;
+                    (*it, c)
+                }
+            };
+            let n = count.saturating_mul(ty.size() as u64);
+            let got = std::io::copy(&mut r.by_ref().take(n), &mut std::io::sink())
+                .map_err(|e| Error::io(path, e))?;
+            *offset += got;
+            if got < n {
+                return Err(truncated(item, *offset));
+            }
+        }
+    }
+    Ok(())
 }
 
 impl PointSource for PlySource {
     fn info(&self) -> &CloudInfo {
         &self.info
     }
-    fn read_chunk(&mut self, _max: usize, _out: &mut PointColumns) -> Result<usize> {
-        Err(Error::Internal("reader not written yet".into()))
+
+    fn read_chunk(&mut self, max: usize, out: &mut PointColumns) -> Result<usize> {
+        out.clear();
+        let names_match = out.extra.len() == self.layout.extras.len()
+            && out
+                .extra
+                .iter()
+                .zip(&self.layout.extras)
+                .all(|(c, (_, n))| &c.name == n);
+        if !names_match {
+            out.extra = self
+                .layout
+                .extras
+                .iter()
+                .map(|(_, n)| ExtraColumn {
+                    name: n.clone(),
+                    values: Vec::new(),
+                })
+                .collect();
+        }
+        let n = (self.count - self.next).min(max as u64) as usize;
+        if n == 0 {
+            return Ok(0);
+        }
+        let reserve = n.min(MAX_RESERVE);
+        out.reserve(reserve);
+        for c in &mut out.extra {
+            c.values.reserve(reserve);
+        }
+        let PlySource {
+            path,
+            layout,
+            body,
+            count,
+            next,
+            vals,
+            ..
+        } = self;
+        let end = *next + n as u64;
+        match body {
+            Body::Binary {
+                reader,
+                big,
+                buf,
+                offset,
+            } => {
+                let record = layout.record;
+                let per_block = (BLOCK_BYTES / record).max(1);
+                while *next < end {
+                    let k = ((end - *next) as usize).min(per_block);
+                    buf.resize(k * record, 0);
+                    let got = read_full(reader, buf).map_err(|e| Error::io(&*path, e))?;
+                    let start_offset = *offset;
+                    *offset += got as u64;
+                    for rec in buf[..got].chunks_exact(record) {
+                        for (i, t) in layout.types.iter().enumerate() {
+                            let o = layout.offsets[i];
+                            vals[i] = t.decode(&rec[o..o + t.size()], *big);
+                        }
+                        push_vertex(path, layout, vals, next, out, None)?;
+                    }
+                    if got < k * record {
+                        return Err(bad(
+                            path,
+                            format!(
+                                "the file is truncated: the header announces {count} vertices \
+                                 but the data ends inside vertex {next} (byte offset {})",
+                                start_offset + got as u64
+                            ),
+                        ));
+                    }
+                }
+            }
+            Body::Ascii(lines) => {
+                let want = layout.types.len();
+                while *next < end {
+                    let line_no = lines.line_no() + 1;
+                    let Some(line) = lines.next_line()? else {
+                        return Err(bad(
+                            path,
+                            format!(
+                                "the file is truncated: the header announces {count} vertices \
+                                 but the data ends at line {}, before vertex {next}",
+                                line_no - 1
+                            ),
+                        ));
+                    };
+                    if line.trim().is_empty() {
+                        continue;
+                    }
+                    let mut fields = line.split_ascii_whitespace();
+                    for (i, slot) in vals.iter_mut().enumerate() {
+                        let Some(f) = fields.next() else {
+                            return Err(bad(
+                                path,
+                                format!(
+                                    "line {line_no} (vertex {next}) has {i} values, the vertex \
+                                     element declares {want} properties"
+                                ),
+                            ));
+                        };
+                        *slot = parse_number(f).ok_or_else(|| {
+                            bad(
+                                path,
+                                format!(
+                                    "line {line_no} (vertex {next}): the value {} of property \
+                                     {} is not a number",
+                                    show_field(f),
+                                    i + 1
+                                ),
+                            )
+                        })?;
+                    }
+                    let rest = fields.count();
+                    if rest > 0 {
+                        return Err(bad(
+                            path,
+                            format!(
+                                "line {line_no} (vertex {next}) has {} values, the vertex \
+                                 element declares {want} properties",
+                                want + rest
+                            ),
+                        ));
+                    }
+                    push_vertex(path, layout, vals, next, out, Some(line_no))?;
+                }
+            }
+        }
+        Ok(n)
     }
 }

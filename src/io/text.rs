@@ -1,0 +1,304 @@
+//! Line-oriented text helpers shared by the PLY header, XYZ and trajectory
+//! readers: a buffered line reader that never holds more than one (bounded)
+//! line, delimiter detection, field splitting and number parsing.
+
+use crate::error::{Error, Result};
+use std::io::{BufRead, ErrorKind};
+use std::path::{Path, PathBuf};
+
+/// The longest line accepted, in bytes. Text point and trajectory files have
+/// lines of well under a hundred bytes; anything this long is a binary file
+/// or a file without line breaks, and is refused rather than buffered.
+pub(crate) const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// Reads a file line by line, tracking the 1-based line number and the byte
+/// offset, stripping a UTF-8 byte-order mark on the first line and the `\r`
+/// of CRLF endings.
+pub(crate) struct LineReader<R> {
+    inner: R,
+    path: PathBuf,
+    buf: Vec<u8>,
+    line_no: u64,
+    offset: u64,
+    max_line: usize,
+}
+
+impl<R: BufRead> LineReader<R> {
+    /// Wraps `inner`, reading `path` (for messages) from its start.
+    pub(crate) fn new(inner: R, path: &Path) -> Self {
+        LineReader {
+            inner,
+            path: path.to_path_buf(),
+            buf: Vec::new(),
+            line_no: 0,
+            offset: 0,
+            max_line: MAX_LINE_BYTES,
+        }
+    }
+
+    /// Lowers the longest accepted line (used for the PLY header).
+    pub(crate) fn with_max_line(mut self, max: usize) -> Self {
+        self.max_line = max;
+        self
+    }
+
+    /// The number of the line returned last (1-based; 0 before the first).
+    pub(crate) fn line_no(&self) -> u64 {
+        self.line_no
+    }
+
+    /// Bytes consumed so far (the offset of the next line's first byte).
+    pub(crate) fn offset(&self) -> u64 {
+        self.offset
+    }
+
+    /// The underlying reader, positioned just after the last line returned.
+    pub(crate) fn get_mut(&mut self) -> &mut R {
+        &mut self.inner
+    }
+
+    /// The underlying reader, positioned just after the last line returned
+    /// (anything it buffered beyond that is kept).
+    pub(crate) fn into_inner(self) -> R {
+        self.inner
+    }
+
+    /// Reads raw bytes up to the next `\n` into `self.buf` (without it).
+    /// Returns false at the end of the input.
+    fn fill_line(&mut self) -> Result<bool> {
+        self.buf.clear();
+        let mut any = false;
+        loop {
+            let avail = match self.inner.fill_buf() {
+                Ok(a) => a,
+                Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+                Err(e) => return Err(Error::io(&self.path, e)),
+            };
+            if avail.is_empty() {
+                return Ok(any);
+            }
+            any = true;
+            let (take, done) = match avail.iter().position(|&b| b == b'\n') {
+                Some(pos) => (pos, true),
+                None => (avail.len(), false),
+            };
+            let room = self.max_line.saturating_sub(self.buf.len());
+            if take > room {
+                return Err(Error::bad_input(
+                    &self.path,
+                    format!(
+                        "line {} is longer than {} bytes; this does not look like a text file \
+                         with one record per line",
+                        self.line_no + 1,
+                        self.max_line
+                    ),
+                ));
+            }
+            self.buf.extend_from_slice(&avail[..take]);
+            let used = if done { take + 1 } else { take };
+            self.inner.consume(used);
+            self.offset += used as u64;
+            if done {
+                return Ok(true);
+            }
+        }
+    }
+
+    /// The next line as text, without its line ending, or None at the end.
+    pub(crate) fn next_line(&mut self) -> Result<Option<&str>> {
+        if !self.fill_line()? {
+            return Ok(None);
+        }
+        self.line_no += 1;
+        let mut bytes: &[u8] = &self.buf;
+        if self.line_no == 1 {
+            if let Some(rest) = bytes.strip_prefix(b"\xEF\xBB\xBF") {
+                bytes = rest;
+            }
+        }
+        if let Some(rest) = bytes.strip_suffix(b"\r") {
+            bytes = rest;
+        }
+        match std::str::from_utf8(bytes) {
+            Ok(s) => Ok(Some(s)),
+            Err(e) => Err(Error::bad_input(
+                &self.path,
+                format!(
+                    "line {} is not UTF-8 text (bad byte at column {}); is this a binary file?",
+                    self.line_no,
+                    e.valid_up_to() + 1
+                ),
+            )),
+        }
+    }
+}
+
+/// True for lines a text reader skips: blank, or starting with `#` or `//`.
+pub(crate) fn is_skippable(line: &str) -> bool {
+    let t = line.trim();
+    t.is_empty() || t.starts_with('#') || t.starts_with("//")
+}
+
+/// How the fields of a line are separated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Delim {
+    /// Runs of spaces and tabs.
+    Whitespace,
+    /// One character (comma, semicolon, tab, ...); spaces around fields are
+    /// trimmed.
+    Char(char),
+}
+
+impl Delim {
+    /// The delimiter a user option names: a space means runs of whitespace.
+    pub(crate) fn from_option(c: char) -> Delim {
+        if c == ' ' {
+            Delim::Whitespace
+        } else {
+            Delim::Char(c)
+        }
+    }
+
+    /// A short human name for messages.
+    pub(crate) fn describe(self) -> String {
+        match self {
+            Delim::Whitespace => "whitespace".into(),
+            Delim::Char(',') => "comma".into(),
+            Delim::Char(';') => "semicolon".into(),
+            Delim::Char('\t') => "tab".into(),
+            Delim::Char(c) => format!("{c:?}"),
+        }
+    }
+
+    /// The delimiter as a character (a space for whitespace runs).
+    pub(crate) fn as_char(self) -> char {
+        match self {
+            Delim::Whitespace => ' ',
+            Delim::Char(c) => c,
+        }
+    }
+}
+
+/// Picks the delimiter of `lines` (data lines, not a header): the first of
+/// semicolon, comma and tab that occurs the same, non-zero number of times in
+/// every line; otherwise runs of whitespace. Semicolon comes first because a
+/// file written with decimal commas separates its fields with semicolons.
+pub(crate) fn detect_delimiter<S: AsRef<str>>(lines: &[S]) -> Delim {
+    for c in [';', ',', '\t'] {
+        let mut counts = lines.iter().map(|l| l.as_ref().matches(c).count());
+        if let Some(first) = counts.next() {
+            if first > 0 && counts.all(|n| n == first) {
+                return Delim::Char(c);
+            }
+        }
+    }
+    Delim::Whitespace
+}
+
+/// Splits `line` into `out` (cleared first). With a character delimiter, each
+/// field is trimmed and one empty trailing field (a delimiter at the end of
+/// the line) is dropped.
+pub(crate) fn split_fields<'a>(line: &'a str, delim: Delim, out: &mut Vec<&'a str>) {
+    out.clear();
+    match delim {
+        Delim::Whitespace => out.extend(line.split_ascii_whitespace()),
+        Delim::Char(c) => {
+            out.extend(line.split(c).map(str::trim));
+            if out.len() > 1 && out.last().is_some_and(|f| f.is_empty()) {
+                out.pop();
+            }
+        }
+    }
+}
+
+/// Parses a decimal number (`1`, `-2.5`, `3e4`, `nan`, `inf`); None when the
+/// field is not a number.
+pub(crate) fn parse_number(field: &str) -> Option<f64> {
+    field.parse::<f64>().ok()
+}
+
+/// True when every field parses as a number (a data line rather than a
+/// header line).
+pub(crate) fn all_numeric(fields: &[&str]) -> bool {
+    !fields.is_empty() && fields.iter().all(|f| parse_number(f).is_some())
+}
+
+/// Shortens a field for an error message.
+pub(crate) fn show_field(field: &str) -> String {
+    const MAX: usize = 40;
+    if field.chars().count() <= MAX {
+        format!("{field:?}")
+    } else {
+        let head: String = field.chars().take(MAX).collect();
+        format!("{head:?}...")
+    }
+}
+
+/// The message for a field that is not a number, with a hint for decimal
+/// commas.
+pub(crate) fn bad_number_message(line: u64, column: &str, field: &str) -> String {
+    let hint = if field.contains(',') && field.replace(',', ".").parse::<f64>().is_ok() {
+        " (decimal commas are not supported; use a point)"
+    } else {
+        ""
+    };
+    format!(
+        "line {line}: the {column} value {} is not a number{hint}",
+        show_field(field)
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reader_strips_bom_and_crlf() {
+        let data = b"\xEF\xBB\xBFa b\r\nc\n\nd";
+        let mut r = LineReader::new(&data[..], Path::new("t.txt"));
+        assert_eq!(r.next_line().unwrap(), Some("a b"));
+        assert_eq!(r.next_line().unwrap(), Some("c"));
+        assert_eq!(r.next_line().unwrap(), Some(""));
+        assert_eq!(r.next_line().unwrap(), Some("d"));
+        assert_eq!(r.line_no(), 4);
+        assert_eq!(r.next_line().unwrap(), None);
+        assert_eq!(r.offset(), data.len() as u64);
+    }
+
+    #[test]
+    fn reader_refuses_long_lines_and_binary() {
+        let data = vec![b'x'; 100];
+        let mut r = LineReader::new(&data[..], Path::new("t.txt")).with_max_line(10);
+        let e = r.next_line().unwrap_err().to_string();
+        assert!(e.contains("line 1 is longer"), "{e}");
+        let data = b"\xff\xfe\n";
+        let mut r = LineReader::new(&data[..], Path::new("t.txt"));
+        let e = r.next_line().unwrap_err().to_string();
+        assert!(e.contains("not UTF-8"), "{e}");
+    }
+
+    #[test]
+    fn delimiters() {
+        assert_eq!(detect_delimiter(&["1 2 3", "4 5 6"]), Delim::Whitespace);
+        assert_eq!(detect_delimiter(&["1,2,3", "4,5,6"]), Delim::Char(','));
+        assert_eq!(detect_delimiter(&["1;2;3"]), Delim::Char(';'));
+        assert_eq!(detect_delimiter(&["1\t2\t3"]), Delim::Char('\t'));
+        assert_eq!(detect_delimiter(&["1,5;2,5;3,5"]), Delim::Char(';'));
+        let mut v = Vec::new();
+        split_fields(" 1.5 ,2, 3,", Delim::Char(','), &mut v);
+        assert_eq!(v, ["1.5", "2", "3"]);
+        split_fields("  1\t 2   3 ", Delim::Whitespace, &mut v);
+        assert_eq!(v, ["1", "2", "3"]);
+    }
+
+    #[test]
+    fn numbers() {
+        assert_eq!(parse_number("+1.5"), Some(1.5));
+        assert_eq!(parse_number("-2e3"), Some(-2000.0));
+        assert!(parse_number("nan").unwrap().is_nan());
+        assert_eq!(parse_number("+-1"), None);
+        assert_eq!(parse_number(""), None);
+        assert_eq!(parse_number("1,5"), None);
+        assert!(bad_number_message(3, "x", "1,5").contains("decimal commas"));
+    }
+}
