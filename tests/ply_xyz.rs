@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use umbral::io::ply::PlySource;
-//XYZIMPORT
+use umbral::io::xyz::{XyzOptions, XyzSource};
 use umbral::io::{open_cloud, CloudFormat, PointSource};
 use umbral::model::{Bounds3, PointColumns};
 
@@ -536,5 +536,207 @@ fn ply_never_panics_on_any_truncation_or_byte_flip() {
                 let _ = read_all(&mut s, 2);
             }
         }
+    }
+}
+
+// ---------------------------------------------------------------- XYZ ----
+
+fn xyz_err(path: &Path, opts: XyzOptions) -> String {
+    match XyzSource::open_with(path, opts) {
+        Err(e) => e.to_string(),
+        Ok(mut s) => match read_all(&mut s, 3) {
+            Err(e) => e.to_string(),
+            Ok(p) => panic!("{} read {} points without error", path.display(), p.len()),
+        },
+    }
+}
+
+#[test]
+fn oakland_real_files() {
+    let path = Path::new(OAKLAND_AC);
+    let mut src = open_cloud(path).unwrap();
+    let info = src.info().clone();
+    assert_eq!(info.format, CloudFormat::Xyz);
+    assert_eq!(info.point_count, None);
+    assert_eq!(info.bounds, None);
+    assert_eq!(info.extra_fields, ["label", "confidence"]);
+    let pts = read_all(src.as_mut(), 30_000).unwrap();
+    assert_eq!(pts.len(), 100_000);
+    assert_eq!((pts.x[0], pts.y[0], pts.z[0]), (-16.97, -27.84, 5.72));
+    assert!(pts.index.iter().enumerate().all(|(i, &v)| v == i as u64));
+    let label = pts.extra("label").unwrap();
+    let stairs = label.iter().filter(|&&l| l == 1402.0).count();
+    assert!((200..=300).contains(&stairs), "{stairs} stair points");
+    assert_eq!(stairs, 250);
+    let conf = pts.extra("confidence").unwrap();
+    assert!(
+        conf.iter().all(|&c| c == 2.0),
+        "ground truth has confidence 2"
+    );
+    let walls = label.iter().filter(|&&l| l == 1401.0).count();
+    assert!(walls > 0);
+
+    let mut src = open_cloud(Path::new(OAKLAND_AD)).unwrap();
+    let pts = read_all(src.as_mut(), 65_536).unwrap();
+    assert_eq!(pts.len(), 100_000);
+    assert_eq!((pts.x[0], pts.y[0], pts.z[0]), (-74.01, -91.07, -6.15));
+}
+
+#[test]
+fn xyz_delimiters_header_and_comments() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: &[(&str, &str)] = &[
+        (
+            "ws.xyz",
+            "# a comment\n\n1 2 3 10\n  4\t5   6 11 \n// another\n7 8 9 12\n",
+        ),
+        ("tab.txt", "1\t2\t3\t10\n4\t5\t6\t11\n7\t8\t9\t12\n"),
+        ("comma.csv", "1, 2, 3, 10\n4,5,6,11\r\n7,8,9,12,\n"),
+        ("semi.txt", "\u{feff}1;2;3;10\r\n4;5;6;11\r\n7;8;9;12"),
+    ];
+    for (name, text) in cases {
+        let p = write(dir.path(), name, text.as_bytes());
+        let mut s = open_cloud(&p).unwrap();
+        assert_eq!(s.info().extra_fields, ["col4"], "{name}");
+        let pts = read_all(s.as_mut(), 2).unwrap();
+        assert_eq!(pts.x, [1.0, 4.0, 7.0], "{name}");
+        assert_eq!(pts.y, [2.0, 5.0, 8.0], "{name}");
+        assert_eq!(pts.z, [3.0, 6.0, 9.0], "{name}");
+        assert_eq!(pts.extra("col4").unwrap(), [10.0, 11.0, 12.0], "{name}");
+        assert!(pts.gps_time.iter().all(|t| t.is_nan()));
+    }
+    // A header: names, columns found by name, time column to gps_time.
+    let text = "GPStime,Z,Y,X,\"Intensity\",scalar_label\n\
+                100.5,3,2,1,200,6\n101.5,6,5,4,201,7\n";
+    let p = write(dir.path(), "head.csv", text.as_bytes());
+    let mut s = XyzSource::open(&p).unwrap();
+    assert_eq!(s.info().extra_fields, ["Intensity", "scalar_label"]);
+    let pts = read_all(&mut s, 100).unwrap();
+    assert_eq!(pts.x, [1.0, 4.0]);
+    assert_eq!(pts.z, [3.0, 6.0]);
+    assert_eq!(pts.gps_time, [100.5, 101.5]);
+    assert_eq!(pts.intensity, [0, 0]);
+    assert_eq!(pts.extra("Intensity").unwrap(), [200.0, 201.0]);
+    // A header without x/y/z names: the first three columns are x y z.
+    let p = write(dir.path(), "e.txt", b"E N H class\n1 2 3 4\n");
+    let mut s = XyzSource::open(&p).unwrap();
+    assert_eq!(s.info().extra_fields, ["class"]);
+    let pts = read_all(&mut s, 100).unwrap();
+    assert_eq!((pts.x[0], pts.y[0], pts.z[0]), (1.0, 2.0, 3.0));
+}
+
+#[test]
+fn xyz_explicit_options() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "o.txt", b"h1|h2|h3|h4\n5|1|2|3\n6|4|5|6\n");
+    let opts = XyzOptions {
+        columns: Some(vec!["label".into(), "x".into(), "y".into(), "Z".into()]),
+        delimiter: Some('|'),
+    };
+    let mut s = XyzSource::open_with(&p, opts).unwrap();
+    assert_eq!(s.info().extra_fields, ["label"]);
+    let pts = read_all(&mut s, 100).unwrap();
+    assert_eq!(pts.x, [1.0, 4.0]);
+    assert_eq!(pts.z, [3.0, 6.0]);
+    assert_eq!(pts.extra("label").unwrap(), [5.0, 6.0]);
+    // Errors in the options name the file.
+    let e = xyz_err(
+        &p,
+        XyzOptions {
+            columns: Some(vec!["a".into(), "x".into(), "y".into(), "q".into()]),
+            delimiter: Some('|'),
+        },
+    );
+    assert!(
+        e.contains("o.txt") && e.contains("must name x, y and z"),
+        "{e}"
+    );
+    let e = xyz_err(
+        &p,
+        XyzOptions {
+            columns: Some(vec!["x".into(), "y".into(), "z".into()]),
+            delimiter: Some('|'),
+        },
+    );
+    assert!(e.contains("names 3 columns but line 2 has 4"), "{e}");
+    // The Oakland names come from the extension only.
+    let p = write(dir.path(), "a.xyz_label_conf", b"1 2 3 1402 2\n");
+    let s = XyzSource::open(&p).unwrap();
+    assert_eq!(s.info().extra_fields, ["label", "confidence"]);
+    let p = write(dir.path(), "a.xyz", b"1 2 3 1402 2\n");
+    let s = XyzSource::open(&p).unwrap();
+    assert_eq!(s.info().extra_fields, ["col4", "col5"]);
+}
+
+#[test]
+fn xyz_errors_name_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: &[(&str, &str)] = &[
+        (
+            "1 2 3\n4 5 6\n# c\n7 8\n",
+            "line 4 has 2 columns, expected 3 as on line 1",
+        ),
+        ("1 2 3\n4 5 6 7\n", "line 2 has 4 columns, expected 3"),
+        (
+            "1 2 3\n4 x5 6\n",
+            "line 2: the y value \"x5\" is not a number",
+        ),
+        (
+            "1;2;3\n4;5,5;6\n",
+            "line 2: the y value \"5,5\" is not a number (decimal commas",
+        ),
+        ("1 2 3\n4 5 nan\n", "line 2: the z coordinate is NaN"),
+        ("1 2 3\ninf 5 6\n", "line 2: the x coordinate is inf"),
+        (
+            "1 2 3 4\n1 2 3 nan\n1 2 3 -\n",
+            "line 3: the col4 value \"-\" is not a number",
+        ),
+        ("# only\n\n// comments\n", "holds no data lines"),
+        ("x y z\n", "has a header line (line 1) but no data lines"),
+        ("1 2\n3 4\n", "line 1 has 2 column(s)"),
+        (
+            "x y z i\n1 2 3\n",
+            "the header (line 1) names 4 columns but line 2 has 3",
+        ),
+        ("x y x\n1 2 3\n", "the column name \"x\" occurs twice"),
+        ("1,2,3\n,,\n", "line 2: the x value \"\" is not a number"),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let name = format!("bad{i}.txt");
+        let p = write(dir.path(), &name, text.as_bytes());
+        let e = xyz_err(&p, XyzOptions::default());
+        assert!(e.contains(&name) && e.contains(want), "case {i}: {e}");
+    }
+    // Binary data given as text.
+    let p = write(
+        dir.path(),
+        "bin.txt",
+        &[0x31, 0x20, 0xff, 0xfe, 0x00, b'\n'],
+    );
+    let e = xyz_err(&p, XyzOptions::default());
+    assert!(e.contains("line 1 is not UTF-8"), "{e}");
+    // A file without line breaks is refused, not buffered whole.
+    let p = write(dir.path(), "long.txt", &vec![b'1'; 2 << 20]);
+    let e = xyz_err(&p, XyzOptions::default());
+    assert!(e.contains("line 1 is longer than"), "{e}");
+}
+
+#[test]
+fn xyz_chunking_is_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("# header comment\n");
+    for i in 0..1000 {
+        text += &format!("{} {} {}.25\n", i, -i, i * 2);
+        if i % 97 == 0 {
+            text += "\n# gap\n";
+        }
+    }
+    let p = write(dir.path(), "many.xyz", text.as_bytes());
+    for chunk in [1, 3, 5, 6, 999, 1000, 5000] {
+        let mut s = XyzSource::open(&p).unwrap();
+        let pts = read_all(&mut s, chunk).unwrap();
+        assert_eq!(pts.len(), 1000);
+        assert!((0..1000).all(|i| pts.x[i] == i as f64 && pts.z[i] == i as f64 * 2.0 + 0.25));
+        assert!(pts.index.iter().enumerate().all(|(i, &v)| v == i as u64));
     }
 }

@@ -52,11 +52,6 @@ impl<R: BufRead> LineReader<R> {
         self.offset
     }
 
-    /// The underlying reader, positioned just after the last line returned.
-    pub(crate) fn get_mut(&mut self) -> &mut R {
-        &mut self.inner
-    }
-
     /// The underlying reader, positioned just after the last line returned
     /// (anything it buffered beyond that is kept).
     pub(crate) fn into_inner(self) -> R {
@@ -179,36 +174,84 @@ impl Delim {
     }
 }
 
-/// Picks the delimiter of `lines` (data lines, not a header): the first of
-/// semicolon, comma and tab that occurs the same, non-zero number of times in
-/// every line; otherwise runs of whitespace. Semicolon comes first because a
-/// file written with decimal commas separates its fields with semicolons.
+/// Picks the delimiter of `lines` (data lines, not a header; the first one
+/// decides when they disagree): the first of semicolon, comma and tab that
+/// splits every line into the same number (at least two) of fields; else the
+/// first of them that splits the first line; otherwise runs of whitespace.
+/// Semicolon comes first because a file written with decimal commas
+/// separates its fields with semicolons.
 pub(crate) fn detect_delimiter<S: AsRef<str>>(lines: &[S]) -> Delim {
-    for c in [';', ',', '\t'] {
-        let mut counts = lines.iter().map(|l| l.as_ref().matches(c).count());
-        if let Some(first) = counts.next() {
-            if first > 0 && counts.all(|n| n == first) {
-                return Delim::Char(c);
-            }
+    let count = |l: &str, c: char| {
+        if l.contains(c) {
+            fields(l, Delim::Char(c)).count()
+        } else {
+            0
+        }
+    };
+    let Some(first) = lines.first().map(|l| l.as_ref()) else {
+        return Delim::Whitespace;
+    };
+    let candidates: Vec<char> = [';', ',', '\t']
+        .into_iter()
+        .filter(|&c| count(first, c) > 1)
+        .collect();
+    for &c in &candidates {
+        let n = count(first, c);
+        if lines.iter().all(|l| count(l.as_ref(), c) == n) {
+            return Delim::Char(c);
         }
     }
-    Delim::Whitespace
+    candidates
+        .first()
+        .map_or(Delim::Whitespace, |&c| Delim::Char(c))
 }
 
-/// Splits `line` into `out` (cleared first). With a character delimiter, each
-/// field is trimmed and one empty trailing field (a delimiter at the end of
-/// the line) is dropped.
+/// The fields of a line. With a character delimiter, each field is trimmed
+/// and one empty trailing field (a delimiter at the end of the line) is
+/// dropped.
+pub(crate) struct Fields<'a> {
+    ws: Option<std::str::SplitAsciiWhitespace<'a>>,
+    ch: Option<std::iter::Peekable<std::str::Split<'a, char>>>,
+    first: bool,
+}
+
+impl<'a> Iterator for Fields<'a> {
+    type Item = &'a str;
+
+    fn next(&mut self) -> Option<&'a str> {
+        if let Some(ws) = &mut self.ws {
+            return ws.next();
+        }
+        let ch = self.ch.as_mut()?;
+        let f = ch.next()?.trim();
+        if f.is_empty() && !self.first && ch.peek().is_none() {
+            return None;
+        }
+        self.first = false;
+        Some(f)
+    }
+}
+
+/// Iterates over the fields of `line`.
+pub(crate) fn fields(line: &str, delim: Delim) -> Fields<'_> {
+    match delim {
+        Delim::Whitespace => Fields {
+            ws: Some(line.split_ascii_whitespace()),
+            ch: None,
+            first: true,
+        },
+        Delim::Char(c) => Fields {
+            ws: None,
+            ch: Some(line.split(c).peekable()),
+            first: true,
+        },
+    }
+}
+
+/// Splits `line` into `out` (cleared first), as [`fields`] does.
 pub(crate) fn split_fields<'a>(line: &'a str, delim: Delim, out: &mut Vec<&'a str>) {
     out.clear();
-    match delim {
-        Delim::Whitespace => out.extend(line.split_ascii_whitespace()),
-        Delim::Char(c) => {
-            out.extend(line.split(c).map(str::trim));
-            if out.len() > 1 && out.last().is_some_and(|f| f.is_empty()) {
-                out.pop();
-            }
-        }
-    }
+    out.extend(fields(line, delim));
 }
 
 /// Parses a decimal number (`1`, `-2.5`, `3e4`, `nan`, `inf`); None when the
@@ -284,11 +327,20 @@ mod tests {
         assert_eq!(detect_delimiter(&["1;2;3"]), Delim::Char(';'));
         assert_eq!(detect_delimiter(&["1\t2\t3"]), Delim::Char('\t'));
         assert_eq!(detect_delimiter(&["1,5;2,5;3,5"]), Delim::Char(';'));
+        assert_eq!(detect_delimiter(&["1,2,3", "4,5,6,"]), Delim::Char(','));
+        assert_eq!(detect_delimiter(&["1,2,3", "4 5 6"]), Delim::Char(','));
+        assert_eq!(detect_delimiter(&["1 2 3", "4,5,6"]), Delim::Whitespace);
         let mut v = Vec::new();
         split_fields(" 1.5 ,2, 3,", Delim::Char(','), &mut v);
         assert_eq!(v, ["1.5", "2", "3"]);
         split_fields("  1\t 2   3 ", Delim::Whitespace, &mut v);
         assert_eq!(v, ["1", "2", "3"]);
+        split_fields(",", Delim::Char(','), &mut v);
+        assert_eq!(v, [""]);
+        split_fields("1,,3", Delim::Char(','), &mut v);
+        assert_eq!(v, ["1", "", "3"]);
+        split_fields("", Delim::Char(','), &mut v);
+        assert_eq!(v, [""]);
     }
 
     #[test]

@@ -1,26 +1,415 @@
-//! Placeholder, replaced by the real reader.
-use crate::error::{Error, Result};
-use crate::io::{CloudInfo, PointSource};
-use crate::model::PointColumns;
-use std::path::Path;
+//! Plain text point clouds: one point per line, `x y z [extra columns]`.
+//!
+//! - The delimiter is detected from the first data lines: semicolon, comma
+//!   or tab when one occurs the same number of times on each, otherwise runs
+//!   of spaces and tabs. [`XyzOptions::delimiter`] overrides it.
+//! - Lines that are blank or start with `#` or `//` are skipped anywhere; a
+//!   UTF-8 byte-order mark and CRLF line endings are accepted.
+//! - A first data line with a field that is not a number is a header giving
+//!   the column names. When the header names `x`, `y` and `z`
+//!   (case-insensitive) those columns are the coordinates; otherwise the
+//!   first three columns are. Without a header the extra columns are named
+//!   `col4`, `col5`, ... (1-based position), except for files with the
+//!   extension `xyz_label_conf` (the Oakland 3-D convention,
+//!   `x y z label confidence`), whose columns 4 and 5 are `label` and
+//!   `confidence`. [`XyzOptions::columns`] names every column explicitly.
+//! - A column named like a GPS time (`gps_time`, `GPStime`, `time`,
+//!   `scalar_GPStime`) fills `gps_time` instead of becoming an extra; else
+//!   `gps_time` is NaN. Text carries no types, so `intensity` stays 0 and an
+//!   intensity column is an extra like any other. The other standard
+//!   columns are 0; `index` counts data lines from 0.
+//! - Every line must have the column count of the first data line; every
+//!   field must be a number; x, y and z must be finite. Errors name the file
+//!   and line.
 
-/// Chunked reader (not written yet).
+use crate::error::{Error, Result};
+use crate::io::text::{
+    all_numeric, bad_number_message, detect_delimiter, fields, is_skippable, parse_number,
+    split_fields, Delim, LineReader,
+};
+use crate::io::{CloudFormat, CloudInfo, Crs, PointSource};
+use crate::model::{ExtraColumn, PointColumns};
+use std::collections::VecDeque;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+/// How many data lines the delimiter is detected from.
+const SNIFF_LINES: usize = 5;
+/// The most points reserved up front per chunk (columns grow beyond it).
+const MAX_RESERVE: usize = 1 << 16;
+
+/// Options for [`XyzSource::open_with`].
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct XyzOptions {
+    /// The name of every column, in file order. Must name `x`, `y` and `z`
+    /// once each (case-insensitive); a GPS time name fills `gps_time`; the
+    /// other names become extra columns. A header line in the file is then
+    /// skipped rather than used. None: from the header, or by position.
+    pub columns: Option<Vec<String>>,
+    /// The field delimiter; `' '` means runs of spaces and tabs. None:
+    /// detected from the first data lines.
+    pub delimiter: Option<char>,
+}
+
+/// What each column of a data line is.
+#[derive(Debug, Clone)]
+struct Layout {
+    ncols: usize,
+    x: usize,
+    y: usize,
+    z: usize,
+    time: Option<usize>,
+    /// (column, name)
+    extras: Vec<(usize, String)>,
+    /// Column names for messages.
+    names: Vec<String>,
+    /// Line of the first data line (the reference for the column count).
+    first_line: u64,
+}
+
+/// Chunked reader of a text point file.
 pub struct XyzSource {
     info: CloudInfo,
+    path: PathBuf,
+    lines: LineReader<BufReader<File>>,
+    delim: Delim,
+    layout: Layout,
+    /// Data lines read ahead while detecting the layout: (line number, text).
+    pending: VecDeque<(u64, String)>,
+    next: u64,
+    /// Scratch: the values of one line.
+    vals: Vec<f64>,
+}
+
+/// True for column names that hold a GPS time.
+fn is_time_name(name: &str) -> bool {
+    let n = name.to_ascii_lowercase();
+    let n = n.strip_prefix("scalar_").unwrap_or(&n).replace('_', "");
+    n == "gpstime" || n == "time"
+}
+
+/// Strips spaces and surrounding quotes from a header name.
+fn clean_name(s: &str) -> String {
+    let t = s.trim();
+    let t = t
+        .strip_prefix('"')
+        .and_then(|r| r.strip_suffix('"'))
+        .unwrap_or(t);
+    t.trim().to_string()
 }
 
 impl XyzSource {
-    /// Opens the file.
+    /// Opens a text point file with detected delimiter and columns.
     pub fn open(path: &Path) -> Result<Self> {
-        Err(Error::bad_input(path, "reader not written yet"))
+        Self::open_with(path, XyzOptions::default())
     }
+
+    /// Opens a text point file with explicit options.
+    pub fn open_with(path: &Path, opts: XyzOptions) -> Result<Self> {
+        let file = File::open(path).map_err(|e| Error::io(path, e))?;
+        let file_size = file.metadata().map_err(|e| Error::io(path, e))?.len();
+        let mut lines = LineReader::new(BufReader::new(file), path);
+
+        // Read ahead: the first non-skipped line and a few data lines after.
+        let mut ahead: Vec<(u64, String)> = Vec::new();
+        while ahead.len() < SNIFF_LINES + 1 {
+            let Some(l) = lines.next_line()? else { break };
+            if !is_skippable(l) {
+                let s = l.to_string();
+                ahead.push((lines.line_no(), s));
+            }
+        }
+        if ahead.is_empty() {
+            return Err(Error::bad_input(
+                path,
+                "holds no data lines (only blank or comment lines)",
+            ));
+        }
+
+        let first_delim = opts
+            .delimiter
+            .map(Delim::from_option)
+            .unwrap_or_else(|| detect_delimiter(&[&ahead[0].1]));
+        let first_fields: Vec<&str> = fields(&ahead[0].1, first_delim).collect();
+        let header = if all_numeric(&first_fields) {
+            None
+        } else {
+            Some(ahead.remove(0))
+        };
+        if ahead.is_empty() {
+            let n = header.as_ref().map_or(0, |h| h.0);
+            return Err(Error::bad_input(
+                path,
+                format!("has a header line (line {n}) but no data lines"),
+            ));
+        }
+        let delim = match opts.delimiter {
+            Some(c) => Delim::from_option(c),
+            None => {
+                let sample: Vec<&str> = ahead.iter().map(|(_, s)| s.as_str()).collect();
+                detect_delimiter(&sample)
+            }
+        };
+        let first_line = ahead[0].0;
+        let ncols = fields(&ahead[0].1, delim).count();
+        if ncols < 3 {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "line {first_line} has {ncols} column(s) ({} delimited); a point needs at \
+                     least x, y and z",
+                    delim.describe()
+                ),
+            ));
+        }
+
+        let names: Vec<String> = if let Some(cols) = &opts.columns {
+            if cols.len() != ncols {
+                return Err(Error::bad_input(
+                    path,
+                    format!(
+                        "the column list names {} columns but line {first_line} has {ncols}",
+                        cols.len()
+                    ),
+                ));
+            }
+            cols.iter().map(|c| clean_name(c)).collect()
+        } else if let Some((hl, htext)) = &header {
+            let mut h = Vec::new();
+            split_fields(htext, delim, &mut h);
+            if h.len() != ncols {
+                return Err(Error::bad_input(
+                    path,
+                    format!(
+                        "the header (line {hl}) names {} columns but line {first_line} has \
+                         {ncols} ({} delimited)",
+                        h.len(),
+                        delim.describe()
+                    ),
+                ));
+            }
+            h.iter().map(|s| clean_name(s)).collect()
+        } else {
+            let oakland = path
+                .extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| e.eq_ignore_ascii_case("xyz_label_conf"));
+            (0..ncols)
+                .map(|i| match i {
+                    0 => "x".to_string(),
+                    1 => "y".to_string(),
+                    2 => "z".to_string(),
+                    3 if oakland => "label".to_string(),
+                    4 if oakland => "confidence".to_string(),
+                    _ => format!("col{}", i + 1),
+                })
+                .collect()
+        };
+        let layout = Self::layout(path, names, ncols, first_line, opts.columns.is_some())?;
+
+        let extra_fields = layout.extras.iter().map(|(_, n)| n.clone()).collect();
+        let info = CloudInfo {
+            path: path.to_path_buf(),
+            file_size,
+            format: CloudFormat::Xyz,
+            version: None,
+            point_format: None,
+            point_count: None,
+            legacy_point_count: None,
+            bounds: None,
+            scale: None,
+            offset: None,
+            crs: Crs::unknown(),
+            gps_time_type: None,
+            extra_fields,
+            generating_software: None,
+            system_identifier: None,
+            is_copc: false,
+        };
+        Ok(XyzSource {
+            info,
+            path: path.to_path_buf(),
+            lines,
+            delim,
+            layout,
+            pending: ahead.into(),
+            next: 0,
+            vals: vec![0.0; ncols],
+        })
+    }
+
+    /// Assigns the columns from their names.
+    fn layout(
+        path: &Path,
+        names: Vec<String>,
+        ncols: usize,
+        first_line: u64,
+        explicit: bool,
+    ) -> Result<Layout> {
+        for (i, n) in names.iter().enumerate() {
+            if n.is_empty() {
+                return Err(Error::bad_input(
+                    path,
+                    format!("column {} has an empty name", i + 1),
+                ));
+            }
+            if names[..i].iter().any(|m| m.eq_ignore_ascii_case(n)) {
+                return Err(Error::bad_input(
+                    path,
+                    format!("the column name \"{n}\" occurs twice"),
+                ));
+            }
+        }
+        let find = |axis: &str| names.iter().position(|n| n.eq_ignore_ascii_case(axis));
+        let (x, y, z) = match (find("x"), find("y"), find("z")) {
+            (Some(x), Some(y), Some(z)) => (x, y, z),
+            _ if explicit => {
+                return Err(Error::bad_input(
+                    path,
+                    format!(
+                        "the column list ({}) must name x, y and z",
+                        names.join(", ")
+                    ),
+                ))
+            }
+            _ => (0, 1, 2),
+        };
+        let xyz = [x, y, z];
+        let time = (0..ncols).find(|&i| !xyz.contains(&i) && is_time_name(&names[i]));
+        let extras = (0..ncols)
+            .filter(|&i| !xyz.contains(&i) && Some(i) != time)
+            .map(|i| (i, names[i].clone()))
+            .collect();
+        Ok(Layout {
+            ncols,
+            x,
+            y,
+            z,
+            time,
+            extras,
+            names,
+            first_line,
+        })
+    }
+}
+
+/// Parses one data line into `out`, using `vals` (one per column) as
+/// scratch space.
+fn parse_line(
+    path: &Path,
+    layout: &Layout,
+    delim: Delim,
+    line_no: u64,
+    line: &str,
+    vals: &mut [f64],
+    index: u64,
+    out: &mut PointColumns,
+) -> Result<()> {
+    let mut count = 0;
+    for f in fields(line, delim) {
+        if count < layout.ncols {
+            vals[count] = parse_number(f).ok_or_else(|| {
+                Error::bad_input(path, bad_number_message(line_no, &layout.names[count], f))
+            })?;
+        }
+        count += 1;
+    }
+    if count != layout.ncols {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "line {line_no} has {count} columns, expected {} as on line {} ({} delimited)",
+                layout.ncols,
+                layout.first_line,
+                delim.describe()
+            ),
+        ));
+    }
+    let xyz = [vals[layout.x], vals[layout.y], vals[layout.z]];
+    for (k, v) in xyz.iter().enumerate() {
+        if !v.is_finite() {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "line {line_no}: the {} coordinate is {v}; coordinates must be finite",
+                    ["x", "y", "z"][k]
+                ),
+            ));
+        }
+    }
+    out.x.push(xyz[0]);
+    out.y.push(xyz[1]);
+    out.z.push(xyz[2]);
+    out.gps_time.push(layout.time.map_or(f64::NAN, |c| vals[c]));
+    out.intensity.push(0);
+    out.classification.push(0);
+    out.return_number.push(0);
+    out.number_of_returns.push(0);
+    out.point_source_id.push(0);
+    out.index.push(index);
+    for (col, (c, _)) in out.extra.iter_mut().zip(&layout.extras) {
+        col.values.push(vals[*c]);
+    }
+    Ok(())
 }
 
 impl PointSource for XyzSource {
     fn info(&self) -> &CloudInfo {
         &self.info
     }
-    fn read_chunk(&mut self, _max: usize, _out: &mut PointColumns) -> Result<usize> {
-        Err(Error::Internal("reader not written yet".into()))
+
+    fn read_chunk(&mut self, max: usize, out: &mut PointColumns) -> Result<usize> {
+        out.clear();
+        let names_match = out.extra.len() == self.layout.extras.len()
+            && out
+                .extra
+                .iter()
+                .zip(&self.layout.extras)
+                .all(|(c, (_, n))| &c.name == n);
+        if !names_match {
+            out.extra = self
+                .layout
+                .extras
+                .iter()
+                .map(|(_, n)| ExtraColumn {
+                    name: n.clone(),
+                    values: Vec::new(),
+                })
+                .collect();
+        }
+        let reserve = max.min(MAX_RESERVE);
+        out.reserve(reserve);
+        for c in &mut out.extra {
+            c.values.reserve(reserve);
+        }
+        let XyzSource {
+            path,
+            lines,
+            delim,
+            layout,
+            pending,
+            next,
+            vals,
+            ..
+        } = self;
+        let mut n = 0;
+        while n < max {
+            if let Some((line_no, text)) = pending.pop_front() {
+                parse_line(path, layout, *delim, line_no, &text, vals, *next, out)?;
+            } else {
+                let line_no = lines.line_no() + 1;
+                let Some(line) = lines.next_line()? else {
+                    break;
+                };
+                if is_skippable(line) {
+                    continue;
+                }
+                parse_line(path, layout, *delim, line_no, line, vals, *next, out)?;
+            }
+            *next += 1;
+            n += 1;
+        }
+        Ok(n)
     }
 }
