@@ -1,1 +1,883 @@
-//! Trajectory reader (to be written).
+//! The MLS trajectory: the path of the scanner as a CSV/TXT file of
+//! `time, x, y, z` and optionally `roll, pitch, heading`, in the cloud's CRS.
+//!
+//! A trajectory is small (about 100 samples per second of driving), so
+//! [`read_trajectory`] returns it whole; the file itself is still read line
+//! by line.
+//!
+//! # File layout
+//! - Fields are separated by commas, semicolons, tabs or runs of spaces,
+//!   detected from the first data lines ([`TrajectoryOptions::delimiter`]
+//!   overrides it). Blank lines and lines starting with `#` (or `//`) are
+//!   skipped; a UTF-8 byte-order mark and CRLF line endings are accepted.
+//! - A first line with a field that is not a number (and fewer numbers than
+//!   the line after it) is a header. Header names are matched
+//!   case-insensitively, ignoring quotes and a trailing unit such as `[s]` or
+//!   `(m)`:
+//!   - time: `time`, `gps_time`, `gpstime`, `gps time`, `t`, `timestamp`,
+//!     `%time`, `utc_time`, `utctime`
+//!   - x: `x`, `easting`, `e`, `east`
+//!   - y: `y`, `northing`, `n`, `north`
+//!   - z: `z`, `height`, `alt`, `altitude`, `elevation`
+//!   - roll: `roll`; pitch: `pitch`; heading: `heading`, `yaw`, `azimuth`
+//!
+//!   Other header columns are ignored; two columns for one field are an
+//!   error.
+//! - Without a header the columns are, by position, `time x y z [roll
+//!   [pitch [heading]]]` (4 to 7 columns), or `x y z` (3 columns) for a path
+//!   without time.
+//! - A [`ColumnMap`] (the CLI's `--traj-columns`) names the columns
+//!   explicitly, by 0-based position or by header name.
+//!
+//! # Validation
+//! Every line has the column count of the first data line; every used field
+//! is a finite number; times strictly increase (a duplicate or an earlier
+//! time is an error: the reader never sorts, because an unsorted file means
+//! something upstream is wrong); there are at least 2 samples. A time step
+//! longer than [`TrajectoryOptions::max_gap_s`] is not an error but is
+//! recorded in [`Trajectory::gaps`]. A path without time (no time column) is
+//! refused unless [`TrajectoryOptions::allow_no_time`] is set. Errors name
+//! the file and the line. Angles are passed through in the file's units.
+
+use crate::error::{Error, Result};
+use crate::io::text::{
+    bad_number_message, detect_delimiter, fields, is_skippable, parse_number, show_field, Delim,
+    LineReader,
+};
+use crate::model::Bounds3;
+use std::fmt;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+/// How many data lines the delimiter is detected from.
+const SNIFF_LINES: usize = 5;
+
+/// One sample of the scanner's path.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct TrajectoryPoint {
+    /// Time in the file's time base (seconds); NaN for a path without time.
+    pub time: f64,
+    /// World x (easting), in the cloud's CRS.
+    pub x: f64,
+    /// World y (northing), in the cloud's CRS.
+    pub y: f64,
+    /// World z (height), in the cloud's CRS.
+    pub z: f64,
+    /// Roll, in the file's units, when the file has it.
+    pub roll: Option<f64>,
+    /// Pitch, in the file's units, when the file has it.
+    pub pitch: Option<f64>,
+    /// Heading (yaw, azimuth), in the file's units, when the file has it.
+    pub heading: Option<f64>,
+}
+
+/// A time step between two consecutive samples longer than
+/// [`TrajectoryOptions::max_gap_s`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct TimeGap {
+    /// Time of the sample before the gap.
+    pub start: f64,
+    /// Time of the sample after the gap.
+    pub end: f64,
+    /// Line (1-based) of the sample after the gap.
+    pub line: u64,
+}
+
+impl TimeGap {
+    /// Length of the gap, seconds.
+    pub fn duration_s(&self) -> f64 {
+        self.end - self.start
+    }
+}
+
+/// A trajectory field a column can hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrajField {
+    /// Time, seconds.
+    Time,
+    /// Easting.
+    X,
+    /// Northing.
+    Y,
+    /// Height.
+    Z,
+    /// Roll angle.
+    Roll,
+    /// Pitch angle.
+    Pitch,
+    /// Heading angle.
+    Heading,
+}
+
+impl TrajField {
+    /// Every field, in the positional order of a file without header.
+    pub const ALL: [TrajField; 7] = [
+        TrajField::Time,
+        TrajField::X,
+        TrajField::Y,
+        TrajField::Z,
+        TrajField::Roll,
+        TrajField::Pitch,
+        TrajField::Heading,
+    ];
+
+    /// The canonical name (`time`, `x`, ..., `heading`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TrajField::Time => "time",
+            TrajField::X => "x",
+            TrajField::Y => "y",
+            TrajField::Z => "z",
+            TrajField::Roll => "roll",
+            TrajField::Pitch => "pitch",
+            TrajField::Heading => "heading",
+        }
+    }
+
+    /// The field a header name (or column-map key) stands for, by the alias
+    /// table in the module documentation; None for other names.
+    pub fn from_alias(name: &str) -> Option<TrajField> {
+        let n = normalize_name(name);
+        Some(match n.as_str() {
+            "time" | "gps_time" | "gpstime" | "gps time" | "t" | "timestamp" | "%time"
+            | "utc_time" | "utctime" => TrajField::Time,
+            "x" | "easting" | "e" | "east" => TrajField::X,
+            "y" | "northing" | "n" | "north" => TrajField::Y,
+            "z" | "height" | "alt" | "altitude" | "elevation" => TrajField::Z,
+            "roll" => TrajField::Roll,
+            "pitch" => TrajField::Pitch,
+            "heading" | "yaw" | "azimuth" => TrajField::Heading,
+            _ => return None,
+        })
+    }
+
+    fn slot(self) -> usize {
+        self as usize
+    }
+}
+
+/// Lowercases a header name and strips quotes and a trailing unit in
+/// brackets or parentheses (`"Time [s]"` → `time`).
+fn normalize_name(name: &str) -> String {
+    let mut t = name.trim();
+    for (open, close) in [('"', '"'), ('\'', '\'')] {
+        if t.len() >= 2 && t.starts_with(open) && t.ends_with(close) {
+            t = t[1..t.len() - 1].trim();
+        }
+    }
+    for (open, close) in [('[', ']'), ('(', ')')] {
+        if t.ends_with(close) {
+            if let Some(i) = t.rfind(open) {
+                if i > 0 {
+                    t = t[..i].trim();
+                }
+            }
+        }
+    }
+    t.to_lowercase()
+}
+
+/// A column, by 0-based position or by header name.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum ColumnRef {
+    /// 0-based position in the line.
+    Index(usize),
+    /// Header name, matched case-insensitively.
+    Name(String),
+}
+
+impl fmt::Display for ColumnRef {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ColumnRef::Index(i) => write!(f, "{i}"),
+            ColumnRef::Name(n) => write!(f, "{n}"),
+        }
+    }
+}
+
+/// Which column holds which trajectory field. `time` None means a path
+/// without time; `roll`, `pitch`, `heading` None mean the file has none.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ColumnMap {
+    /// Time column.
+    pub time: Option<ColumnRef>,
+    /// Easting column.
+    pub x: ColumnRef,
+    /// Northing column.
+    pub y: ColumnRef,
+    /// Height column.
+    pub z: ColumnRef,
+    /// Roll column.
+    pub roll: Option<ColumnRef>,
+    /// Pitch column.
+    pub pitch: Option<ColumnRef>,
+    /// Heading column.
+    pub heading: Option<ColumnRef>,
+}
+
+impl ColumnMap {
+    /// Parses a map such as `"time=0,x=1,y=2,z=3,heading=6"` (0-based
+    /// positions) or `"time=GPSTime,x=Easting,y=Northing,z=H"` (header
+    /// names), as given to the CLI's `--traj-columns`. Keys are the field
+    /// names or their aliases, case-insensitive; `x`, `y` and `z` are
+    /// required; leaving out `time` means a path without time. Errors are
+    /// [`Error::Usage`].
+    pub fn parse(s: &str) -> Result<ColumnMap> {
+        let usage = |what: String| Error::Usage(format!("trajectory column map {s:?}: {what}"));
+        let mut slots: [Option<ColumnRef>; 7] = Default::default();
+        for item in s.split(',') {
+            let item = item.trim();
+            if item.is_empty() {
+                continue;
+            }
+            let Some((key, value)) = item.split_once('=') else {
+                return Err(usage(format!(
+                    "{item:?} is not of the form field=column (e.g. x=1 or x=Easting)"
+                )));
+            };
+            let (key, value) = (key.trim(), value.trim());
+            let field = TrajField::from_alias(key).ok_or_else(|| {
+                usage(format!(
+                    "unknown field {key:?}; the fields are time, x, y, z, roll, pitch, heading"
+                ))
+            })?;
+            if value.is_empty() {
+                return Err(usage(format!("no column given for {}", field.name())));
+            }
+            let col = if value.bytes().all(|b| b.is_ascii_digit()) {
+                ColumnRef::Index(
+                    value
+                        .parse()
+                        .map_err(|_| usage(format!("column number {value} is too large")))?,
+                )
+            } else {
+                ColumnRef::Name(value.to_string())
+            };
+            let slot = &mut slots[field.slot()];
+            if slot.is_some() {
+                return Err(usage(format!("{} is given twice", field.name())));
+            }
+            *slot = Some(col);
+        }
+        for (i, a) in slots.iter().enumerate() {
+            for (j, b) in slots.iter().enumerate().skip(i + 1) {
+                if let (Some(a), Some(b)) = (a, b) {
+                    let same = match (a, b) {
+                        (ColumnRef::Name(p), ColumnRef::Name(q)) => p.eq_ignore_ascii_case(q),
+                        _ => a == b,
+                    };
+                    if same {
+                        return Err(usage(format!(
+                            "{} and {} both use column {a}",
+                            TrajField::ALL[i].name(),
+                            TrajField::ALL[j].name()
+                        )));
+                    }
+                }
+            }
+        }
+        let [time, x, y, z, roll, pitch, heading] = slots;
+        let need = |c: Option<ColumnRef>, n: &str| {
+            c.ok_or_else(|| usage(format!("{n} is required (x, y and z must be given)")))
+        };
+        Ok(ColumnMap {
+            time,
+            x: need(x, "x")?,
+            y: need(y, "y")?,
+            z: need(z, "z")?,
+            roll,
+            pitch,
+            heading,
+        })
+    }
+
+    /// The column of `field`, if any.
+    pub fn get(&self, field: TrajField) -> Option<&ColumnRef> {
+        match field {
+            TrajField::Time => self.time.as_ref(),
+            TrajField::X => Some(&self.x),
+            TrajField::Y => Some(&self.y),
+            TrajField::Z => Some(&self.z),
+            TrajField::Roll => self.roll.as_ref(),
+            TrajField::Pitch => self.pitch.as_ref(),
+            TrajField::Heading => self.heading.as_ref(),
+        }
+    }
+}
+
+impl FromStr for ColumnMap {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<ColumnMap> {
+        ColumnMap::parse(s)
+    }
+}
+
+impl fmt::Display for ColumnMap {
+    /// Writes the map in the form [`ColumnMap::parse`] reads.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut first = true;
+        for field in TrajField::ALL {
+            if let Some(c) = self.get(field) {
+                if !first {
+                    f.write_str(",")?;
+                }
+                first = false;
+                write!(f, "{}={c}", field.name())?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Options of [`read_trajectory`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrajectoryOptions {
+    /// The field delimiter; `' '` means runs of spaces and tabs. None:
+    /// detected from the first data lines.
+    pub delimiter: Option<char>,
+    /// Explicit columns. None: from the header, or by position.
+    pub columns: Option<ColumnMap>,
+    /// A time step longer than this (seconds) is recorded as a gap.
+    pub max_gap_s: f64,
+    /// Accept a path without time (e.g. a street centreline from a GIS).
+    pub allow_no_time: bool,
+}
+
+impl Default for TrajectoryOptions {
+    fn default() -> Self {
+        TrajectoryOptions {
+            delimiter: None,
+            columns: None,
+            max_gap_s: 1.0,
+            allow_no_time: false,
+        }
+    }
+}
+
+/// A validated trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    /// The file it was read from.
+    pub path: PathBuf,
+    /// The samples, in file order (strictly increasing time when
+    /// `has_time`).
+    pub points: Vec<TrajectoryPoint>,
+    /// False for a path without time (every `time` is then NaN).
+    pub has_time: bool,
+    /// Time steps longer than [`TrajectoryOptions::max_gap_s`], in order.
+    pub gaps: Vec<TimeGap>,
+    /// The columns used, as 0-based positions.
+    pub columns: ColumnMap,
+    /// True when the file has a header line.
+    pub has_header: bool,
+    /// The field delimiter used (`' '` for runs of whitespace).
+    pub delimiter: char,
+}
+
+impl Trajectory {
+    /// First and last time, or None for a path without time (or no points).
+    pub fn time_range(&self) -> Option<(f64, f64)> {
+        if !self.has_time {
+            return None;
+        }
+        Some((self.points.first()?.time, self.points.last()?.time))
+    }
+
+    /// Horizontal (x, y) arc length of the path, metres.
+    pub fn length_m(&self) -> f64 {
+        self.points
+            .windows(2)
+            .map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y))
+            .sum()
+    }
+
+    /// The box holding every sample (empty when there are none).
+    pub fn bounds(&self) -> Bounds3 {
+        let mut b = Bounds3::empty();
+        for p in &self.points {
+            b.grow([p.x, p.y, p.z]);
+        }
+        b
+    }
+}
+
+/// The used columns, resolved to positions, by [`TrajField::slot`].
+type Resolved = [Option<usize>; 7];
+
+/// Resolves an explicit column map against the header and column count.
+fn resolve_map(
+    path: &Path,
+    map: &ColumnMap,
+    header: Option<&(u64, Vec<String>)>,
+    ncols: usize,
+    first_line: u64,
+) -> Result<Resolved> {
+    let mut out: Resolved = [None; 7];
+    for field in TrajField::ALL {
+        let Some(col) = map.get(field) else { continue };
+        let i = match col {
+            ColumnRef::Index(i) => {
+                if *i >= ncols {
+                    return Err(Error::bad_input(
+                        path,
+                        format!(
+                            "the column map puts {} in column {i} (0-based), but line \
+                             {first_line} has only {ncols} columns",
+                            field.name()
+                        ),
+                    ));
+                }
+                *i
+            }
+            ColumnRef::Name(n) => {
+                let Some((hl, names)) = header else {
+                    return Err(Error::bad_input(
+                        path,
+                        format!(
+                            "the column map names the {} column {n:?}, but the file has no \
+                             header line; give 0-based column numbers instead",
+                            field.name()
+                        ),
+                    ));
+                };
+                let want = normalize_name(n);
+                names
+                    .iter()
+                    .position(|h| normalize_name(h) == want || h.eq_ignore_ascii_case(n))
+                    .ok_or_else(|| {
+                        Error::bad_input(
+                            path,
+                            format!(
+                                "the column map names the {} column {n:?}, but the header \
+                                 (line {hl}) has no such column (it has: {})",
+                                field.name(),
+                                names.join(", ")
+                            ),
+                        )
+                    })?
+            }
+        };
+        out[field.slot()] = Some(i);
+    }
+    Ok(out)
+}
+
+/// Finds the fields in header names by the alias table.
+fn resolve_header(path: &Path, line: u64, names: &[String]) -> Result<Resolved> {
+    let mut out: Resolved = [None; 7];
+    for (i, n) in names.iter().enumerate() {
+        if let Some(f) = TrajField::from_alias(n) {
+            if let Some(prev) = out[f.slot()] {
+                return Err(Error::bad_input(
+                    path,
+                    format!(
+                        "the header (line {line}) has two {} columns, {:?} (column {prev}) and \
+                         {n:?} (column {i}); choose one with --traj-columns",
+                        f.name(),
+                        names[prev]
+                    ),
+                ));
+            }
+            out[f.slot()] = Some(i);
+        }
+    }
+    let missing: Vec<&str> = [TrajField::X, TrajField::Y, TrajField::Z]
+        .iter()
+        .filter(|f| out[f.slot()].is_none())
+        .map(|f| f.name())
+        .collect();
+    if !missing.is_empty() {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "the header (line {line}) has no {} column (it has: {}); name the columns with \
+                 --traj-columns, e.g. \"time=GPSTime,x=Easting,y=Northing,z=Height\"",
+                missing.join("/"),
+                names.join(", ")
+            ),
+        ));
+    }
+    Ok(out)
+}
+
+/// Columns by position for a file without header.
+fn resolve_positional(path: &Path, ncols: usize, first_line: u64) -> Result<Resolved> {
+    let mut out: Resolved = [None; 7];
+    match ncols {
+        3 => {
+            out[TrajField::X.slot()] = Some(0);
+            out[TrajField::Y.slot()] = Some(1);
+            out[TrajField::Z.slot()] = Some(2);
+        }
+        4..=7 => {
+            for (i, slot) in out.iter_mut().enumerate().take(ncols) {
+                *slot = Some(i);
+            }
+        }
+        _ => {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "line {first_line} has {ncols} columns and the file has no header, so the \
+                     columns are unknown (without a header 3 columns are x y z and 4 to 7 are \
+                     time x y z [roll pitch heading]); name them with --traj-columns, e.g. \
+                     \"time=0,x=1,y=2,z=3\""
+                ),
+            ))
+        }
+    }
+    Ok(out)
+}
+
+/// Reads and validates a trajectory file.
+pub fn read_trajectory(path: &Path, opts: &TrajectoryOptions) -> Result<Trajectory> {
+    if opts.max_gap_s.is_nan() || opts.max_gap_s <= 0.0 {
+        return Err(Error::Usage(format!(
+            "the largest trajectory time step (max_gap_s) must be a positive number of \
+             seconds, not {}",
+            opts.max_gap_s
+        )));
+    }
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    if file.metadata().map_err(|e| Error::io(path, e))?.is_dir() {
+        return Err(Error::bad_input(
+            path,
+            "is a directory, expected a trajectory file",
+        ));
+    }
+    let mut lines = LineReader::new(BufReader::new(file), path);
+
+    // Read ahead: the first non-skipped line and a few more.
+    let mut ahead: Vec<(u64, String)> = Vec::new();
+    while ahead.len() < SNIFF_LINES + 1 {
+        let Some(l) = lines.next_line()? else { break };
+        if !is_skippable(l) {
+            let s = l.to_string();
+            ahead.push((lines.line_no(), s));
+        }
+    }
+    if ahead.is_empty() {
+        return Err(Error::bad_input(
+            path,
+            "holds no trajectory samples (the file is empty or has only blank and comment \
+             lines)",
+        ));
+    }
+
+    // Header: a first line with a non-number field and fewer numbers than
+    // the next line (so a data line with a text status column is data).
+    let numbers = |line: &str| {
+        let d = opts
+            .delimiter
+            .map(Delim::from_option)
+            .unwrap_or_else(|| detect_delimiter(&[line]));
+        let mut n = 0;
+        let mut all = 0;
+        for f in fields(line, d) {
+            all += 1;
+            if parse_number(f).is_some() {
+                n += 1;
+            }
+        }
+        (n, all)
+    };
+    let (n0, all0) = numbers(&ahead[0].1);
+    let is_header = n0 < all0 && ahead.get(1).map_or(true, |(_, l)| numbers(l).0 > n0);
+    let header_line = if is_header {
+        Some(ahead.remove(0))
+    } else {
+        None
+    };
+    let delim = match opts.delimiter {
+        Some(c) => Delim::from_option(c),
+        None if ahead.is_empty() => Delim::Whitespace,
+        None => {
+            let sample: Vec<&str> = ahead.iter().map(|(_, s)| s.as_str()).collect();
+            detect_delimiter(&sample)
+        }
+    };
+    let header: Option<(u64, Vec<String>)> = header_line.map(|(n, text)| {
+        // A header may use a different delimiter than the data (rare); when
+        // it does not split into the data's column count, sniff it alone.
+        let mut names: Vec<String> = fields(&text, delim).map(str::to_string).collect();
+        if let Some((_, first)) = ahead.first() {
+            let ncols = fields(first, delim).count();
+            if names.len() != ncols {
+                let d = detect_delimiter(&[&text]);
+                let alt: Vec<String> = fields(&text, d).map(str::to_string).collect();
+                if alt.len() == ncols {
+                    names = alt;
+                }
+            }
+        }
+        (n, names)
+    });
+    if ahead.is_empty() {
+        let n = header.as_ref().map_or(0, |h| h.0);
+        return Err(Error::bad_input(
+            path,
+            format!("has a header (line {n}) but no trajectory samples"),
+        ));
+    }
+
+    let first_line = ahead[0].0;
+    let ncols = fields(&ahead[0].1, delim).count();
+    if let Some((hl, names)) = &header {
+        if names.len() != ncols {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "the header (line {hl}) has {} columns but line {first_line} has {ncols} \
+                     ({} delimited)",
+                    names.len(),
+                    delim.describe()
+                ),
+            ));
+        }
+    }
+    let cols = match (&opts.columns, &header) {
+        (Some(map), h) => resolve_map(path, map, h.as_ref(), ncols, first_line)?,
+        (None, Some((hl, names))) => resolve_header(path, *hl, names)?,
+        (None, None) => resolve_positional(path, ncols, first_line)?,
+    };
+    let has_time = cols[TrajField::Time.slot()].is_some();
+    if !has_time && !opts.allow_no_time {
+        let how = match (&opts.columns, &header) {
+            (Some(_), _) => "the column map gives no time column".to_string(),
+            (None, Some((hl, names))) => format!(
+                "the header (line {hl}: {}) has no time column",
+                names.join(", ")
+            ),
+            (None, None) => format!("line {first_line} has 3 columns, read as x y z"),
+        };
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "{how}, so this is a path without time; a trajectory needs a time column (name \
+                 it with --traj-columns, e.g. \"time=0,x=1,y=2,z=3\"), or allow a path without \
+                 time such as a street centreline explicitly (TrajectoryOptions::allow_no_time)"
+            ),
+        ));
+    }
+    let used: Vec<(TrajField, usize)> = TrajField::ALL
+        .iter()
+        .filter_map(|f| cols[f.slot()].map(|c| (*f, c)))
+        .collect();
+    // How a column is named in messages: `y (column 2, "Northing")`.
+    let labels: Vec<String> = used
+        .iter()
+        .map(|(f, c)| match &header {
+            Some((_, names)) => format!("{} (column {c}, {:?})", f.name(), names[*c]),
+            None => format!("{} (column {c})", f.name()),
+        })
+        .collect();
+
+    let mut parser = Parser {
+        path,
+        delim,
+        ncols,
+        first_line,
+        used: &used,
+        labels: &labels,
+        has_time,
+        max_gap_s: opts.max_gap_s,
+        points: Vec::new(),
+        gaps: Vec::new(),
+        prev_line: 0,
+    };
+    for (n, text) in &ahead {
+        parser.line(*n, text)?;
+    }
+    loop {
+        let n = lines.line_no() + 1;
+        let Some(l) = lines.next_line()? else { break };
+        if !is_skippable(l) {
+            parser.line(n, l)?;
+        }
+    }
+    if parser.points.len() < 2 {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "holds only one trajectory sample (line {}); at least 2 are needed",
+                parser.prev_line
+            ),
+        ));
+    }
+    let columns = ColumnMap {
+        time: cols[TrajField::Time.slot()].map(ColumnRef::Index),
+        x: ColumnRef::Index(cols[TrajField::X.slot()].unwrap_or(0)),
+        y: ColumnRef::Index(cols[TrajField::Y.slot()].unwrap_or(1)),
+        z: ColumnRef::Index(cols[TrajField::Z.slot()].unwrap_or(2)),
+        roll: cols[TrajField::Roll.slot()].map(ColumnRef::Index),
+        pitch: cols[TrajField::Pitch.slot()].map(ColumnRef::Index),
+        heading: cols[TrajField::Heading.slot()].map(ColumnRef::Index),
+    };
+    Ok(Trajectory {
+        path: path.to_path_buf(),
+        points: parser.points,
+        has_time,
+        gaps: parser.gaps,
+        columns,
+        has_header: header.is_some(),
+        delimiter: delim.as_char(),
+    })
+}
+
+/// Parses and validates data lines one by one.
+struct Parser<'a> {
+    path: &'a Path,
+    delim: Delim,
+    ncols: usize,
+    first_line: u64,
+    used: &'a [(TrajField, usize)],
+    labels: &'a [String],
+    has_time: bool,
+    max_gap_s: f64,
+    points: Vec<TrajectoryPoint>,
+    gaps: Vec<TimeGap>,
+    /// Line of the last sample.
+    prev_line: u64,
+}
+
+impl Parser<'_> {
+    fn line(&mut self, line_no: u64, text: &str) -> Result<()> {
+        let path = self.path;
+        let mut count = 0;
+        let mut texts: [&str; 7] = [""; 7];
+        for f in fields(text, self.delim) {
+            for (k, (_, c)) in self.used.iter().enumerate() {
+                if *c == count {
+                    texts[k] = f;
+                }
+            }
+            count += 1;
+        }
+        if count != self.ncols {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "line {line_no} has {count} columns, expected {} as on line {} ({} \
+                     delimited)",
+                    self.ncols,
+                    self.first_line,
+                    self.delim.describe()
+                ),
+            ));
+        }
+        let mut vals = [None::<f64>; 7];
+        for (k, (field, _)) in self.used.iter().enumerate() {
+            let f = texts[k];
+            let label = &self.labels[k];
+            let v = parse_number(f)
+                .ok_or_else(|| Error::bad_input(path, bad_number_message(line_no, label, f)))?;
+            if !v.is_finite() {
+                return Err(Error::bad_input(
+                    path,
+                    format!(
+                        "line {line_no}: the {label} value {} is not finite",
+                        show_field(f)
+                    ),
+                ));
+            }
+            vals[field.slot()] = Some(v);
+        }
+        let get = |f: TrajField| vals[f.slot()];
+        let time = get(TrajField::Time).unwrap_or(f64::NAN);
+        if self.has_time {
+            if let Some(prev) = self.points.last() {
+                if time <= prev.time {
+                    let what = if time == prev.time {
+                        "repeats"
+                    } else {
+                        "is earlier than"
+                    };
+                    return Err(Error::bad_input(
+                        path,
+                        format!(
+                            "line {line_no}: time {time} {what} time {} on line {}; trajectory \
+                             times must strictly increase (the file may hold duplicate or \
+                             out-of-order samples; it is not sorted for you)",
+                            prev.time, self.prev_line
+                        ),
+                    ));
+                }
+                if time - prev.time > self.max_gap_s {
+                    self.gaps.push(TimeGap {
+                        start: prev.time,
+                        end: time,
+                        line: line_no,
+                    });
+                }
+            }
+        }
+        self.points.push(TrajectoryPoint {
+            time,
+            x: get(TrajField::X).unwrap_or(f64::NAN),
+            y: get(TrajField::Y).unwrap_or(f64::NAN),
+            z: get(TrajField::Z).unwrap_or(f64::NAN),
+            roll: get(TrajField::Roll),
+            pitch: get(TrajField::Pitch),
+            heading: get(TrajField::Heading),
+        });
+        self.prev_line = line_no;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn column_map_round_trip() {
+        let m = ColumnMap::parse("time=0, x=1,y=2,z=3,heading=6").unwrap();
+        assert_eq!(m.time, Some(ColumnRef::Index(0)));
+        assert_eq!(m.heading, Some(ColumnRef::Index(6)));
+        assert_eq!(m.roll, None);
+        assert_eq!(m.to_string(), "time=0,x=1,y=2,z=3,heading=6");
+        assert_eq!(ColumnMap::parse(&m.to_string()).unwrap(), m);
+        let m: ColumnMap = "gps_time=GPSTime,Easting=E,northing=N,z=H,yaw=Yaw"
+            .parse()
+            .unwrap();
+        assert_eq!(m.time, Some(ColumnRef::Name("GPSTime".into())));
+        assert_eq!(m.x, ColumnRef::Name("E".into()));
+        assert_eq!(m.heading, Some(ColumnRef::Name("Yaw".into())));
+    }
+
+    #[test]
+    fn column_map_errors() {
+        for (s, want) in [
+            ("x=1,y=2", "z is required"),
+            ("x=1,y=2,z=3,x=4", "x is given twice"),
+            ("x=1,y=2,z=3,speed=4", "unknown field \"speed\""),
+            ("x=1,y=2,z", "not of the form field=column"),
+            ("x=1,y=2,z=", "no column given for z"),
+            ("x=1,y=1,z=2", "x and y both use column 1"),
+            ("x=E,y=e,z=2", "x and y both use column"),
+            ("x=1,y=2,z=99999999999999999999999", "too large"),
+        ] {
+            let e = ColumnMap::parse(s).unwrap_err();
+            assert!(matches!(e, Error::Usage(_)));
+            let e = e.to_string();
+            assert!(e.contains(want) && e.contains(s), "{s}: {e}");
+        }
+    }
+
+    #[test]
+    fn names() {
+        assert_eq!(normalize_name(" \"Time [s]\" "), "time");
+        assert_eq!(normalize_name("Easting (m)"), "easting");
+        assert_eq!(normalize_name("(x)"), "(x)");
+        assert_eq!(TrajField::from_alias("%time"), Some(TrajField::Time));
+        assert_eq!(
+            TrajField::from_alias("Azimuth[deg]"),
+            Some(TrajField::Heading)
+        );
+        assert_eq!(TrajField::from_alias("speed"), None);
+    }
+}
