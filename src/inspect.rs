@@ -126,7 +126,10 @@ pub fn inspect_file(path: &Path, header_only: bool) -> Result<FileReport> {
     }
     if let Some(s) = &scan {
         if s.time_not_finite > 0 {
-            warnings.push(format!("{} points have a NaN or infinite GPS time", s.time_not_finite));
+            warnings.push(format!(
+                "{} points have a NaN or infinite GPS time",
+                s.time_not_finite
+            ));
         }
         if s.points_read > 0 && s.time_decreasing_steps * 20 > s.points_read {
             warnings.push(
@@ -135,8 +138,14 @@ pub fn inspect_file(path: &Path, header_only: bool) -> Result<FileReport> {
             );
         }
     }
-    if header.crs.epsg.is_none() && matches!(header.format, crate::io::CloudFormat::Las | crate::io::CloudFormat::Laz) {
-        warnings.push("no EPSG code found in the CRS VLRs: outputs cannot be placed in WGS84".into());
+    if header.crs.epsg.is_none()
+        && matches!(
+            header.format,
+            crate::io::CloudFormat::Las | crate::io::CloudFormat::Laz
+        )
+    {
+        warnings
+            .push("no EPSG code found in the CRS VLRs: outputs cannot be placed in WGS84".into());
     }
     Ok(FileReport {
         header,
@@ -200,7 +209,10 @@ fn time_range(r: &FileReport) -> Option<[f64; 2]> {
 /// Compares a trajectory with inspected clouds.
 pub fn check_trajectory(traj: &Trajectory, clouds: &[FileReport]) -> TrajectoryReport {
     let xy: Vec<[f64; 2]> = traj.points.iter().map(|p| [p.x, p.y]).collect();
-    let traj_range = traj.has_time.then(|| traj.time_range());
+    let traj_range = traj
+        .time_range()
+        .filter(|_| traj.has_time)
+        .map(|(a, b)| [a, b]);
     let traj_base = traj_range.map(|[a, b]| timebase::classify(a, b));
     let mut out = Vec::new();
     for c in clouds {
@@ -241,7 +253,9 @@ pub fn check_trajectory(traj: &Trajectory, clouds: &[FileReport]) -> TrajectoryR
                 ));
             }
         } else if traj.has_time && c.header.gps_time_type.is_none() {
-            note = Some("the cloud carries no GPS time: stretches will be cut by position only".into());
+            note = Some(
+                "the cloud carries no GPS time: stretches will be cut by position only".into(),
+            );
         }
         out.push(CoverageReport {
             path: c.header.path.clone(),
@@ -327,7 +341,10 @@ pub fn run_info(args: &InfoArgs) -> Result<()> {
                 columns: args
                     .traj_columns
                     .as_deref()
-                    .map(|s| ColumnMap::parse(s).map_err(|e| crate::Error::Usage(format!("--traj-columns: {e}"))))
+                    .map(|s| {
+                        ColumnMap::parse(s)
+                            .map_err(|e| crate::Error::Usage(format!("--traj-columns: {e}")))
+                    })
                     .transpose()?,
                 allow_no_time: args.traj_no_time,
                 ..TrajectoryOptions::default()

@@ -60,7 +60,10 @@ pub fn file_text(r: &FileReport) -> String {
     };
     let mut kind = fmt.to_string();
     if let (Some(v), Some(pf)) = (&h.version, h.point_format) {
-        kind = format!("{fmt} (LAS {v}, point format {pf}{})", if h.is_copc { ", COPC" } else { "" });
+        kind = format!(
+            "{fmt} (LAS {v}, point format {pf}{})",
+            if h.is_copc { ", COPC" } else { "" }
+        );
     }
     let _ = writeln!(s, "  format        {kind}, {}", bytes(h.file_size));
     match h.point_count {
@@ -104,8 +107,18 @@ pub fn file_text(r: &FileReport) -> String {
     let crs = match (h.crs.epsg, h.crs.source) {
         (_, CrsSource::None) => "none in the file".to_string(),
         (e, src) => {
-            let from = if src == CrsSource::Wkt { "WKT VLR" } else { "GeoTIFF keys" };
-            let name = h.crs.wkt.as_deref().and_then(wkt_name).map(|n| format!(" \"{n}\"")).unwrap_or_default();
+            let from = if src == CrsSource::Wkt {
+                "WKT VLR"
+            } else {
+                "GeoTIFF keys"
+            };
+            let name = h
+                .crs
+                .wkt
+                .as_deref()
+                .and_then(wkt_name)
+                .map(|n| format!(" \"{n}\""))
+                .unwrap_or_default();
             match e {
                 Some(e) => format!("EPSG:{e}{name} (from {from})"),
                 None => format!("no EPSG code{name} (from {from})"),
@@ -146,10 +159,20 @@ pub fn file_text(r: &FileReport) -> String {
 pub fn trajectory_text(t: &TrajectoryReport) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "trajectory {}", t.path.display());
-    let _ = writeln!(s, "  samples       {}, {:.1} m of path", thousands(t.samples as u64), t.length_m);
+    let _ = writeln!(
+        s,
+        "  samples       {}, {:.1} m of path",
+        thousands(t.samples as u64),
+        t.length_m
+    );
     match (t.time_range, t.time_base) {
         (Some([a, b]), Some(base)) => {
-            let _ = writeln!(s, "  time range    {a:.3} .. {b:.3} ({:.3} s), {}", b - a, base.describe());
+            let _ = writeln!(
+                s,
+                "  time range    {a:.3} .. {b:.3} ({:.3} s), {}",
+                b - a,
+                base.describe()
+            );
         }
         _ => {
             let _ = writeln!(s, "  time          none (a path without time)");
@@ -162,7 +185,13 @@ pub fn trajectory_text(t: &TrajectoryReport) -> String {
     } else {
         let _ = writeln!(s, "  gaps          {}", t.gaps.len());
         for g in t.gaps.iter().take(10) {
-            let _ = writeln!(s, "                {:.3} .. {:.3} ({:.3} s)", g[0], g[1], g[1] - g[0]);
+            let _ = writeln!(
+                s,
+                "                {:.3} .. {:.3} ({:.3} s)",
+                g[0],
+                g[1],
+                g[1] - g[0]
+            );
         }
     }
     for c in &t.clouds {
@@ -171,7 +200,11 @@ pub fn trajectory_text(t: &TrajectoryReport) -> String {
             let _ = writeln!(s, "    time base   {n}");
         }
         if let (Some(o), Some(f)) = (c.time_overlap_s, c.time_covered_fraction) {
-            let _ = writeln!(s, "    overlap     {o:.3} s, {:.1} % of the cloud's time span", 100.0 * f);
+            let _ = writeln!(
+                s,
+                "    overlap     {o:.3} s, {:.1} % of the cloud's time span",
+                100.0 * f
+            );
         }
         if c.bounds_distance_m.is_finite() {
             if c.bounds_distance_m == 0.0 {

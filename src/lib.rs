@@ -2,9 +2,14 @@
 //! Scanning street point clouds.
 #![warn(missing_docs)]
 
+pub mod cli;
+pub mod commands;
 pub mod error;
+pub mod inspect;
+pub mod inspect_text;
 pub mod io;
 pub mod model;
 pub mod sim;
+pub mod timebase;
 
 pub use error::{Error, Result};

@@ -92,11 +92,7 @@ fn overlaps(a: [f64; 2], b: [f64; 2]) -> bool {
 
 /// Brings the trajectory's time range into the cloud's time base where that
 /// can be done without guessing, and says what was found.
-pub fn reconcile(
-    cloud_type: Option<GpsTimeType>,
-    cloud: [f64; 2],
-    traj: [f64; 2],
-) -> Reconciled {
+pub fn reconcile(cloud_type: Option<GpsTimeType>, cloud: [f64; 2], traj: [f64; 2]) -> Reconciled {
     let cb_values = classify(cloud[0], cloud[1]);
     let tb = classify(traj[0], traj[1]);
     let mut header_note = String::new();
@@ -119,7 +115,13 @@ pub fn reconcile(
         note,
     };
     if cb == tb {
-        return same(0.0, format!("cloud and trajectory both use {}{header_note}", cb.describe()));
+        return same(
+            0.0,
+            format!(
+                "cloud and trajectory both use {}{header_note}",
+                cb.describe()
+            ),
+        );
     }
     let mut candidates: Vec<(f64, String)> = Vec::new();
     match (cb, tb) {
@@ -253,7 +255,11 @@ mod tests {
     #[test]
     fn adjusted_trajectory_is_converted_to_week_seconds() {
         let t0 = 2400.0 * WEEK_S + 500.0 - ADJUSTED_OFFSET_S;
-        let r = reconcile(Some(GpsTimeType::WeekSeconds), [500.0, 560.0], [t0, t0 + 60.0]);
+        let r = reconcile(
+            Some(GpsTimeType::WeekSeconds),
+            [500.0, 560.0],
+            [t0, t0 + 60.0],
+        );
         assert!(r.converted);
         assert!((r.trajectory_range[0] - 500.0).abs() < 1e-6);
     }
@@ -268,7 +274,11 @@ mod tests {
         );
         assert!(r.converted && r.note.contains("full GPS"), "{r:?}");
         let unix = c0 + ADJUSTED_OFFSET_S + GPS_EPOCH_UNIX_S - GPS_UTC_LEAP_S;
-        let r = reconcile(Some(GpsTimeType::AdjustedStandard), [c0, c0 + 10.0], [unix, unix + 10.0]);
+        let r = reconcile(
+            Some(GpsTimeType::AdjustedStandard),
+            [c0, c0 + 10.0],
+            [unix, unix + 10.0],
+        );
         assert!(r.converted && r.note.contains("Unix"), "{r:?}");
     }
 
@@ -276,7 +286,11 @@ mod tests {
     fn same_base_is_left_alone_and_disjoint_is_explained() {
         let r = reconcile(Some(GpsTimeType::WeekSeconds), [10.0, 20.0], [5.0, 25.0]);
         assert!(!r.converted && r.shift_s == 0.0);
-        let r = reconcile(Some(GpsTimeType::WeekSeconds), [10.0, 20.0], [-5e9, -5e9 + 1.0]);
+        let r = reconcile(
+            Some(GpsTimeType::WeekSeconds),
+            [10.0, 20.0],
+            [-5e9, -5e9 + 1.0],
+        );
         assert!(!r.converted);
         assert!(r.note.contains("time bases differ"), "{}", r.note);
     }
