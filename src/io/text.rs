@@ -183,7 +183,7 @@ impl Delim {
 pub(crate) fn detect_delimiter<S: AsRef<str>>(lines: &[S]) -> Delim {
     let count = |l: &str, c: char| {
         if l.contains(c) {
-            fields(l, Delim::Char(c)).count()
+            data_width(l, Delim::Char(c))
         } else {
             0
         }
@@ -206,52 +206,81 @@ pub(crate) fn detect_delimiter<S: AsRef<str>>(lines: &[S]) -> Delim {
         .map_or(Delim::Whitespace, |&c| Delim::Char(c))
 }
 
-/// The fields of a line. With a character delimiter, each field is trimmed
-/// and one empty trailing field (a delimiter at the end of the line) is
-/// dropped.
-pub(crate) struct Fields<'a> {
-    ws: Option<std::str::SplitAsciiWhitespace<'a>>,
-    ch: Option<std::iter::Peekable<std::str::Split<'a, char>>>,
-    first: bool,
+/// The fields of a line; with a character delimiter each field is trimmed.
+pub(crate) enum Fields<'a> {
+    /// Runs of whitespace.
+    Ws(std::str::SplitAsciiWhitespace<'a>),
+    /// One character.
+    Ch(std::str::Split<'a, char>),
 }
 
 impl<'a> Iterator for Fields<'a> {
     type Item = &'a str;
 
     fn next(&mut self) -> Option<&'a str> {
-        if let Some(ws) = &mut self.ws {
-            return ws.next();
+        match self {
+            Fields::Ws(it) => it.next(),
+            Fields::Ch(it) => it.next().map(str::trim),
         }
-        let ch = self.ch.as_mut()?;
-        let f = ch.next()?.trim();
-        if f.is_empty() && !self.first && ch.peek().is_none() {
-            return None;
-        }
-        self.first = false;
-        Some(f)
     }
 }
 
 /// Iterates over the fields of `line`.
 pub(crate) fn fields(line: &str, delim: Delim) -> Fields<'_> {
     match delim {
-        Delim::Whitespace => Fields {
-            ws: Some(line.split_ascii_whitespace()),
-            ch: None,
-            first: true,
-        },
-        Delim::Char(c) => Fields {
-            ws: None,
-            ch: Some(line.split(c).peekable()),
-            first: true,
-        },
+        Delim::Whitespace => Fields::Ws(line.split_ascii_whitespace()),
+        Delim::Char(c) => Fields::Ch(line.split(c)),
     }
 }
 
 /// Splits `line` into `out` (cleared first), as [`fields`] does.
+#[cfg(test)]
 pub(crate) fn split_fields<'a>(line: &'a str, delim: Delim, out: &mut Vec<&'a str>) {
     out.clear();
     out.extend(fields(line, delim));
+}
+
+/// The number of data fields of `line`, not counting one empty field after
+/// a delimiter at the end of the line (`1,2,3,` has 3).
+pub(crate) fn data_width(line: &str, delim: Delim) -> usize {
+    let mut n = 0;
+    let mut last_empty = false;
+    for f in fields(line, delim) {
+        n += 1;
+        last_empty = f.is_empty();
+    }
+    if n > 1 && last_empty && delim != Delim::Whitespace {
+        n - 1
+    } else {
+        n
+    }
+}
+
+/// The column count of a file from its first data line and header (if
+/// any): a delimiter at the end of the first data line is a trailing
+/// delimiter, unless the header gives that last, empty field a name.
+pub(crate) fn column_count(first: &str, header: Option<&str>, delim: Delim) -> usize {
+    let strict = fields(first, delim).count();
+    match header {
+        Some(h) if fields(h, delim).count() == strict && data_width(h, delim) == strict => strict,
+        _ => data_width(first, delim),
+    }
+}
+
+/// The names of a header line for a file of `ncols` columns: a trailing
+/// delimiter's empty name is dropped.
+pub(crate) fn header_names(header: &str, delim: Delim, ncols: usize) -> Vec<String> {
+    let mut names: Vec<String> = fields(header, delim).map(str::to_string).collect();
+    if names.len() == ncols + 1 && names.last().is_some_and(|n| n.is_empty()) {
+        names.pop();
+    }
+    names
+}
+
+/// True when a line of `count` fields (the last one empty or not) fits a
+/// file of `ncols` columns: exactly, or with a trailing delimiter.
+pub(crate) fn width_ok(count: usize, last_empty: bool, ncols: usize) -> bool {
+    count == ncols || (count == ncols + 1 && last_empty)
 }
 
 /// Parses a decimal number (`1`, `-2.5`, `3e4`, `nan`, `inf`); None when the
@@ -332,15 +361,25 @@ mod tests {
         assert_eq!(detect_delimiter(&["1 2 3", "4,5,6"]), Delim::Whitespace);
         let mut v = Vec::new();
         split_fields(" 1.5 ,2, 3,", Delim::Char(','), &mut v);
-        assert_eq!(v, ["1.5", "2", "3"]);
+        assert_eq!(v, ["1.5", "2", "3", ""]);
         split_fields("  1\t 2   3 ", Delim::Whitespace, &mut v);
         assert_eq!(v, ["1", "2", "3"]);
-        split_fields(",", Delim::Char(','), &mut v);
-        assert_eq!(v, [""]);
         split_fields("1,,3", Delim::Char(','), &mut v);
         assert_eq!(v, ["1", "", "3"]);
         split_fields("", Delim::Char(','), &mut v);
         assert_eq!(v, [""]);
+        let c = Delim::Char(',');
+        assert_eq!(data_width("1,2,3,", c), 3);
+        assert_eq!(data_width("1,2,3, ", c), 3);
+        assert_eq!(data_width(",", c), 1);
+        assert_eq!(data_width("1 2 3 ", Delim::Whitespace), 3);
+        assert_eq!(column_count("1,2,3,", None, c), 3);
+        assert_eq!(column_count("1,2,3,", Some("a,b,c"), c), 3);
+        assert_eq!(column_count("1,2,3,", Some("a,b,c,"), c), 3);
+        assert_eq!(column_count("1,2,3,", Some("a,b,c,d"), c), 4);
+        assert_eq!(header_names("a,b,c,", c, 3), ["a", "b", "c"]);
+        assert_eq!(header_names("a,b,,", c, 4), ["a", "b", "", ""]);
+        assert!(width_ok(4, true, 3) && width_ok(3, false, 3) && !width_ok(4, false, 3));
     }
 
     #[test]

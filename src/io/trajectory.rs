@@ -41,8 +41,8 @@
 
 use crate::error::{Error, Result};
 use crate::io::text::{
-    bad_number_message, detect_delimiter, fields, is_skippable, parse_number, show_field, Delim,
-    LineReader,
+    bad_number_message, column_count, detect_delimiter, fields, header_names, is_skippable,
+    parse_number, show_field, width_ok, Delim, LineReader,
 };
 use crate::model::Bounds3;
 use std::fmt;
@@ -600,32 +600,31 @@ pub fn read_trajectory(path: &Path, opts: &TrajectoryOptions) -> Result<Trajecto
             detect_delimiter(&sample)
         }
     };
-    let header: Option<(u64, Vec<String>)> = header_line.map(|(n, text)| {
-        // A header may use a different delimiter than the data (rare); when
-        // it does not split into the data's column count, sniff it alone.
-        let mut names: Vec<String> = fields(&text, delim).map(str::to_string).collect();
-        if let Some((_, first)) = ahead.first() {
-            let ncols = fields(first, delim).count();
-            if names.len() != ncols {
-                let d = detect_delimiter(&[&text]);
-                let alt: Vec<String> = fields(&text, d).map(str::to_string).collect();
-                if alt.len() == ncols {
-                    names = alt;
-                }
-            }
-        }
-        (n, names)
-    });
     if ahead.is_empty() {
-        let n = header.as_ref().map_or(0, |h| h.0);
+        let n = header_line.as_ref().map_or(0, |h| h.0);
         return Err(Error::bad_input(
             path,
             format!("has a header (line {n}) but no trajectory samples"),
         ));
     }
-
     let first_line = ahead[0].0;
-    let ncols = fields(&ahead[0].1, delim).count();
+    let ncols = column_count(
+        &ahead[0].1,
+        header_line.as_ref().map(|h| h.1.as_str()),
+        delim,
+    );
+    let header: Option<(u64, Vec<String>)> = header_line.map(|(n, text)| {
+        // A header may use another delimiter than the data (rare); when it
+        // does not split into the data's column count, sniff it alone.
+        let mut names = header_names(&text, delim, ncols);
+        if names.len() != ncols {
+            let alt = header_names(&text, detect_delimiter(&[&text]), ncols);
+            if alt.len() == ncols {
+                names = alt;
+            }
+        }
+        (n, names)
+    });
     if let Some((hl, names)) = &header {
         if names.len() != ncols {
             return Err(Error::bad_input(
@@ -748,6 +747,7 @@ impl Parser<'_> {
     fn line(&mut self, line_no: u64, text: &str) -> Result<()> {
         let path = self.path;
         let mut count = 0;
+        let mut last_empty = false;
         let mut texts: [&str; 7] = [""; 7];
         for f in fields(text, self.delim) {
             for (k, (_, c)) in self.used.iter().enumerate() {
@@ -755,9 +755,10 @@ impl Parser<'_> {
                     texts[k] = f;
                 }
             }
+            last_empty = f.is_empty();
             count += 1;
         }
-        if count != self.ncols {
+        if !width_ok(count, last_empty, self.ncols) {
             return Err(Error::bad_input(
                 path,
                 format!(

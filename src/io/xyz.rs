@@ -24,8 +24,8 @@
 
 use crate::error::{Error, Result};
 use crate::io::text::{
-    all_numeric, bad_number_message, detect_delimiter, fields, is_skippable, parse_number,
-    split_fields, Delim, LineReader,
+    all_numeric, bad_number_message, column_count, detect_delimiter, fields, header_names,
+    is_skippable, parse_number, width_ok, Delim, LineReader,
 };
 use crate::io::{CloudFormat, CloudInfo, Crs, PointSource};
 use crate::model::{ExtraColumn, PointColumns};
@@ -152,7 +152,7 @@ impl XyzSource {
             }
         };
         let first_line = ahead[0].0;
-        let ncols = fields(&ahead[0].1, delim).count();
+        let ncols = column_count(&ahead[0].1, header.as_ref().map(|h| h.1.as_str()), delim);
         if ncols < 3 {
             return Err(Error::bad_input(
                 path,
@@ -176,8 +176,7 @@ impl XyzSource {
             }
             cols.iter().map(|c| clean_name(c)).collect()
         } else if let Some((hl, htext)) = &header {
-            let mut h = Vec::new();
-            split_fields(htext, delim, &mut h);
+            let h = header_names(htext, delim, ncols);
             if h.len() != ncols {
                 return Err(Error::bad_input(
                     path,
@@ -307,15 +306,17 @@ fn parse_line(
     out: &mut PointColumns,
 ) -> Result<()> {
     let mut count = 0;
+    let mut last_empty = false;
     for f in fields(line, delim) {
         if count < layout.ncols {
             vals[count] = parse_number(f).ok_or_else(|| {
                 Error::bad_input(path, bad_number_message(line_no, &layout.names[count], f))
             })?;
         }
+        last_empty = f.is_empty();
         count += 1;
     }
-    if count != layout.ncols {
+    if !width_ok(count, last_empty, layout.ncols) {
         return Err(Error::bad_input(
             path,
             format!(
