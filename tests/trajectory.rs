@@ -147,8 +147,7 @@ fn each_delimiter_with_and_without_header() {
     check_three(&t);
     assert_eq!(t.columns.to_string(), "time=0,x=1,y=2,z=3");
     for h in ["time,x,y,z", "time,x,y,z,"] {
-        let text = table(",", 4, Some(h)).replace('\n', ",\n");
-        let text = text.replacen(",\n", "\n", usize::from(!h.ends_with(',')));
+        let text = format!("{h}\n{}", table(",", 4, None).replace('\n', ",\n"));
         let t = read(dir.path(), "trailing.csv", &text);
         check_three(&t);
         assert!(t.has_header);
