@@ -248,10 +248,10 @@ fn make_ply(format: &str, count: usize, rows: &[Vec<f64>], faces: bool) -> Vec<u
         if ascii {
             out.extend_from_slice(b"3 0 1 2\n3 2 1 0\n");
         } else {
-            for _ in 0..2 {
-                out.push(3);
-                for i in 0..3 {
-                    Ty::I32.encode(i as f64, big, &mut out);
+            for face in [[0.0, 1.0, 2.0], [2.0, 1.0, 0.0]] {
+                Ty::U8.encode(3.0, big, &mut out);
+                for i in face {
+                    Ty::I32.encode(i, big, &mut out);
                 }
             }
         }
@@ -491,7 +491,7 @@ fn ply_malformed_headers() {
         (format!("ply\nformat ascii 1.0\nelement face 1\n{xyz}end_header\n1 2 3\n"), "no \"vertex\" element (elements: face)"),
         (format!("ply\nformat ascii 1.0\nelement vertex 1\n{xyz}bogus line\nend_header\n"), "line 7: unknown PLY header keyword \"bogus\""),
         (format!("ply\nformat ascii 1.0\nelement vertex\n{xyz}end_header\n"), "line 3: expected \"element <name> <count>\""),
-        (format!("ply\nformat ascii 1.0\nelement vertex 1\nproperty float\nend_header\n"), "line 4: expected \"property <type> <name>\""),
+        ("ply\nformat ascii 1.0\nelement vertex 1\nproperty float\nend_header\n".into(), "line 4: expected \"property <type> <name>\""),
         ("ply\nelement".into(), "line 2: \"element\" comes before"),
         (format!("ply\nformat ascii 1.0\nformat ascii 1.0\nelement vertex 0\n{xyz}end_header\n"), "line 3: a second \"format\" line"),
         (format!("ply\ncomment\nelement vertex 0\n{xyz}end_header\n"), "line 3: \"element\" comes before"),

@@ -339,7 +339,7 @@ mod tests {
 
     #[test]
     fn reader_refuses_long_lines_and_binary() {
-        let data = vec![b'x'; 100];
+        let data = [b'x'; 100];
         let mut r = LineReader::new(&data[..], Path::new("t.txt")).with_max_line(10);
         let e = r.next_line().unwrap_err().to_string();
         assert!(e.contains("line 1 is longer"), "{e}");

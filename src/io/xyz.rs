@@ -55,6 +55,7 @@ pub struct XyzOptions {
 /// What each column of a data line is.
 #[derive(Debug, Clone)]
 struct Layout {
+    delim: Delim,
     ncols: usize,
     x: usize,
     y: usize,
@@ -73,7 +74,6 @@ pub struct XyzSource {
     info: CloudInfo,
     path: PathBuf,
     lines: LineReader<BufReader<File>>,
-    delim: Delim,
     layout: Layout,
     /// Data lines read ahead while detecting the layout: (line number, text).
     pending: VecDeque<(u64, String)>,
@@ -205,7 +205,14 @@ impl XyzSource {
                 })
                 .collect()
         };
-        let layout = Self::layout(path, names, ncols, first_line, opts.columns.is_some())?;
+        let layout = Self::layout(
+            path,
+            delim,
+            names,
+            ncols,
+            first_line,
+            opts.columns.is_some(),
+        )?;
 
         let extra_fields = layout.extras.iter().map(|(_, n)| n.clone()).collect();
         let info = CloudInfo {
@@ -230,7 +237,6 @@ impl XyzSource {
             info,
             path: path.to_path_buf(),
             lines,
-            delim,
             layout,
             pending: ahead.into(),
             next: 0,
@@ -241,6 +247,7 @@ impl XyzSource {
     /// Assigns the columns from their names.
     fn layout(
         path: &Path,
+        delim: Delim,
         names: Vec<String>,
         ncols: usize,
         first_line: u64,
@@ -281,6 +288,7 @@ impl XyzSource {
             .map(|i| (i, names[i].clone()))
             .collect();
         Ok(Layout {
+            delim,
             ncols,
             x,
             y,
@@ -298,13 +306,13 @@ impl XyzSource {
 fn parse_line(
     path: &Path,
     layout: &Layout,
-    delim: Delim,
     line_no: u64,
     line: &str,
     vals: &mut [f64],
     index: u64,
     out: &mut PointColumns,
 ) -> Result<()> {
+    let delim = layout.delim;
     let mut count = 0;
     let mut last_empty = false;
     for f in fields(line, delim) {
@@ -387,7 +395,6 @@ impl PointSource for XyzSource {
         let XyzSource {
             path,
             lines,
-            delim,
             layout,
             pending,
             next,
@@ -397,7 +404,7 @@ impl PointSource for XyzSource {
         let mut n = 0;
         while n < max {
             if let Some((line_no, text)) = pending.pop_front() {
-                parse_line(path, layout, *delim, line_no, &text, vals, *next, out)?;
+                parse_line(path, layout, line_no, &text, vals, *next, out)?;
             } else {
                 let line_no = lines.line_no() + 1;
                 let Some(line) = lines.next_line()? else {
@@ -406,7 +413,7 @@ impl PointSource for XyzSource {
                 if is_skippable(line) {
                     continue;
                 }
-                parse_line(path, layout, *delim, line_no, line, vals, *next, out)?;
+                parse_line(path, layout, line_no, line, vals, *next, out)?;
             }
             *next += 1;
             n += 1;
