@@ -514,15 +514,22 @@ fn ply_never_panics_on_any_truncation_or_byte_flip() {
     let dir = tempfile::tempdir().unwrap();
     for fmt in ["ascii", "binary_little_endian", "binary_big_endian"] {
         let full = make_ply(fmt, 3, &rows(), true);
-        let p = dir.path().join("t.ply");
+        // A fresh file each time: overwriting (truncating) a file makes ext4
+        // flush it, which is slow on a busy machine.
+        let mut k = 0;
+        let mut fresh = || {
+            k += 1;
+            dir.path().join(format!("{fmt}{k}.ply"))
+        };
         for len in 0..full.len() {
+            let p = fresh();
             std::fs::write(&p, &full[..len]).unwrap();
             if let Ok(mut s) = PlySource::open(&p) {
                 let _ = read_all(&mut s, 2);
             }
         }
         let mut seed = 12345u64;
-        for _ in 0..300 {
+        for _ in 0..500 {
             let mut d = full.clone();
             for _ in 0..3 {
                 seed = seed
@@ -531,6 +538,7 @@ fn ply_never_panics_on_any_truncation_or_byte_flip() {
                 let at = (seed >> 33) as usize % d.len();
                 d[at] = (seed >> 20) as u8;
             }
+            let p = fresh();
             std::fs::write(&p, &d).unwrap();
             if let Ok(mut s) = PlySource::open(&p) {
                 let _ = read_all(&mut s, 2);
