@@ -667,6 +667,27 @@ fn xyz_explicit_options() {
         },
     );
     assert!(e.contains("names 3 columns but line 2 has 4"), "{e}");
+    // Columns named "_" are skipped unread.
+    let p = write(dir.path(), "skip.csv", b"1,2,3,road,7\n4,5,6,curb,8\n");
+    let opts = XyzOptions {
+        columns: Some(["x", "y", "z", "_", "label"].map(String::from).to_vec()),
+        delimiter: None,
+    };
+    let mut s = XyzSource::open_with(&p, opts).unwrap();
+    assert_eq!(s.info().extra_fields, ["label"]);
+    let pts = read_all(&mut s, 100).unwrap();
+    assert_eq!(pts.extra("label").unwrap(), [7.0, 8.0]);
+    assert_eq!(pts.z, [3.0, 6.0]);
+    // (Without the option the first line, having text, is a header.)
+    let e = xyz_err(&p, XyzOptions::default());
+    assert!(
+        e.contains("line 2: the road value \"curb\" is not a number"),
+        "{e}"
+    );
+    // A header delimited differently from the data.
+    let p = write(dir.path(), "hdr.txt", b"x y z i\n1,2,3,4\n");
+    let s = XyzSource::open(&p).unwrap();
+    assert_eq!(s.info().extra_fields, ["i"]);
     // The Oakland names come from the extension only.
     let p = write(dir.path(), "a.xyz_label_conf", b"1 2 3 1402 2\n");
     let s = XyzSource::open(&p).unwrap();

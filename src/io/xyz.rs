@@ -43,7 +43,8 @@ const MAX_RESERVE: usize = 1 << 16;
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct XyzOptions {
     /// The name of every column, in file order. Must name `x`, `y` and `z`
-    /// once each (case-insensitive); a GPS time name fills `gps_time`; the
+    /// once each (case-insensitive); a GPS time name fills `gps_time`; a
+    /// column named `_` or `-` is skipped unread (e.g. a text column); the
     /// other names become extra columns. A header line in the file is then
     /// skipped rather than used. None: from the header, or by position.
     pub columns: Option<Vec<String>>,
@@ -57,6 +58,8 @@ pub struct XyzOptions {
 struct Layout {
     delim: Delim,
     ncols: usize,
+    /// Whether each column is read (false for columns named `_` or `-`).
+    parsed: Vec<bool>,
     x: usize,
     y: usize,
     z: usize,
@@ -131,7 +134,16 @@ impl XyzSource {
             .delimiter
             .map(Delim::from_option)
             .unwrap_or_else(|| detect_delimiter(&[&ahead[0].1]));
-        let first_fields: Vec<&str> = fields(&ahead[0].1, first_delim).collect();
+        let mut first_fields: Vec<&str> = fields(&ahead[0].1, first_delim).collect();
+        if let Some(cols) = &opts.columns {
+            // Skipped columns may hold text on any line.
+            let mut i = 0;
+            first_fields.retain(|_| {
+                i += 1;
+                cols.get(i - 1)
+                    .map_or(true, |c| !matches!(c.trim(), "_" | "-"))
+            });
+        }
         let header = if all_numeric(&first_fields) {
             None
         } else {
@@ -176,7 +188,14 @@ impl XyzSource {
             }
             cols.iter().map(|c| clean_name(c)).collect()
         } else if let Some((hl, htext)) = &header {
-            let h = header_names(htext, delim, ncols);
+            let mut h = header_names(htext, delim, ncols);
+            if h.len() != ncols && opts.delimiter.is_none() {
+                // A header may be delimited differently from the data.
+                let alt = header_names(htext, first_delim, ncols);
+                if alt.len() == ncols {
+                    h = alt;
+                }
+            }
             if h.len() != ncols {
                 return Err(Error::bad_input(
                     path,
@@ -253,7 +272,11 @@ impl XyzSource {
         first_line: u64,
         explicit: bool,
     ) -> Result<Layout> {
+        let ignored = |n: &str| n == "_" || n == "-";
         for (i, n) in names.iter().enumerate() {
+            if ignored(n) {
+                continue;
+            }
             if n.is_empty() {
                 return Err(Error::bad_input(
                     path,
@@ -283,13 +306,22 @@ impl XyzSource {
         };
         let xyz = [x, y, z];
         let time = (0..ncols).find(|&i| !xyz.contains(&i) && is_time_name(&names[i]));
-        let extras = (0..ncols)
-            .filter(|&i| !xyz.contains(&i) && Some(i) != time)
+        let extras: Vec<(usize, String)> = (0..ncols)
+            .filter(|&i| !xyz.contains(&i) && Some(i) != time && !ignored(&names[i]))
             .map(|i| (i, names[i].clone()))
             .collect();
+        let mut parsed = vec![false; ncols];
+        for i in xyz
+            .into_iter()
+            .chain(time)
+            .chain(extras.iter().map(|e| e.0))
+        {
+            parsed[i] = true;
+        }
         Ok(Layout {
             delim,
             ncols,
+            parsed,
             x,
             y,
             z,
@@ -316,7 +348,7 @@ fn parse_line(
     let mut count = 0;
     let mut last_empty = false;
     for f in fields(line, delim) {
-        if count < layout.ncols {
+        if count < layout.ncols && layout.parsed[count] {
             vals[count] = parse_number(f).ok_or_else(|| {
                 Error::bad_input(path, bad_number_message(line_no, &layout.names[count], f))
             })?;
