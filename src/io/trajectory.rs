@@ -41,8 +41,8 @@
 
 use crate::error::{Error, Result};
 use crate::io::text::{
-    bad_number_message, column_count, detect_delimiter, fields, header_names, is_skippable,
-    parse_number, show_field, width_ok, Delim, LineReader,
+    bad_number_message, column_count, data_width, detect_delimiter, fields, header_names,
+    is_skippable, parse_number, show_field, width_ok, Delim, LineReader,
 };
 use crate::model::Bounds3;
 use std::fmt;
@@ -575,14 +575,11 @@ pub fn read_trajectory(path: &Path, opts: &TrajectoryOptions) -> Result<Trajecto
             .delimiter
             .map(Delim::from_option)
             .unwrap_or_else(|| detect_delimiter(&[line]));
-        let mut n = 0;
-        let mut all = 0;
-        for f in fields(line, d) {
-            all += 1;
-            if parse_number(f).is_some() {
-                n += 1;
-            }
-        }
+        let all = data_width(line, d);
+        let n = fields(line, d)
+            .take(all)
+            .filter(|f| parse_number(f).is_some())
+            .count();
         (n, all)
     };
     let (n0, all0) = numbers(&ahead[0].1);
