@@ -248,10 +248,10 @@ fn make_ply(format: &str, count: usize, rows: &[Vec<f64>], faces: bool) -> Vec<u
         if ascii {
             out.extend_from_slice(b"3 0 1 2\n3 2 1 0\n");
         } else {
-            for _ in 0..2 {
-                out.push(3);
-                for i in 0..3 {
-                    Ty::I32.encode(i as f64, big, &mut out);
+            for face in [[0.0, 1.0, 2.0], [2.0, 1.0, 0.0]] {
+                Ty::U8.encode(3.0, big, &mut out);
+                for i in face {
+                    Ty::I32.encode(i, big, &mut out);
                 }
             }
         }
@@ -491,7 +491,7 @@ fn ply_malformed_headers() {
         (format!("ply\nformat ascii 1.0\nelement face 1\n{xyz}end_header\n1 2 3\n"), "no \"vertex\" element (elements: face)"),
         (format!("ply\nformat ascii 1.0\nelement vertex 1\n{xyz}bogus line\nend_header\n"), "line 7: unknown PLY header keyword \"bogus\""),
         (format!("ply\nformat ascii 1.0\nelement vertex\n{xyz}end_header\n"), "line 3: expected \"element <name> <count>\""),
-        (format!("ply\nformat ascii 1.0\nelement vertex 1\nproperty float\nend_header\n"), "line 4: expected \"property <type> <name>\""),
+        ("ply\nformat ascii 1.0\nelement vertex 1\nproperty float\nend_header\n".into(), "line 4: expected \"property <type> <name>\""),
         ("ply\nelement".into(), "line 2: \"element\" comes before"),
         (format!("ply\nformat ascii 1.0\nformat ascii 1.0\nelement vertex 0\n{xyz}end_header\n"), "line 3: a second \"format\" line"),
         (format!("ply\ncomment\nelement vertex 0\n{xyz}end_header\n"), "line 3: \"element\" comes before"),
@@ -514,15 +514,22 @@ fn ply_never_panics_on_any_truncation_or_byte_flip() {
     let dir = tempfile::tempdir().unwrap();
     for fmt in ["ascii", "binary_little_endian", "binary_big_endian"] {
         let full = make_ply(fmt, 3, &rows(), true);
-        let p = dir.path().join("t.ply");
+        // A fresh file each time: overwriting (truncating) a file makes ext4
+        // flush it, which is slow on a busy machine.
+        let mut k = 0;
+        let mut fresh = || {
+            k += 1;
+            dir.path().join(format!("{fmt}{k}.ply"))
+        };
         for len in 0..full.len() {
+            let p = fresh();
             std::fs::write(&p, &full[..len]).unwrap();
             if let Ok(mut s) = PlySource::open(&p) {
                 let _ = read_all(&mut s, 2);
             }
         }
         let mut seed = 12345u64;
-        for _ in 0..300 {
+        for _ in 0..500 {
             let mut d = full.clone();
             for _ in 0..3 {
                 seed = seed
@@ -531,6 +538,7 @@ fn ply_never_panics_on_any_truncation_or_byte_flip() {
                 let at = (seed >> 33) as usize % d.len();
                 d[at] = (seed >> 20) as u8;
             }
+            let p = fresh();
             std::fs::write(&p, &d).unwrap();
             if let Ok(mut s) = PlySource::open(&p) {
                 let _ = read_all(&mut s, 2);
@@ -659,6 +667,27 @@ fn xyz_explicit_options() {
         },
     );
     assert!(e.contains("names 3 columns but line 2 has 4"), "{e}");
+    // Columns named "_" are skipped unread.
+    let p = write(dir.path(), "skip.csv", b"1,2,3,road,7\n4,5,6,curb,8\n");
+    let opts = XyzOptions {
+        columns: Some(["x", "y", "z", "_", "label"].map(String::from).to_vec()),
+        delimiter: None,
+    };
+    let mut s = XyzSource::open_with(&p, opts).unwrap();
+    assert_eq!(s.info().extra_fields, ["label"]);
+    let pts = read_all(&mut s, 100).unwrap();
+    assert_eq!(pts.extra("label").unwrap(), [7.0, 8.0]);
+    assert_eq!(pts.z, [3.0, 6.0]);
+    // (Without the option the first line, having text, is a header.)
+    let e = xyz_err(&p, XyzOptions::default());
+    assert!(
+        e.contains("line 2: the road value \"curb\" is not a number"),
+        "{e}"
+    );
+    // A header delimited differently from the data.
+    let p = write(dir.path(), "hdr.txt", b"x y z i\n1,2,3,4\n");
+    let s = XyzSource::open(&p).unwrap();
+    assert_eq!(s.info().extra_fields, ["i"]);
     // The Oakland names come from the extension only.
     let p = write(dir.path(), "a.xyz_label_conf", b"1 2 3 1402 2\n");
     let s = XyzSource::open(&p).unwrap();

@@ -24,8 +24,8 @@
 
 use crate::error::{Error, Result};
 use crate::io::text::{
-    all_numeric, bad_number_message, detect_delimiter, fields, is_skippable, parse_number,
-    split_fields, Delim, LineReader,
+    all_numeric, bad_number_message, column_count, detect_delimiter, fields, header_names,
+    is_skippable, parse_number, width_ok, Delim, LineReader,
 };
 use crate::io::{CloudFormat, CloudInfo, Crs, PointSource};
 use crate::model::{ExtraColumn, PointColumns};
@@ -43,7 +43,8 @@ const MAX_RESERVE: usize = 1 << 16;
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct XyzOptions {
     /// The name of every column, in file order. Must name `x`, `y` and `z`
-    /// once each (case-insensitive); a GPS time name fills `gps_time`; the
+    /// once each (case-insensitive); a GPS time name fills `gps_time`; a
+    /// column named `_` or `-` is skipped unread (e.g. a text column); the
     /// other names become extra columns. A header line in the file is then
     /// skipped rather than used. None: from the header, or by position.
     pub columns: Option<Vec<String>>,
@@ -55,7 +56,10 @@ pub struct XyzOptions {
 /// What each column of a data line is.
 #[derive(Debug, Clone)]
 struct Layout {
+    delim: Delim,
     ncols: usize,
+    /// Whether each column is read (false for columns named `_` or `-`).
+    parsed: Vec<bool>,
     x: usize,
     y: usize,
     z: usize,
@@ -73,7 +77,6 @@ pub struct XyzSource {
     info: CloudInfo,
     path: PathBuf,
     lines: LineReader<BufReader<File>>,
-    delim: Delim,
     layout: Layout,
     /// Data lines read ahead while detecting the layout: (line number, text).
     pending: VecDeque<(u64, String)>,
@@ -131,7 +134,16 @@ impl XyzSource {
             .delimiter
             .map(Delim::from_option)
             .unwrap_or_else(|| detect_delimiter(&[&ahead[0].1]));
-        let first_fields: Vec<&str> = fields(&ahead[0].1, first_delim).collect();
+        let mut first_fields: Vec<&str> = fields(&ahead[0].1, first_delim).collect();
+        if let Some(cols) = &opts.columns {
+            // Skipped columns may hold text on any line.
+            let mut i = 0;
+            first_fields.retain(|_| {
+                i += 1;
+                cols.get(i - 1)
+                    .map_or(true, |c| !matches!(c.trim(), "_" | "-"))
+            });
+        }
         let header = if all_numeric(&first_fields) {
             None
         } else {
@@ -152,7 +164,7 @@ impl XyzSource {
             }
         };
         let first_line = ahead[0].0;
-        let ncols = fields(&ahead[0].1, delim).count();
+        let ncols = column_count(&ahead[0].1, header.as_ref().map(|h| h.1.as_str()), delim);
         if ncols < 3 {
             return Err(Error::bad_input(
                 path,
@@ -176,8 +188,14 @@ impl XyzSource {
             }
             cols.iter().map(|c| clean_name(c)).collect()
         } else if let Some((hl, htext)) = &header {
-            let mut h = Vec::new();
-            split_fields(htext, delim, &mut h);
+            let mut h = header_names(htext, delim, ncols);
+            if h.len() != ncols && opts.delimiter.is_none() {
+                // A header may be delimited differently from the data.
+                let alt = header_names(htext, first_delim, ncols);
+                if alt.len() == ncols {
+                    h = alt;
+                }
+            }
             if h.len() != ncols {
                 return Err(Error::bad_input(
                     path,
@@ -206,7 +224,14 @@ impl XyzSource {
                 })
                 .collect()
         };
-        let layout = Self::layout(path, names, ncols, first_line, opts.columns.is_some())?;
+        let layout = Self::layout(
+            path,
+            delim,
+            names,
+            ncols,
+            first_line,
+            opts.columns.is_some(),
+        )?;
 
         let extra_fields = layout.extras.iter().map(|(_, n)| n.clone()).collect();
         let info = CloudInfo {
@@ -231,7 +256,6 @@ impl XyzSource {
             info,
             path: path.to_path_buf(),
             lines,
-            delim,
             layout,
             pending: ahead.into(),
             next: 0,
@@ -242,12 +266,17 @@ impl XyzSource {
     /// Assigns the columns from their names.
     fn layout(
         path: &Path,
+        delim: Delim,
         names: Vec<String>,
         ncols: usize,
         first_line: u64,
         explicit: bool,
     ) -> Result<Layout> {
+        let ignored = |n: &str| n == "_" || n == "-";
         for (i, n) in names.iter().enumerate() {
+            if ignored(n) {
+                continue;
+            }
             if n.is_empty() {
                 return Err(Error::bad_input(
                     path,
@@ -277,12 +306,22 @@ impl XyzSource {
         };
         let xyz = [x, y, z];
         let time = (0..ncols).find(|&i| !xyz.contains(&i) && is_time_name(&names[i]));
-        let extras = (0..ncols)
-            .filter(|&i| !xyz.contains(&i) && Some(i) != time)
+        let extras: Vec<(usize, String)> = (0..ncols)
+            .filter(|&i| !xyz.contains(&i) && Some(i) != time && !ignored(&names[i]))
             .map(|i| (i, names[i].clone()))
             .collect();
+        let mut parsed = vec![false; ncols];
+        for i in xyz
+            .into_iter()
+            .chain(time)
+            .chain(extras.iter().map(|e| e.0))
+        {
+            parsed[i] = true;
+        }
         Ok(Layout {
+            delim,
             ncols,
+            parsed,
             x,
             y,
             z,
@@ -299,23 +338,25 @@ impl XyzSource {
 fn parse_line(
     path: &Path,
     layout: &Layout,
-    delim: Delim,
     line_no: u64,
     line: &str,
     vals: &mut [f64],
     index: u64,
     out: &mut PointColumns,
 ) -> Result<()> {
+    let delim = layout.delim;
     let mut count = 0;
+    let mut last_empty = false;
     for f in fields(line, delim) {
-        if count < layout.ncols {
+        if count < layout.ncols && layout.parsed[count] {
             vals[count] = parse_number(f).ok_or_else(|| {
                 Error::bad_input(path, bad_number_message(line_no, &layout.names[count], f))
             })?;
         }
+        last_empty = f.is_empty();
         count += 1;
     }
-    if count != layout.ncols {
+    if !width_ok(count, last_empty, layout.ncols) {
         return Err(Error::bad_input(
             path,
             format!(
@@ -386,7 +427,6 @@ impl PointSource for XyzSource {
         let XyzSource {
             path,
             lines,
-            delim,
             layout,
             pending,
             next,
@@ -396,7 +436,7 @@ impl PointSource for XyzSource {
         let mut n = 0;
         while n < max {
             if let Some((line_no, text)) = pending.pop_front() {
-                parse_line(path, layout, *delim, line_no, &text, vals, *next, out)?;
+                parse_line(path, layout, line_no, &text, vals, *next, out)?;
             } else {
                 let line_no = lines.line_no() + 1;
                 let Some(line) = lines.next_line()? else {
@@ -405,7 +445,7 @@ impl PointSource for XyzSource {
                 if is_skippable(line) {
                     continue;
                 }
-                parse_line(path, layout, *delim, line_no, line, vals, *next, out)?;
+                parse_line(path, layout, line_no, line, vals, *next, out)?;
             }
             *next += 1;
             n += 1;
