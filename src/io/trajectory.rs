@@ -655,7 +655,7 @@ pub fn read_trajectory(path: &Path, opts: &TrajectoryOptions) -> Result<Trajecto
             format!(
                 "{how}, so this is a path without time; a trajectory needs a time column (name \
                  it with --traj-columns, e.g. \"time=0,x=1,y=2,z=3\"), or allow a path without \
-                 time such as a street centreline explicitly (TrajectoryOptions::allow_no_time)"
+                 time such as a street centreline explicitly (--traj-no-time)"
             ),
         ));
     }
