@@ -6,5 +6,6 @@ pub mod error;
 pub mod io;
 pub mod model;
 pub mod sim;
+pub mod trajectory;
 
 pub use error::{Error, Result};

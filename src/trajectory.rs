@@ -1,0 +1,846 @@
+//! Trajectory segmentation: the scanner path cut into stretches (paper
+//! section 3.1, SPEC "The pipeline" step 1).
+//!
+//! [`segment`] resamples the path at regular horizontal arc-length intervals
+//! `l` into vectors V_i and gives each one a [`StretchFrame`] (`v` along the
+//! street with its slope, `w` horizontal to the left, `u = v × w` up) and the
+//! two vertical [`CuttingPlane`]s that bound its stretch S_i. A
+//! [`StretchIndex`] built from the result tells, for any world point, which
+//! stretch owns it and where it lies in that stretch's frame.
+//!
+//! This is a pure stage: plain data in, plain data out, no files, no threads.
+//!
+//! # Decisions
+//! - **Smoothing.** Raw samples are grouped into consecutive runs whose
+//!   horizontal extent stays below `smoothing_m` (0.5 m by default) and each
+//!   run is replaced by its mean. A vehicle standing still collapses into one
+//!   vertex (no zero-length vectors, no NaN directions), GNSS jitter is
+//!   averaged over the run, and 100–200 Hz paths shrink by two orders of
+//!   magnitude before anything else is done. The first and last raw samples
+//!   are kept as end vertices when they lie more than `smoothing_m / 4` from
+//!   the first/last run mean, so the stretches cover the whole path.
+//! - **Directions from chords.** `v` is the 3-D chord of the resampled vector
+//!   (start node to end node), never a local tangent: on 5 m chords a few cm
+//!   of noise tilt the frame by a fraction of a degree.
+//! - **Remainder.** After the full vectors, a remainder of at least
+//!   `min_remainder_m` becomes a last, shorter vector; a smaller one is
+//!   merged into the last full vector (which then spans up to
+//!   `l + min_remainder_m`). A path shorter than `l` is one vector.
+//! - **Joint planes.** The plane between V_{i-1} and V_i goes through their
+//!   common node with the horizontal normal `normalize(h_{i-1} + h_i)` (the
+//!   bisector of the two plan directions). Both stretches evaluate the same
+//!   stored plane with the same arithmetic, so there are no gaps and no
+//!   overlaps: S_{i-1} takes the points strictly behind it, S_i the points on
+//!   or ahead of it. The first and last planes are perpendicular to their
+//!   vector. A joint that turns back by more than 170° is an error
+//!   ([`SegmentError::Reverses`]): no plane can separate the two vectors.
+//! - **Time.** `t_enter`/`t_exit` come from the raw samples: the earliest and
+//!   latest time the scanner was between the stretch's planes, with plane
+//!   crossings interpolated between consecutive samples.
+
+use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
+
+mod index;
+
+pub use index::{Location, Outside, OverlapTargets, StretchIndex};
+
+/// One sample of the scanner path, in world coordinates (metres, the
+/// cloud's projected CRS).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathSample {
+    /// Acquisition time in the cloud's time base; `None` for a path without
+    /// time (e.g. a street centreline from a GIS). Either every sample of a
+    /// path has a time or none has.
+    pub time: Option<f64>,
+    /// World x (easting), metres.
+    pub x: f64,
+    /// World y (northing), metres.
+    pub y: f64,
+    /// World z (height), metres.
+    pub z: f64,
+}
+
+impl PathSample {
+    /// A sample with a time.
+    pub fn timed(time: f64, x: f64, y: f64, z: f64) -> Self {
+        PathSample {
+            time: Some(time),
+            x,
+            y,
+            z,
+        }
+    }
+
+    /// A sample without time.
+    pub fn untimed(x: f64, y: f64, z: f64) -> Self {
+        PathSample { time: None, x, y, z }
+    }
+}
+
+/// Parameters of the segmentation: the `[segmentation]` section of
+/// `config/default.toml`.
+///
+/// Defaults come from that file (compiled in), never from numbers in code.
+/// A section may give only some keys; missing keys take the file's values,
+/// unknown keys are an error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentParams {
+    /// `l`: horizontal arc length of each vector V_i, metres.
+    #[serde(default = "default_vector_length_m")]
+    pub vector_length_m: f64,
+    /// Horizontal extent of the runs of raw samples averaged into one vertex
+    /// before resampling (removes stops and jitter), metres; in
+    /// `(0, vector_length_m / 2]`.
+    #[serde(default = "default_smoothing_m")]
+    pub smoothing_m: f64,
+    /// A final remainder shorter than this is merged into the last full
+    /// vector instead of becoming its own, metres; `0` keeps every remainder.
+    #[serde(default = "default_min_remainder_m")]
+    pub min_remainder_m: f64,
+    /// Points farther than this from the path, in plan, belong to no stretch,
+    /// metres.
+    #[serde(default = "default_max_distance_m")]
+    pub max_distance_m: f64,
+    /// Points this close to a cutting plane are also copied into the overlap
+    /// buffer of the stretch beyond it, metres.
+    #[serde(default = "default_overlap_m")]
+    pub overlap_m: f64,
+}
+
+/// The compiled-in default configuration.
+const DEFAULT_CONFIG: &str = include_str!("../config/default.toml");
+
+fn default_config() -> &'static toml::Table {
+    static TABLE: OnceLock<toml::Table> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        DEFAULT_CONFIG
+            .parse::<toml::Table>()
+            .unwrap_or_else(|e| panic!("config/default.toml is not valid TOML: {e}"))
+    })
+}
+
+/// The number `key` of the `[segmentation]` section of the default config.
+/// Missing keys are a build defect (a test reads every one), hence a panic.
+fn default_number(key: &str) -> f64 {
+    let value = default_config()
+        .get("segmentation")
+        .and_then(|s| s.get(key));
+    match value {
+        Some(toml::Value::Float(f)) => *f,
+        Some(toml::Value::Integer(i)) => *i as f64,
+        _ => panic!("config/default.toml: [segmentation] lacks the number `{key}`"),
+    }
+}
+
+fn default_vector_length_m() -> f64 {
+    default_number("vector_length_m")
+}
+fn default_smoothing_m() -> f64 {
+    default_number("smoothing_m")
+}
+fn default_min_remainder_m() -> f64 {
+    default_number("min_remainder_m")
+}
+fn default_max_distance_m() -> f64 {
+    default_number("max_distance_m")
+}
+fn default_overlap_m() -> f64 {
+    default_number("overlap_m")
+}
+
+impl Default for SegmentParams {
+    /// The `[segmentation]` section of `config/default.toml`.
+    fn default() -> Self {
+        SegmentParams {
+            vector_length_m: default_vector_length_m(),
+            smoothing_m: default_smoothing_m(),
+            min_remainder_m: default_min_remainder_m(),
+            max_distance_m: default_max_distance_m(),
+            overlap_m: default_overlap_m(),
+        }
+    }
+}
+
+impl SegmentParams {
+    /// Checks that every parameter is usable.
+    pub fn validate(&self) -> Result<(), SegmentError> {
+        let bad = |what: String| Err(SegmentError::BadParams(what));
+        let l = self.vector_length_m;
+        if !(l.is_finite() && l > 0.0) {
+            return bad(format!("vector_length_m must be positive, got {l}"));
+        }
+        let d = self.smoothing_m;
+        if !(d.is_finite() && d > 0.0 && d <= l / 2.0) {
+            return bad(format!(
+                "smoothing_m must be positive and at most vector_length_m / 2 ({}), got {d}",
+                l / 2.0
+            ));
+        }
+        let r = self.min_remainder_m;
+        if !(r.is_finite() && r >= 0.0) {
+            return bad(format!("min_remainder_m must be zero or positive, got {r}"));
+        }
+        let m = self.max_distance_m;
+        if !(m.is_finite() && m > 0.0) {
+            return bad(format!("max_distance_m must be positive, got {m}"));
+        }
+        let o = self.overlap_m;
+        if !(o.is_finite() && o >= 0.0) {
+            return bad(format!("overlap_m must be zero or positive, got {o}"));
+        }
+        Ok(())
+    }
+}
+
+/// Why a path or a parameter set cannot be segmented. The I/O layer adds
+/// the file name when it turns this into a crate error.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SegmentError {
+    /// A parameter is out of range; the text says which and why.
+    #[error("segmentation parameters: {0}")]
+    BadParams(String),
+    /// Fewer than two path samples.
+    #[error("the trajectory has {0} sample(s); at least 2 are needed")]
+    TooFewSamples(usize),
+    /// A coordinate or a time is NaN or infinite.
+    #[error("trajectory sample {index} has a non-finite coordinate or time")]
+    NonFinite {
+        /// 0-based index of the sample.
+        index: usize,
+    },
+    /// Some samples have a time and others do not.
+    #[error("trajectory sample {index} has a time but sample 0 has none, or the reverse")]
+    MixedTime {
+        /// 0-based index of the first sample that differs from sample 0.
+        index: usize,
+    },
+    /// Times decrease: the samples are not in acquisition order.
+    #[error("trajectory time goes backwards at sample {index} ({previous} then {time}); samples must be in acquisition order")]
+    TimeBackwards {
+        /// 0-based index of the sample whose time is smaller.
+        index: usize,
+        /// Time of the sample before it.
+        previous: f64,
+        /// Its time.
+        time: f64,
+    },
+    /// All samples lie (horizontally) at one place: the smoothed path, whose
+    /// length is given, is shorter than a millimetre.
+    #[error("the trajectory has no horizontal extent (smoothed length {0} m)")]
+    NoExtent(f64),
+    /// The path turns back on itself (a reversing manoeuvre).
+    #[error("the trajectory turns back on itself by {turn_deg:.0}° at station {station_m:.1} m; split it there")]
+    Reverses {
+        /// Arc length along the path of the joint, metres.
+        station_m: f64,
+        /// Turn between the two vectors, degrees.
+        turn_deg: f64,
+    },
+}
+
+/// Side of the street relative to the direction of travel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Side {
+    /// Left of the direction of travel (`w` coordinate ≥ 0).
+    Left,
+    /// Right of the direction of travel (`w` coordinate < 0).
+    Right,
+}
+
+impl Side {
+    /// The side of a point whose `w` (across) coordinate is `across`; a
+    /// point exactly on the path counts as left.
+    pub fn of(across: f64) -> Side {
+        if across >= 0.0 {
+            Side::Left
+        } else {
+            Side::Right
+        }
+    }
+}
+
+/// The frame and extent of one stretch S_i (vector V_i).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StretchFrame {
+    /// Index `i` of the stretch, 0-based in travel order.
+    pub index: usize,
+    /// Start node of V_i (world, metres): origin of the local frame.
+    pub origin: [f64; 3],
+    /// End node of V_i (world, metres).
+    pub end: [f64; 3],
+    /// Unit vector along the street, with its slope: the 3-D chord
+    /// `end - origin`, normalised.
+    pub v: [f64; 3],
+    /// Horizontal unit vector perpendicular to `v`, to the left of travel.
+    pub w: [f64; 3],
+    /// `v × w`: unit, perpendicular to both, upwards (tilted with the slope).
+    pub u: [f64; 3],
+    /// Horizontal arc length along the (smoothed) path at `origin`, metres.
+    pub station_start: f64,
+    /// Horizontal arc length along the path at `end`, metres.
+    pub station_end: f64,
+    /// Earliest time the scanner was in the stretch; `None` without time.
+    pub t_enter: Option<f64>,
+    /// Latest time the scanner was in the stretch; `None` without time.
+    pub t_exit: Option<f64>,
+}
+
+impl StretchFrame {
+    /// Horizontal arc length of the stretch's vector, metres.
+    pub fn length_m(&self) -> f64 {
+        self.station_end - self.station_start
+    }
+
+    /// Local coordinates `[along v, across w, up u]` of world point `p`,
+    /// relative to `origin`, metres.
+    pub fn to_local(&self, p: [f64; 3]) -> [f64; 3] {
+        let d = sub(p, self.origin);
+        [dot(d, self.v), dot(d, self.w), dot(d, self.u)]
+    }
+
+    /// World point of local coordinates `[along, across, up]`.
+    pub fn to_world(&self, l: [f64; 3]) -> [f64; 3] {
+        let mut p = self.origin;
+        for (k, pk) in p.iter_mut().enumerate() {
+            *pk += l[0] * self.v[k] + l[1] * self.w[k] + l[2] * self.u[k];
+        }
+        p
+    }
+}
+
+/// A vertical plane perpendicular to the path, bounding stretches.
+///
+/// Plane `j` separates stretch `j - 1` (behind it) from stretch `j` (on or
+/// ahead of it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CuttingPlane {
+    /// The node the plane goes through (world, metres).
+    pub point: [f64; 3],
+    /// Horizontal unit normal `[nx, ny]`, pointing in the direction of
+    /// travel.
+    pub normal: [f64; 2],
+    /// Horizontal arc length along the path at `point`, metres.
+    pub station: f64,
+}
+
+impl CuttingPlane {
+    /// Signed horizontal distance of `(x, y)` from the plane: positive ahead
+    /// of it (in the direction of travel), negative behind.
+    #[inline]
+    pub fn signed_distance(&self, x: f64, y: f64) -> f64 {
+        (x - self.point[0]) * self.normal[0] + (y - self.point[1]) * self.normal[1]
+    }
+}
+
+/// The path cut into stretches: frames, cutting planes and the parameters
+/// used.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Segmentation {
+    stretches: Vec<StretchFrame>,
+    planes: Vec<CuttingPlane>,
+    length_m: f64,
+    has_time: bool,
+    params: SegmentParams,
+}
+
+impl Segmentation {
+    /// The stretches, in travel order (at least one).
+    pub fn stretches(&self) -> &[StretchFrame] {
+        &self.stretches
+    }
+
+    /// The cutting planes, one more than the stretches: plane `i` starts
+    /// stretch `i`, plane `i + 1` ends it.
+    pub fn planes(&self) -> &[CuttingPlane] {
+        &self.planes
+    }
+
+    /// Horizontal arc length of the (smoothed) path, metres.
+    pub fn length_m(&self) -> f64 {
+        self.length_m
+    }
+
+    /// True when the path had times (so every frame has `t_enter`/`t_exit`).
+    pub fn has_time(&self) -> bool {
+        self.has_time
+    }
+
+    /// The parameters the segmentation was made with.
+    pub fn params(&self) -> &SegmentParams {
+        &self.params
+    }
+}
+
+/// Largest turn between consecutive vectors that still gets a joint plane:
+/// beyond it the bisector normal is too short to separate the two vectors.
+const MAX_TURN_DEG: f64 = 170.0;
+
+/// Cuts `path` (samples in acquisition order) into stretches.
+///
+/// See the module docs for how stops, jitter, the remainder and joints are
+/// handled.
+pub fn segment(path: &[PathSample], params: &SegmentParams) -> Result<Segmentation, SegmentError> {
+    params.validate()?;
+    let has_time = check_path(path)?;
+    let verts = smooth(path, params.smoothing_m);
+    let mut stations = Vec::with_capacity(verts.len());
+    let mut s = 0.0;
+    for (k, p) in verts.iter().enumerate() {
+        if k > 0 {
+            s += hdist(*p, verts[k - 1]);
+        }
+        stations.push(s);
+    }
+    let length_m = s;
+    // Below a millimetre there is no direction to speak of.
+    if !(length_m > 1e-3) {
+        return Err(SegmentError::NoExtent(length_m));
+    }
+
+    let node_st = node_stations(length_m, params.vector_length_m, params.min_remainder_m);
+    let nodes = interpolate(&verts, &stations, &node_st);
+
+    let n = node_st.len() - 1;
+    let mut stretches = Vec::with_capacity(n);
+    let mut plan_dirs = Vec::with_capacity(n);
+    for i in 0..n {
+        let (o, e) = (nodes[i], nodes[i + 1]);
+        let d = sub(e, o);
+        let hl = d[0].hypot(d[1]);
+        if !(hl > 1e-6 * params.vector_length_m) {
+            return Err(SegmentError::Reverses {
+                station_m: node_st[i],
+                turn_deg: 180.0,
+            });
+        }
+        let v = scale(d, 1.0 / norm(d));
+        let h = [d[0] / hl, d[1] / hl];
+        let w = [-h[1], h[0], 0.0];
+        let u = cross(v, w);
+        plan_dirs.push(h);
+        stretches.push(StretchFrame {
+            index: i,
+            origin: o,
+            end: e,
+            v,
+            w,
+            u,
+            station_start: node_st[i],
+            station_end: node_st[i + 1],
+            t_enter: None,
+            t_exit: None,
+        });
+    }
+
+    let cos_max_turn = MAX_TURN_DEG.to_radians().cos();
+    let mut planes = Vec::with_capacity(n + 1);
+    for j in 0..=n {
+        let normal = if j == 0 {
+            plan_dirs[0]
+        } else if j == n {
+            plan_dirs[n - 1]
+        } else {
+            let (a, b) = (plan_dirs[j - 1], plan_dirs[j]);
+            let c = a[0] * b[0] + a[1] * b[1];
+            if c < cos_max_turn {
+                return Err(SegmentError::Reverses {
+                    station_m: node_st[j],
+                    turn_deg: c.clamp(-1.0, 1.0).acos().to_degrees(),
+                });
+            }
+            let m = [a[0] + b[0], a[1] + b[1]];
+            let ml = m[0].hypot(m[1]);
+            [m[0] / ml, m[1] / ml]
+        };
+        planes.push(CuttingPlane {
+            point: nodes[j],
+            normal,
+            station: node_st[j],
+        });
+    }
+
+    if has_time {
+        assign_times(path, &planes, &mut stretches);
+    }
+
+    Ok(Segmentation {
+        stretches,
+        planes,
+        length_m,
+        has_time,
+        params: params.clone(),
+    })
+}
+
+/// Validates the raw path; returns whether it has times.
+fn check_path(path: &[PathSample]) -> Result<bool, SegmentError> {
+    if path.len() < 2 {
+        return Err(SegmentError::TooFewSamples(path.len()));
+    }
+    let has_time = path[0].time.is_some();
+    let mut previous: Option<f64> = None;
+    for (index, p) in path.iter().enumerate() {
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            return Err(SegmentError::NonFinite { index });
+        }
+        if p.time.is_some() != has_time {
+            return Err(SegmentError::MixedTime { index });
+        }
+        if let Some(time) = p.time {
+            if !time.is_finite() {
+                return Err(SegmentError::NonFinite { index });
+            }
+            if let Some(previous) = previous {
+                if time < previous {
+                    return Err(SegmentError::TimeBackwards {
+                        index,
+                        previous,
+                        time,
+                    });
+                }
+            }
+            previous = Some(time);
+        }
+    }
+    Ok(has_time)
+}
+
+/// Replaces each run of consecutive samples that stays within `d` (in plan)
+/// of the run's first sample by the run's mean, and keeps the first and last
+/// samples as end vertices when they stand out of their run.
+fn smooth(path: &[PathSample], d: f64) -> Vec<[f64; 3]> {
+    let xyz = |p: &PathSample| [p.x, p.y, p.z];
+    let mut means = Vec::with_capacity(path.len() / 4 + 1);
+    let mut run_start = 0usize;
+    let mut anchor = xyz(&path[0]);
+    for (k, p) in path.iter().enumerate() {
+        let q = xyz(p);
+        if k > run_start && hdist(q, anchor) >= d {
+            means.push(run_mean(&path[run_start..k]));
+            run_start = k;
+            anchor = q;
+        }
+    }
+    means.push(run_mean(&path[run_start..]));
+
+    let mut verts: Vec<[f64; 3]> = Vec::with_capacity(means.len() + 2);
+    let mut push = |p: [f64; 3]| {
+        // Coincident vertices would only make zero-length polyline segments.
+        if verts.last().map_or(true, |q| hdist(*q, p) > 0.0) {
+            verts.push(p);
+        }
+    };
+    let first = xyz(&path[0]);
+    let last = xyz(&path[path.len() - 1]);
+    if hdist(first, means[0]) > d / 4.0 {
+        push(first);
+    }
+    for m in &means {
+        push(*m);
+    }
+    if hdist(last, means[means.len() - 1]) > d / 4.0 {
+        push(last);
+    }
+    verts
+}
+
+/// Mean position of a non-empty run of samples, summed relative to its first
+/// sample so large world coordinates keep their centimetres.
+fn run_mean(run: &[PathSample]) -> [f64; 3] {
+    let a = [run[0].x, run[0].y, run[0].z];
+    let mut s = [0.0; 3];
+    for p in run {
+        s[0] += p.x - a[0];
+        s[1] += p.y - a[1];
+        s[2] += p.z - a[2];
+    }
+    let k = 1.0 / run.len() as f64;
+    [a[0] + s[0] * k, a[1] + s[1] * k, a[2] + s[2] * k]
+}
+
+/// Stations of the nodes: `0, l, 2l, ...` and `length` last, with the
+/// remainder rule of the module docs.
+fn node_stations(length: f64, l: f64, min_remainder: f64) -> Vec<f64> {
+    // Tolerance so that a 100 m path gives 20 vectors of 5 m, not 20 and a
+    // 1e-13 m one.
+    let tol = 1e-9 * length.max(1.0);
+    let full = ((length + tol) / l).floor() as usize;
+    let remainder = length - full as f64 * l;
+    let n = if full == 0 {
+        1
+    } else if remainder <= tol || remainder < min_remainder {
+        full
+    } else {
+        full + 1
+    };
+    let mut st: Vec<f64> = (0..n).map(|k| k as f64 * l).collect();
+    st.push(length);
+    st
+}
+
+/// Points of the polyline `verts` (with cumulative horizontal `stations`)
+/// at the increasing stations `at`; z is linear in horizontal arc length.
+fn interpolate(verts: &[[f64; 3]], stations: &[f64], at: &[f64]) -> Vec<[f64; 3]> {
+    let last = verts.len() - 1;
+    let mut seg = 0usize;
+    at.iter()
+        .map(|&s| {
+            if s >= stations[last] {
+                return verts[last];
+            }
+            while seg + 1 < last && stations[seg + 1] <= s {
+                seg += 1;
+            }
+            let (s0, s1) = (stations[seg], stations[seg + 1]);
+            let t = if s1 > s0 { ((s - s0) / (s1 - s0)).clamp(0.0, 1.0) } else { 0.0 };
+            let (a, b) = (verts[seg], verts[seg + 1]);
+            [
+                a[0] + t * (b[0] - a[0]),
+                a[1] + t * (b[1] - a[1]),
+                a[2] + t * (b[2] - a[2]),
+            ]
+        })
+        .collect()
+}
+
+/// Fills `t_enter`/`t_exit` from the raw samples: each sample is placed
+/// between two planes by walking from the previous sample's slot (samples
+/// are in order and within centimetres of the path), and every plane crossed
+/// between two samples contributes its interpolated crossing time to the
+/// stretches on both sides.
+fn assign_times(path: &[PathSample], planes: &[CuttingPlane], stretches: &mut [StretchFrame]) {
+    let n = stretches.len();
+    // Slot k in -1..=n: -1 before plane 0, k in 0..n stretch k, n after
+    // plane n. "Ahead of plane j" matches the index: on or ahead, except the
+    // last plane, which the last stretch includes.
+    let ahead = |j: usize, x: f64, y: f64| {
+        let f = planes[j].signed_distance(x, y);
+        if j == n {
+            f > 0.0
+        } else {
+            f >= 0.0
+        }
+    };
+    let mut t_min = vec![f64::INFINITY; n];
+    let mut t_max = vec![f64::NEG_INFINITY; n];
+    let mut seen = |k: isize, t: f64| {
+        if k >= 0 && (k as usize) < n {
+            let k = k as usize;
+            t_min[k] = t_min[k].min(t);
+            t_max[k] = t_max[k].max(t);
+        }
+    };
+    let mut slot: isize = 0;
+    let mut prev: Option<(f64, f64, f64, isize)> = None;
+    for p in path {
+        let t = p.time.unwrap_or(0.0);
+        while slot < n as isize && ahead((slot + 1) as usize, p.x, p.y) {
+            slot += 1;
+        }
+        while slot >= 0 && !ahead(slot as usize, p.x, p.y) {
+            slot -= 1;
+        }
+        if let Some((px, py, pt, pslot)) = prev {
+            let (lo, hi) = (pslot.min(slot), pslot.max(slot));
+            for j in (lo + 1)..=hi {
+                let pl = &planes[j as usize];
+                let (fa, fb) = (pl.signed_distance(px, py), pl.signed_distance(p.x, p.y));
+                let frac = if fa != fb { (fa / (fa - fb)).clamp(0.0, 1.0) } else { 0.5 };
+                let tc = pt + frac * (t - pt);
+                seen(j - 1, tc);
+                seen(j, tc);
+            }
+        }
+        seen(slot, t);
+        prev = Some((p.x, p.y, t, slot));
+    }
+    for (k, s) in stretches.iter_mut().enumerate() {
+        if t_min[k] <= t_max[k] {
+            s.t_enter = Some(t_min[k]);
+            s.t_exit = Some(t_max[k]);
+        }
+    }
+}
+
+#[inline]
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+#[inline]
+fn scale(a: [f64; 3], k: f64) -> [f64; 3] {
+    [a[0] * k, a[1] * k, a[2] * k]
+}
+
+#[inline]
+fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+#[inline]
+fn hdist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(n: usize, step: f64) -> Vec<PathSample> {
+        (0..n)
+            .map(|k| PathSample::timed(k as f64 * 0.01, k as f64 * step, 0.0, 0.0))
+            .collect()
+    }
+
+    #[test]
+    fn defaults_come_from_the_config_file() {
+        let table: toml::Table = DEFAULT_CONFIG.parse().unwrap();
+        let strict: SegmentParams = table["segmentation"].clone().try_into().unwrap();
+        assert_eq!(strict, SegmentParams::default());
+        assert_eq!(SegmentParams::default().vector_length_m, 5.0);
+        SegmentParams::default().validate().unwrap();
+    }
+
+    #[test]
+    fn partial_sections_fill_in_and_unknown_keys_fail() {
+        let p: SegmentParams = toml::from_str("vector_length_m = 10").unwrap();
+        assert_eq!(p.vector_length_m, 10.0);
+        assert_eq!(p.overlap_m, SegmentParams::default().overlap_m);
+        let e = toml::from_str::<SegmentParams>("vector_lenght_m = 10.0").unwrap_err();
+        assert!(e.to_string().contains("vector_lenght_m"), "{e}");
+    }
+
+    #[test]
+    fn bad_params_are_refused() {
+        let base = SegmentParams::default();
+        for p in [
+            SegmentParams {
+                vector_length_m: 0.0,
+                ..base.clone()
+            },
+            SegmentParams {
+                smoothing_m: 3.0,
+                ..base.clone()
+            },
+            SegmentParams {
+                max_distance_m: f64::NAN,
+                ..base.clone()
+            },
+            SegmentParams {
+                overlap_m: -1.0,
+                ..base.clone()
+            },
+            SegmentParams {
+                min_remainder_m: -0.1,
+                ..base.clone()
+            },
+        ] {
+            assert!(matches!(
+                segment(&line(100, 0.1), &p),
+                Err(SegmentError::BadParams(_))
+            ));
+        }
+    }
+
+    #[test]
+    fn node_stations_follow_the_remainder_rule() {
+        assert_eq!(node_stations(10.0, 5.0, 1.0), vec![0.0, 5.0, 10.0]);
+        assert_eq!(node_stations(12.0, 5.0, 1.0), vec![0.0, 5.0, 10.0, 12.0]);
+        assert_eq!(node_stations(10.5, 5.0, 1.0), vec![0.0, 5.0, 10.5]);
+        assert_eq!(node_stations(10.5, 5.0, 0.0), vec![0.0, 5.0, 10.0, 10.5]);
+        assert_eq!(node_stations(3.0, 5.0, 1.0), vec![0.0, 3.0]);
+        assert_eq!(node_stations(0.5, 5.0, 1.0), vec![0.0, 0.5]);
+        // Floating-point noise is not a remainder.
+        assert_eq!(node_stations(15.000000000001, 5.0, 0.0).len(), 4);
+    }
+
+    #[test]
+    fn smoothing_collapses_stops_and_keeps_the_ends() {
+        let mut path = Vec::new();
+        for k in 0..50 {
+            path.push(PathSample::untimed(k as f64 * 0.1, 0.0, 0.0));
+        }
+        for _ in 0..500 {
+            path.push(PathSample::untimed(5.0, 0.0, 0.0));
+        }
+        for k in 1..50 {
+            path.push(PathSample::untimed(5.0 + k as f64 * 0.1, 0.0, 0.0));
+        }
+        let v = smooth(&path, 0.5);
+        assert_eq!(v.first().unwrap()[0], 0.0);
+        assert!((v.last().unwrap()[0] - 9.9).abs() < 1e-12);
+        for pair in v.windows(2) {
+            let d = pair[1][0] - pair[0][0];
+            // Two run means are at most two run extents apart.
+            assert!(d > 0.0 && d <= 1.0 + 1e-9, "{d}");
+        }
+        assert!(v.len() < 30);
+    }
+
+    #[test]
+    fn path_errors() {
+        let p = SegmentParams::default();
+        assert_eq!(
+            segment(&line(1, 1.0), &p),
+            Err(SegmentError::TooFewSamples(1))
+        );
+        let mut nan = line(100, 0.1);
+        nan[7].y = f64::NAN;
+        assert_eq!(segment(&nan, &p), Err(SegmentError::NonFinite { index: 7 }));
+        let mut mixed = line(100, 0.1);
+        mixed[3].time = None;
+        assert_eq!(segment(&mixed, &p), Err(SegmentError::MixedTime { index: 3 }));
+        let mut back = line(100, 0.1);
+        back[9].time = Some(0.0);
+        assert!(matches!(
+            segment(&back, &p),
+            Err(SegmentError::TimeBackwards { index: 9, .. })
+        ));
+        let still: Vec<_> = (0..100)
+            .map(|k| PathSample::timed(k as f64, 3.0, 4.0, 5.0))
+            .collect();
+        assert!(matches!(segment(&still, &p), Err(SegmentError::NoExtent(_))));
+        // Out 20 m and straight back: the joint turns by 180°.
+        let mut there_and_back = line(200, 0.1);
+        there_and_back.extend(
+            (1..200).map(|k| PathSample::timed(2.0 + k as f64 * 0.01, 19.9 - k as f64 * 0.1, 0.0, 0.0)),
+        );
+        assert!(matches!(
+            segment(&there_and_back, &p),
+            Err(SegmentError::Reverses { .. })
+        ));
+    }
+
+    #[test]
+    fn frame_round_trip() {
+        let path: Vec<_> = (0..300)
+            .map(|k| {
+                let s = k as f64 * 0.1;
+                PathSample::untimed(500_000.0 + s * 0.6, 4_600_000.0 + s * 0.8, 10.0 + 0.05 * s)
+            })
+            .collect();
+        let seg = segment(&path, &SegmentParams::default()).unwrap();
+        let f = &seg.stretches()[2];
+        let p = [500_010.0, 4_600_015.0, 12.0];
+        let back = f.to_world(f.to_local(p));
+        for k in 0..3 {
+            assert!((back[k] - p[k]).abs() < 1e-8);
+        }
+    }
+}
