@@ -17,8 +17,10 @@
 //!   vertex (no zero-length vectors, no NaN directions), GNSS jitter is
 //!   averaged over the run, and 100–200 Hz paths shrink by two orders of
 //!   magnitude before anything else is done. The first and last raw samples
-//!   are kept as end vertices when they lie more than `smoothing_m / 4` from
-//!   the first/last run mean, so the stretches cover the whole path.
+//!   stay as end vertices, so the stretches cover the whole path; their own
+//!   jitter moves an end node by a few cm (a fraction of a degree on the end
+//!   vector's direction), where averaging them away would shorten the path by
+//!   up to half a run.
 //! - **Directions from chords.** `v` is the 3-D chord of the resampled vector
 //!   (start node to end node), never a local tangent: on 5 m chords a few cm
 //!   of noise tilt the frame by a fraction of a degree.
@@ -508,8 +510,8 @@ fn check_path(path: &[PathSample]) -> Result<bool, SegmentError> {
 }
 
 /// Replaces each run of consecutive samples that stays within `d` (in plan)
-/// of the run's first sample by the run's mean, and keeps the first and last
-/// samples as end vertices when they stand out of their run.
+/// of the run's first sample by the run's mean, between the first and the
+/// last raw sample as end vertices.
 fn smooth(path: &[PathSample], d: f64) -> Vec<[f64; 3]> {
     let xyz = |p: &PathSample| [p.x, p.y, p.z];
     let mut means = Vec::with_capacity(path.len() / 4 + 1);
@@ -532,17 +534,11 @@ fn smooth(path: &[PathSample], d: f64) -> Vec<[f64; 3]> {
             verts.push(p);
         }
     };
-    let first = xyz(&path[0]);
-    let last = xyz(&path[path.len() - 1]);
-    if hdist(first, means[0]) > d / 4.0 {
-        push(first);
-    }
+    push(xyz(&path[0]));
     for m in &means {
         push(*m);
     }
-    if hdist(last, means[means.len() - 1]) > d / 4.0 {
-        push(last);
-    }
+    push(xyz(&path[path.len() - 1]));
     verts
 }
 
@@ -784,7 +780,7 @@ mod tests {
         }
         let v = smooth(&path, 0.5);
         assert_eq!(v.first().unwrap()[0], 0.0);
-        assert!((v.last().unwrap()[0] - 9.9).abs() < 1e-12);
+        assert_eq!(v.last().unwrap()[0], path.last().unwrap().x);
         for pair in v.windows(2) {
             let d = pair[1][0] - pair[0][0];
             // Two run means are at most two run extents apart.
