@@ -76,7 +76,12 @@ impl PathSample {
 
     /// A sample without time.
     pub fn untimed(x: f64, y: f64, z: f64) -> Self {
-        PathSample { time: None, x, y, z }
+        PathSample {
+            time: None,
+            x,
+            y,
+            z,
+        }
     }
 }
 
@@ -397,7 +402,7 @@ pub fn segment(path: &[PathSample], params: &SegmentParams) -> Result<Segmentati
     }
     let length_m = s;
     // Below a millimetre there is no direction to speak of.
-    if !(length_m > 1e-3) {
+    if length_m <= 1e-3 {
         return Err(SegmentError::NoExtent(length_m));
     }
 
@@ -411,7 +416,7 @@ pub fn segment(path: &[PathSample], params: &SegmentParams) -> Result<Segmentati
         let (o, e) = (nodes[i], nodes[i + 1]);
         let d = sub(e, o);
         let hl = d[0].hypot(d[1]);
-        if !(hl > 1e-6 * params.vector_length_m) {
+        if hl <= 1e-6 * params.vector_length_m {
             return Err(SegmentError::Reverses {
                 station_m: node_st[i],
                 turn_deg: 180.0,
@@ -590,7 +595,11 @@ fn interpolate(verts: &[[f64; 3]], stations: &[f64], at: &[f64]) -> Vec<[f64; 3]
                 seg += 1;
             }
             let (s0, s1) = (stations[seg], stations[seg + 1]);
-            let t = if s1 > s0 { ((s - s0) / (s1 - s0)).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if s1 > s0 {
+                ((s - s0) / (s1 - s0)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let (a, b) = (verts[seg], verts[seg + 1]);
             [
                 a[0] + t * (b[0] - a[0]),
@@ -643,7 +652,11 @@ fn assign_times(path: &[PathSample], planes: &[CuttingPlane], stretches: &mut [S
             for j in (lo + 1)..=hi {
                 let pl = &planes[j as usize];
                 let (fa, fb) = (pl.signed_distance(px, py), pl.signed_distance(p.x, p.y));
-                let frac = if fa != fb { (fa / (fa - fb)).clamp(0.0, 1.0) } else { 0.5 };
+                let frac = if fa != fb {
+                    (fa / (fa - fb)).clamp(0.0, 1.0)
+                } else {
+                    0.5
+                };
                 let tc = pt + frac * (t - pt);
                 seen(j - 1, tc);
                 seen(j, tc);
@@ -801,7 +814,10 @@ mod tests {
         assert_eq!(segment(&nan, &p), Err(SegmentError::NonFinite { index: 7 }));
         let mut mixed = line(100, 0.1);
         mixed[3].time = None;
-        assert_eq!(segment(&mixed, &p), Err(SegmentError::MixedTime { index: 3 }));
+        assert_eq!(
+            segment(&mixed, &p),
+            Err(SegmentError::MixedTime { index: 3 })
+        );
         let mut back = line(100, 0.1);
         back[9].time = Some(0.0);
         assert!(matches!(
@@ -811,12 +827,16 @@ mod tests {
         let still: Vec<_> = (0..100)
             .map(|k| PathSample::timed(k as f64, 3.0, 4.0, 5.0))
             .collect();
-        assert!(matches!(segment(&still, &p), Err(SegmentError::NoExtent(_))));
+        assert!(matches!(
+            segment(&still, &p),
+            Err(SegmentError::NoExtent(_))
+        ));
         // Out 20 m and straight back: the joint turns by 180°.
         let mut there_and_back = line(200, 0.1);
-        there_and_back.extend(
-            (1..200).map(|k| PathSample::timed(2.0 + k as f64 * 0.01, 19.9 - k as f64 * 0.1, 0.0, 0.0)),
-        );
+        there_and_back
+            .extend((1..200).map(|k| {
+                PathSample::timed(2.0 + k as f64 * 0.01, 19.9 - k as f64 * 0.1, 0.0, 0.0)
+            }));
         assert!(matches!(
             segment(&there_and_back, &p),
             Err(SegmentError::Reverses { .. })

@@ -191,7 +191,11 @@ fn curved_path_with_jitter() {
         let h = f.v[0].hypot(f.v[1]);
         let cos = (f.v[0] * tangent[0] + f.v[1] * tangent[1]) / h;
         let err = cos.clamp(-1.0, 1.0).acos().to_degrees();
-        assert!(err < 1.0, "stretch {}: v is {err}° off the tangent", f.index);
+        assert!(
+            err < 1.0,
+            "stretch {}: v is {err}° off the tangent",
+            f.index
+        );
         assert!(f.t_enter.unwrap() < f.t_exit.unwrap());
     }
     for pair in s.windows(2) {
@@ -212,7 +216,11 @@ fn curved_path_with_jitter() {
             let (x, y) = (X0 + rr * a.cos(), Y0 + rr * a.sin());
             let (want, accepting) = brute(&seg, x, y);
             let got = idx.try_locate(x, y, 21.0);
-            assert_eq!(got.ok().map(|l| l.stretch), want, "at angle {a}, radius {rr}");
+            assert_eq!(
+                got.ok().map(|l| l.stretch),
+                want,
+                "at angle {a}, radius {rr}"
+            );
             // The first and last planes are perpendicular to their chord,
             // which turns by half a vector's angle (3.6°) from the radius:
             // 1.3 m along the arc at 20 m from the path.
@@ -248,7 +256,10 @@ fn curved_path_with_jitter() {
         a += 0.002;
     }
     assert!(inside > 200_000, "{inside}");
-    assert!(sector_checked > inside * 7 / 10, "{sector_checked} of {inside}");
+    assert!(
+        sector_checked > inside * 7 / 10,
+        "{sector_checked} of {inside}"
+    );
 }
 
 #[test]
@@ -422,7 +433,11 @@ fn check_against_brute(seg: &Segmentation, n: usize, seed: u64) {
     let mut prev = 0;
     let mut located = 0;
     for _ in 0..n {
-        let (x, y, z) = (rng.range(lo[0], hi[0]), rng.range(lo[1], hi[1]), rng.range(0.0, 30.0));
+        let (x, y, z) = (
+            rng.range(lo[0], hi[0]),
+            rng.range(lo[1], hi[1]),
+            rng.range(0.0, 30.0),
+        );
         let full = idx.try_locate(x, y, z);
         assert_eq!(full.ok().map(|l| l.stretch), brute(seg, x, y).0);
         let hint = (rng.next_u64() % (idx.stretch_count() as u64 + 3)) as usize;

@@ -14,7 +14,8 @@
 //! Speed: a uniform grid over the plan of all stretch regions lists in each
 //! cell the few stretches whose region (a convex polygon: the two half-planes
 //! and the `±max_distance_m` band) overlaps the cell, so [`StretchIndex::locate`]
-//! tests two or three stretches. Stretches whose region overlaps no region
+//! tests about two stretches, and stops at the first exclusive one that
+//! accepts the point. Stretches whose region overlaps no region
 //! but its neighbours' are marked *exclusive*: when such a stretch accepts a
 //! point, no other can, and [`StretchIndex::locate_near`] answers from the
 //! hint and its two neighbours without touching the grid.
@@ -198,6 +199,10 @@ impl StretchIndex {
         for &i in self.grid.candidates(x, y) {
             let i = i as usize;
             if let Some(hit) = self.test(i, x, y) {
+                // No other stretch can accept a point an exclusive one has.
+                if self.exclusive[i] {
+                    return Ok(self.location(i, hit, x, y, z));
+                }
                 if best
                     .as_ref()
                     .map_or(true, |(_, b)| hit.across.abs() < b.across.abs())
@@ -263,11 +268,11 @@ impl StretchIndex {
     #[inline(always)]
     fn test(&self, i: usize, x: f64, y: f64) -> Option<Hit> {
         let from_start = self.planes[i].signed_distance(x, y);
-        // `!(a >= 0)` also rejects NaN.
-        if !(from_start >= 0.0) {
+        if from_start < 0.0 {
             return None;
         }
         let end = self.planes[i + 1].signed_distance(x, y);
+        // Every comparison with NaN is false: a non-finite point stops here.
         let inside_end = if i + 1 == self.recs.len() {
             end <= 0.0
         } else {
@@ -278,7 +283,7 @@ impl StretchIndex {
         }
         let r = &self.recs[i];
         let across = (x - r.origin[0]) * r.w[0] + (y - r.origin[1]) * r.w[1];
-        if !(across.abs() <= self.max_distance) {
+        if across.abs() > self.max_distance {
             return None;
         }
         Some(Hit {
@@ -359,11 +364,7 @@ fn region_polygon(
     let ns = start.normal;
     let ne = end.normal;
     let poly = clip(&rect, ns, 0.0);
-    let poly = clip(
-        &poly,
-        [-ne[0], -ne[1]],
-        -(e[0] * ne[0] + e[1] * ne[1]),
-    );
+    let poly = clip(&poly, [-ne[0], -ne[1]], -(e[0] * ne[0] + e[1] * ne[1]));
     poly.into_iter()
         .map(|p| [p[0] + o[0], p[1] + o[1]])
         .collect()
@@ -395,7 +396,7 @@ fn overlap(a: &[[f64; 2]], b: &[[f64; 2]], eps: f64) -> bool {
             let (p, q) = (poly[k], poly[(k + 1) % poly.len()]);
             let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
             let len = dx.hypot(dy);
-            if !(len > 1e-12) {
+            if len <= 1e-12 {
                 continue;
             }
             let axis = [-dy / len, dx / len];
@@ -425,7 +426,14 @@ fn bbox(poly: &[[f64; 2]]) -> [f64; 4] {
             f64::NEG_INFINITY,
             f64::NEG_INFINITY,
         ],
-        |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])],
+        |b, p| {
+            [
+                b[0].min(p[0]),
+                b[1].min(p[1]),
+                b[2].max(p[0]),
+                b[3].max(p[1]),
+            ]
+        },
     )
 }
 
@@ -443,9 +451,10 @@ fn build_grid(polys: &[Vec<[f64; 2]>], vector_length: f64) -> Grid {
     }
     let (x0, y0) = (all[0] - 2.0 * EPS, all[1] - 2.0 * EPS);
     let (wx, wy) = (all[2] - x0 + 2.0 * EPS, all[3] - y0 + 2.0 * EPS);
-    // One vector length per cell keeps candidates to two or three; a huge
-    // campaign plan gets coarser cells rather than unbounded memory.
-    let cell = vector_length.max((wx * wy / MAX_CELLS).sqrt());
+    // Half a vector length per cell keeps candidates to about two (finer
+    // cells gained nothing measurable); a huge campaign plan gets coarser
+    // cells rather than unbounded memory.
+    let cell = (0.5 * vector_length).max((wx * wy / MAX_CELLS).sqrt());
     let nx = ((wx / cell).ceil() as usize).max(1);
     let ny = ((wy / cell).ceil() as usize).max(1);
     let inv_cell = 1.0 / cell;
@@ -536,6 +545,42 @@ mod tests {
         // Bounding boxes overlap, the shapes do not: only an edge normal of
         // the diamond separates them.
         assert!(!overlap(&a, &diamond, EPS));
+    }
+
+    fn arc_index(radius: f64, length: f64) -> StretchIndex {
+        let path: Vec<_> = (0..=(length / 0.1) as usize)
+            .map(|k| {
+                let a = k as f64 * 0.1 / radius;
+                crate::trajectory::PathSample::untimed(
+                    700_000.0 + radius * a.cos(),
+                    4_000_000.0 + radius * a.sin(),
+                    0.0,
+                )
+            })
+            .collect();
+        let seg = crate::trajectory::segment(&path, &Default::default()).unwrap();
+        StretchIndex::new(&seg)
+    }
+
+    fn mean_candidates(idx: &StretchIndex) -> f64 {
+        let g = &idx.grid;
+        let busy = (0..g.nx * g.ny)
+            .filter(|&c| g.starts[c + 1] > g.starts[c])
+            .count();
+        g.items.len() as f64 / busy as f64
+    }
+
+    #[test]
+    fn gentle_curves_are_exclusive_and_tight_bends_are_not() {
+        let gentle = arc_index(80.0, 200.0);
+        assert!(gentle.exclusive.iter().all(|&e| e));
+        assert!(
+            mean_candidates(&gentle) < 3.5,
+            "{}",
+            mean_candidates(&gentle)
+        );
+        let tight = arc_index(10.0, 40.0);
+        assert!(tight.exclusive.iter().any(|&e| !e));
     }
 
     #[test]
