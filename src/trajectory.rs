@@ -10,6 +10,23 @@
 //!
 //! This is a pure stage: plain data in, plain data out, no files, no threads.
 //!
+//! ```
+//! use umbral::trajectory::{segment, PathSample, SegmentParams, Side, StretchIndex};
+//!
+//! // 120 m due east at 10 m/s, sampled at 100 Hz.
+//! let path: Vec<PathSample> = (0..=1200)
+//!     .map(|k| PathSample::timed(k as f64 * 0.01, k as f64 * 0.1, 0.0, 0.0))
+//!     .collect();
+//! let seg = segment(&path, &SegmentParams::default())?;
+//! assert_eq!(seg.stretches().len(), 24); // 120 m / 5 m
+//!
+//! let index = StretchIndex::new(&seg);
+//! let loc = index.locate(12.0, 3.0, 1.5).expect("on the street");
+//! assert_eq!((loc.stretch, loc.side), (2, Side::Left)); // north is left
+//! assert!((loc.along - 2.0).abs() < 1e-9 && (loc.up - 1.5).abs() < 1e-9);
+//! # Ok::<(), umbral::trajectory::SegmentError>(())
+//! ```
+//!
 //! # Decisions
 //! - **Smoothing.** Raw samples are grouped into consecutive runs whose
 //!   horizontal extent stays below `smoothing_m` (0.5 m by default) and each
@@ -111,7 +128,8 @@ pub struct SegmentParams {
     #[serde(default = "default_max_distance_m")]
     pub max_distance_m: f64,
     /// Points this close to a cutting plane are also copied into the overlap
-    /// buffer of the stretch beyond it, metres.
+    /// buffer of the stretch beyond it, metres; in `[0, vector_length_m]`
+    /// (the overlap reaches the neighbouring stretch only).
     #[serde(default = "default_overlap_m")]
     pub overlap_m: f64,
 }
@@ -194,8 +212,11 @@ impl SegmentParams {
             return bad(format!("max_distance_m must be positive, got {m}"));
         }
         let o = self.overlap_m;
-        if !(o.is_finite() && o >= 0.0) {
-            return bad(format!("overlap_m must be zero or positive, got {o}"));
+        if !(o.is_finite() && o >= 0.0 && o <= l) {
+            // The overlap reaches the neighbouring stretch only.
+            return bad(format!(
+                "overlap_m must be between 0 and vector_length_m ({l}), got {o}"
+            ));
         }
         Ok(())
     }
@@ -753,6 +774,10 @@ mod tests {
             },
             SegmentParams {
                 overlap_m: -1.0,
+                ..base.clone()
+            },
+            SegmentParams {
+                overlap_m: 6.0,
                 ..base.clone()
             },
             SegmentParams {

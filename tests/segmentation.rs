@@ -349,6 +349,42 @@ fn stop_and_go_has_no_degenerate_vectors() {
 }
 
 #[test]
+fn uneven_dense_sampling_with_a_gap() {
+    // 200 Hz nominal with random intervals, 2 cm jitter, and a 2 s outage
+    // (20 m without samples) in the middle of a 6 % climb.
+    let mut rng = Rng(31);
+    let mut path = Vec::new();
+    let mut t = 0.0;
+    while t * 10.0 < 150.0 {
+        let d = t * 10.0;
+        if !(60.0..80.0).contains(&d) {
+            path.push(PathSample::timed(
+                t,
+                X0 + d + 0.02 * rng.normal(),
+                Y0 + 0.02 * rng.normal(),
+                0.06 * d + 0.02 * rng.normal(),
+            ));
+        }
+        t += rng.range(0.001, 0.009);
+    }
+    let seg = segment(&path, &params()).unwrap();
+    let s = seg.stretches();
+    assert_eq!(s.len(), 30, "length {}", seg.length_m());
+    assert_orthonormal(&seg);
+    for f in s {
+        let err = f.v[1].atan2(f.v[0]).to_degrees().abs();
+        assert!(err < 0.5, "stretch {}: {err}°", f.index);
+        assert!((f.v[2] / f.v[0].hypot(f.v[1]) - 0.06).abs() < 0.01);
+    }
+    // Stretches inside the outage get times interpolated across it.
+    for pair in s.windows(2) {
+        assert!(pair[0].t_enter.unwrap() < pair[1].t_enter.unwrap());
+        assert!((pair[0].t_exit.unwrap() - pair[1].t_enter.unwrap()).abs() < 0.05);
+    }
+    assert!((s[13].t_enter.unwrap() - 6.5).abs() < 0.05);
+}
+
+#[test]
 fn path_without_time() {
     let path = stop_and_go(false);
     assert!(path.iter().all(|p| p.time.is_none()));

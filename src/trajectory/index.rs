@@ -1,24 +1,5 @@
-//! Point → stretch assignment: [`StretchIndex`].
-//!
-//! A point belongs to stretch `i` when it is on or ahead of plane `i`,
-//! strictly behind plane `i + 1` (on or behind it for the last stretch) and
-//! at most `max_distance_m` in plan from the line of the stretch's chord
-//! (`|across| <= max_distance_m`). Consecutive stretches evaluate their
-//! shared plane identically, so they never both take a point. Stretches
-//! that are not neighbours can both accept a point only where the path comes
-//! back near itself (a street driven twice, the inside of a bend tighter than
-//! `max_distance_m`); there the stretch with the smallest `|across|` wins,
-//! and the lower index on a tie. Every point is thus given to exactly one
-//! stretch or to none.
-//!
-//! Speed: a uniform grid over the plan of all stretch regions lists in each
-//! cell the few stretches whose region (a convex polygon: the two half-planes
-//! and the `±max_distance_m` band) overlaps the cell, so [`StretchIndex::locate`]
-//! tests about two stretches, and stops at the first exclusive one that
-//! accepts the point. Stretches whose region overlaps no region
-//! but its neighbours' are marked *exclusive*: when such a stretch accepts a
-//! point, no other can, and [`StretchIndex::locate_near`] answers from the
-//! hint and its two neighbours without touching the grid.
+//! Point → stretch assignment: [`StretchIndex`] (documented there, as
+//! this module is private).
 
 use super::{CuttingPlane, Segmentation, Side};
 
@@ -60,8 +41,10 @@ pub enum Outside {
     /// Ahead of the last plane, within `max_distance_m` of the last vector's
     /// line.
     AfterEnd,
-    /// Farther than `max_distance_m` from the path (also: non-finite
-    /// coordinates).
+    /// Farther than `max_distance_m` from the path. Also: non-finite
+    /// coordinates, and the rare point within reach of the path that no
+    /// stretch accepts (on the inside of a bend tighter than
+    /// `max_distance_m`, past where its cutting planes cross).
     TooFar,
 }
 
@@ -140,7 +123,29 @@ const MAX_CELLS: f64 = 4_194_304.0;
 /// candidates), never less correct.
 const EPS: f64 = 1e-4;
 
-/// Finds the stretch of any point: see the module docs.
+/// Finds the stretch that owns any world point.
+///
+/// A point belongs to stretch `i` when it is on or ahead of plane `i`,
+/// strictly behind plane `i + 1` (on or behind it for the last stretch) and
+/// at most `max_distance_m` in plan from the line of the stretch's chord
+/// (`|across| <= max_distance_m`). Consecutive stretches evaluate their
+/// shared plane identically, so they never both take a point. Stretches
+/// that are not neighbours can both accept a point only where the path comes
+/// back near itself (a street driven twice, the inside of a bend tighter than
+/// `max_distance_m`); there the stretch with the smallest `|across|` wins,
+/// and the lower index on a tie. Every point is thus given to exactly one
+/// stretch or to none.
+///
+/// Speed: a uniform grid over the plan lists in each cell the few stretches
+/// whose region (a convex polygon: the two half-planes cut by the
+/// `±max_distance_m` band) overlaps the cell. A stretch whose region
+/// overlaps no other region than its two neighbours' is *exclusive*: when it
+/// accepts a point, no other stretch can. [`StretchIndex::locate`] tests the
+/// candidates of the point's cell (about two) and stops at the first exclusive
+/// one that accepts it; [`StretchIndex::locate_near`] first tries the hint
+/// and its two neighbours, answering without the grid when one of them is
+/// exclusive and accepts the point. Both give the same answer for every
+/// point.
 #[derive(Debug, Clone)]
 pub struct StretchIndex {
     planes: Vec<CuttingPlane>,
