@@ -11,5 +11,6 @@ pub mod io;
 pub mod model;
 pub mod sim;
 pub mod timebase;
+pub mod trajectory;
 
 pub use error::{Error, Result};
