@@ -6,6 +6,7 @@
 //! and extension.
 
 pub mod las;
+pub mod las_writer;
 pub mod ply;
 pub mod trajectory;
 pub mod xyz;

@@ -1,0 +1,560 @@
+//! A streaming LAS/LAZ writer for [`PointColumns`] chunks, with LAS 1.4
+//! extra-bytes fields and an OGC WKT CRS.
+//!
+//! Used by the simulator for its `cloud.laz` and by the pipeline for its
+//! labelled output. Points are packed into raw point records by hand and
+//! handed to the `las` crate in bulk ([`las::Writer::write_points`]), which
+//! avoids building one `las::Point` (with its `Vec` of extra bytes) per point;
+//! for LAZ the whole slab goes to the (parallel) compressor at once.
+//!
+//! The file is written as `NAME.tmp` beside the destination and renamed on
+//! [`LasWriter::finish`], so a reader never sees a half-written file under the
+//! final name; a writer dropped before `finish` removes its temporary file.
+
+use crate::error::{Error, Result};
+use crate::io::GpsTimeType;
+use crate::model::PointColumns;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// The numeric type of an extra-bytes field (LAS 1.4 R15 table 24 codes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ExtraDataType {
+    /// unsigned char (code 1).
+    U8,
+    /// char (code 2).
+    I8,
+    /// unsigned short (code 3).
+    U16,
+    /// short (code 4).
+    I16,
+    /// unsigned long (code 5).
+    U32,
+    /// long (code 6).
+    I32,
+    /// unsigned long long (code 7).
+    U64,
+    /// long long (code 8).
+    I64,
+    /// float (code 9).
+    F32,
+    /// double (code 10).
+    F64,
+}
+
+impl ExtraDataType {
+    /// The LAS data type code.
+    pub fn code(self) -> u8 {
+        match self {
+            ExtraDataType::U8 => 1,
+            ExtraDataType::I8 => 2,
+            ExtraDataType::U16 => 3,
+            ExtraDataType::I16 => 4,
+            ExtraDataType::U32 => 5,
+            ExtraDataType::I32 => 6,
+            ExtraDataType::U64 => 7,
+            ExtraDataType::I64 => 8,
+            ExtraDataType::F32 => 9,
+            ExtraDataType::F64 => 10,
+        }
+    }
+
+    /// Size of one value in bytes.
+    pub fn size(self) -> usize {
+        match self {
+            ExtraDataType::U8 | ExtraDataType::I8 => 1,
+            ExtraDataType::U16 | ExtraDataType::I16 => 2,
+            ExtraDataType::U32 | ExtraDataType::I32 | ExtraDataType::F32 => 4,
+            ExtraDataType::U64 | ExtraDataType::I64 | ExtraDataType::F64 => 8,
+        }
+    }
+
+    /// The type for a LAS data type code (1–10), if it is a plain scalar.
+    pub fn from_code(code: u8) -> Option<Self> {
+        Some(match code {
+            1 => ExtraDataType::U8,
+            2 => ExtraDataType::I8,
+            3 => ExtraDataType::U16,
+            4 => ExtraDataType::I16,
+            5 => ExtraDataType::U32,
+            6 => ExtraDataType::I32,
+            7 => ExtraDataType::U64,
+            8 => ExtraDataType::I64,
+            9 => ExtraDataType::F32,
+            10 => ExtraDataType::F64,
+            _ => return None,
+        })
+    }
+
+    /// The inclusive range of values an integer type holds (None for floats).
+    fn int_range(self) -> Option<(f64, f64)> {
+        Some(match self {
+            ExtraDataType::U8 => (0.0, u8::MAX as f64),
+            ExtraDataType::I8 => (i8::MIN as f64, i8::MAX as f64),
+            ExtraDataType::U16 => (0.0, u16::MAX as f64),
+            ExtraDataType::I16 => (i16::MIN as f64, i16::MAX as f64),
+            ExtraDataType::U32 => (0.0, u32::MAX as f64),
+            ExtraDataType::I32 => (i32::MIN as f64, i32::MAX as f64),
+            // f64 cannot hold every 64-bit integer; the usable range is ±2^53.
+            ExtraDataType::U64 => (0.0, 9_007_199_254_740_992.0),
+            ExtraDataType::I64 => (-9_007_199_254_740_992.0, 9_007_199_254_740_992.0),
+            ExtraDataType::F32 | ExtraDataType::F64 => return None,
+        })
+    }
+
+    /// Appends `v` in little-endian order; integer values are rounded.
+    fn push(self, v: f64, out: &mut Vec<u8>) {
+        let r = v.round();
+        match self {
+            ExtraDataType::U8 => out.push(r as u8),
+            ExtraDataType::I8 => out.push(r as i8 as u8),
+            ExtraDataType::U16 => out.extend_from_slice(&(r as u16).to_le_bytes()),
+            ExtraDataType::I16 => out.extend_from_slice(&(r as i16).to_le_bytes()),
+            ExtraDataType::U32 => out.extend_from_slice(&(r as u32).to_le_bytes()),
+            ExtraDataType::I32 => out.extend_from_slice(&(r as i32).to_le_bytes()),
+            ExtraDataType::U64 => out.extend_from_slice(&(r as u64).to_le_bytes()),
+            ExtraDataType::I64 => out.extend_from_slice(&(r as i64).to_le_bytes()),
+            ExtraDataType::F32 => out.extend_from_slice(&(v as f32).to_le_bytes()),
+            ExtraDataType::F64 => out.extend_from_slice(&v.to_le_bytes()),
+        }
+    }
+}
+
+/// One extra-bytes field of the point records.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ExtraFieldDef {
+    /// Field name (at most 32 bytes), matched against [`crate::model::ExtraColumn::name`].
+    pub name: String,
+    /// Numeric type stored.
+    pub data_type: ExtraDataType,
+    /// Human description (at most 32 bytes).
+    pub description: String,
+}
+
+impl ExtraFieldDef {
+    /// A field definition.
+    pub fn new(name: &str, data_type: ExtraDataType, description: &str) -> Self {
+        ExtraFieldDef {
+            name: name.to_string(),
+            data_type,
+            description: description.to_string(),
+        }
+    }
+}
+
+/// Everything that fixes the layout and header of a written LAS/LAZ file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LasWriterConfig {
+    /// LAS version (major, minor); default 1.4.
+    pub version: (u8, u8),
+    /// Point data record format 0–10; default 6.
+    pub point_format: u8,
+    /// Coordinate scale factors; default 0.001 (1 mm).
+    pub scale: [f64; 3],
+    /// Coordinate offsets; pick them near the data so coordinates fit i32.
+    pub offset: [f64; 3],
+    /// OGC WKT of the CRS, written as a `LASF_Projection` 2112 VLR with the
+    /// global-encoding WKT bit set.
+    pub crs_wkt: Option<String>,
+    /// GPS time base (global-encoding bit 0).
+    pub gps_time_type: GpsTimeType,
+    /// Extra-bytes fields appended to every record, in this order.
+    pub extra_fields: Vec<ExtraFieldDef>,
+    /// Header system identifier (at most 32 bytes).
+    pub system_identifier: String,
+    /// Header generating software (at most 32 bytes).
+    pub generating_software: String,
+    /// True to write LAZ (LASzip compressed).
+    pub compress: bool,
+}
+
+impl Default for LasWriterConfig {
+    fn default() -> Self {
+        LasWriterConfig {
+            version: (1, 4),
+            point_format: 6,
+            scale: [0.001; 3],
+            offset: [0.0; 3],
+            crs_wkt: None,
+            gps_time_type: GpsTimeType::AdjustedStandard,
+            extra_fields: Vec::new(),
+            system_identifier: "umbral".to_string(),
+            generating_software: concat!("umbral ", env!("CARGO_PKG_VERSION")).to_string(),
+            compress: false,
+        }
+    }
+}
+
+/// Builds the LAS 1.4 Extra Bytes VLR payload: one 192-byte descriptor per
+/// field (LAS 1.4 R15, section 2.5.2.4).
+pub fn extra_bytes_vlr_data(fields: &[ExtraFieldDef]) -> Vec<u8> {
+    let mut data = Vec::with_capacity(192 * fields.len());
+    for f in fields {
+        let mut d = [0u8; 192];
+        // [0..2] reserved, [2] data type, [3] options (no no_data/min/max/scale/offset).
+        d[2] = f.data_type.code();
+        let name = f.name.as_bytes();
+        d[4..4 + name.len().min(32)].copy_from_slice(&name[..name.len().min(32)]);
+        // [36..40] unused, then no_data, min, max, scale, offset with their
+        // deprecated padding (all zero), then the description at 160.
+        let desc = f.description.as_bytes();
+        d[160..160 + desc.len().min(32)].copy_from_slice(&desc[..desc.len().min(32)]);
+        data.extend_from_slice(&d);
+    }
+    data
+}
+
+/// Byte layout of one standard record (without extra bytes).
+#[derive(Debug, Clone, Copy)]
+struct RecordLayout {
+    extended: bool,
+    gps: bool,
+    color: bool,
+    nir: bool,
+    waveform: bool,
+}
+
+impl RecordLayout {
+    fn for_format(n: u8) -> Self {
+        let (extended, gps, color, nir, waveform) = match n {
+            0 => (false, false, false, false, false),
+            1 => (false, true, false, false, false),
+            2 => (false, false, true, false, false),
+            3 => (false, true, true, false, false),
+            4 => (false, true, false, false, true),
+            5 => (false, true, true, false, true),
+            6 => (true, true, false, false, false),
+            7 => (true, true, true, false, false),
+            8 => (true, true, true, true, false),
+            9 => (true, true, false, false, true),
+            _ => (true, true, true, true, true),
+        };
+        RecordLayout {
+            extended,
+            gps,
+            color,
+            nir,
+            waveform,
+        }
+    }
+}
+
+/// A streaming, atomic LAS/LAZ writer taking [`PointColumns`] chunks.
+pub struct LasWriter {
+    writer: Option<las::Writer<BufWriter<File>>>,
+    tmp: PathBuf,
+    dest: PathBuf,
+    cfg: LasWriterConfig,
+    layout: RecordLayout,
+    format: las::point::Format,
+    transforms: las::Vector<las::Transform>,
+    record_len: usize,
+    written: u64,
+}
+
+impl std::fmt::Debug for LasWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LasWriter")
+            .field("dest", &self.dest)
+            .field("written", &self.written)
+            .finish()
+    }
+}
+
+fn check_len(path: &Path, what: &str, s: &str) -> Result<()> {
+    if s.len() > 32 {
+        return Err(Error::bad_input(
+            path,
+            format!("{what} {s:?} is longer than the 32 bytes LAS allows"),
+        ));
+    }
+    Ok(())
+}
+
+impl LasWriter {
+    /// Creates `path.tmp` and writes the header; the file appears under
+    /// `path` only when [`LasWriter::finish`] succeeds.
+    pub fn create(path: &Path, cfg: &LasWriterConfig) -> Result<Self> {
+        if cfg.point_format > 10 {
+            return Err(Error::bad_input(
+                path,
+                format!("point format {} does not exist (0–10)", cfg.point_format),
+            ));
+        }
+        let mut names = std::collections::HashSet::new();
+        for f in &cfg.extra_fields {
+            check_len(path, "extra field name", &f.name)?;
+            check_len(path, "extra field description", &f.description)?;
+            if f.name.is_empty() || !names.insert(f.name.as_str()) {
+                return Err(Error::bad_input(
+                    path,
+                    format!("extra field name {:?} is empty or repeated", f.name),
+                ));
+            }
+        }
+        check_len(path, "system identifier", &cfg.system_identifier)?;
+        check_len(path, "generating software", &cfg.generating_software)?;
+        if cfg.scale.iter().any(|s| !(s.is_finite() && *s > 0.0))
+            || cfg.offset.iter().any(|o| !o.is_finite())
+        {
+            return Err(Error::bad_input(
+                path,
+                "coordinate scale must be positive and offsets finite",
+            ));
+        }
+        let layout = RecordLayout::for_format(cfg.point_format);
+        let mut format = las::point::Format::new(cfg.point_format)
+            .map_err(|e| Error::bad_input(path, e.to_string()))?;
+        let extra_len: usize = cfg.extra_fields.iter().map(|f| f.data_type.size()).sum();
+        format.extra_bytes = u16::try_from(extra_len)
+            .map_err(|_| Error::bad_input(path, "too many extra bytes"))?;
+        format.is_compressed = cfg.compress;
+
+        let mut builder = las::Builder::from(cfg.version);
+        builder.point_format = format;
+        builder.generating_software = cfg.generating_software.clone();
+        builder.system_identifier = cfg.system_identifier.clone();
+        builder.gps_time_type = match cfg.gps_time_type {
+            GpsTimeType::WeekSeconds => las::GpsTimeType::Week,
+            GpsTimeType::AdjustedStandard => las::GpsTimeType::Standard,
+        };
+        builder.transforms = las::Vector {
+            x: las::Transform {
+                scale: cfg.scale[0],
+                offset: cfg.offset[0],
+            },
+            y: las::Transform {
+                scale: cfg.scale[1],
+                offset: cfg.offset[1],
+            },
+            z: las::Transform {
+                scale: cfg.scale[2],
+                offset: cfg.offset[2],
+            },
+        };
+        if let Some(wkt) = &cfg.crs_wkt {
+            let mut data = wkt.as_bytes().to_vec();
+            data.push(0);
+            builder.vlrs.push(las::Vlr {
+                user_id: "LASF_Projection".to_string(),
+                record_id: 2112,
+                description: "OGC WKT coordinate system".to_string(),
+                data,
+            });
+            builder.has_wkt_crs = true;
+        }
+        if !cfg.extra_fields.is_empty() {
+            builder.vlrs.push(las::Vlr {
+                user_id: "LASF_Spec".to_string(),
+                record_id: 4,
+                description: "Extra Bytes".to_string(),
+                data: extra_bytes_vlr_data(&cfg.extra_fields),
+            });
+        }
+        let header = builder
+            .into_header()
+            .map_err(|e| Error::bad_input(path, format!("cannot build LAS header: {e}")))?;
+        let transforms = *header.transforms();
+
+        let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
+        tmp_name.push(".tmp");
+        let tmp = path.with_file_name(tmp_name);
+        let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        let writer = las::Writer::new(BufWriter::with_capacity(1 << 20, file), header)
+            .map_err(|e| las_err(&tmp, e));
+        let writer = match writer {
+            Ok(w) => w,
+            Err(e) => {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e);
+            }
+        };
+        let record_len = format.len() as usize;
+        Ok(LasWriter {
+            writer: Some(writer),
+            tmp,
+            dest: path.to_path_buf(),
+            cfg: cfg.clone(),
+            layout,
+            format,
+            transforms,
+            record_len,
+            written: 0,
+        })
+    }
+
+    /// Number of points written so far.
+    pub fn points_written(&self) -> u64 {
+        self.written
+    }
+
+    /// Writes a chunk. Standard columns other than x, y, z may be empty
+    /// (written as 0); every extra field must be present by name. Errors
+    /// name the destination and the offending point of the chunk.
+    pub fn write(&mut self, pts: &PointColumns) -> Result<()> {
+        let n = pts.len();
+        if n == 0 {
+            return Ok(());
+        }
+        let path = self.dest.clone();
+        let col_ok = |len: usize| len == 0 || len == n;
+        if pts.y.len() != n
+            || pts.z.len() != n
+            || !col_ok(pts.gps_time.len())
+            || !col_ok(pts.intensity.len())
+            || !col_ok(pts.classification.len())
+            || !col_ok(pts.return_number.len())
+            || !col_ok(pts.number_of_returns.len())
+            || !col_ok(pts.point_source_id.len())
+        {
+            return Err(Error::Internal(format!(
+                "{}: point columns of unequal length",
+                path.display()
+            )));
+        }
+        let mut extras: Vec<(&[f64], ExtraDataType)> = Vec::with_capacity(self.cfg.extra_fields.len());
+        for f in &self.cfg.extra_fields {
+            let col = pts.extra(&f.name).ok_or_else(|| {
+                Error::Internal(format!(
+                    "{}: extra field {:?} missing from the points",
+                    path.display(),
+                    f.name
+                ))
+            })?;
+            if col.len() != n {
+                return Err(Error::Internal(format!(
+                    "{}: extra field {:?} has {} values for {n} points",
+                    path.display(),
+                    f.name,
+                    col.len()
+                )));
+            }
+            extras.push((col, f.data_type));
+        }
+        let l = self.layout;
+        let t = self.transforms;
+        let max_ret = if l.extended { 15 } else { 7 };
+        let mut bytes = Vec::with_capacity(n * self.record_len);
+        for i in 0..n {
+            let bad = |what: String| Error::bad_input(&path, format!("point {i} of the chunk: {what}"));
+            for (v, tr, axis) in [(pts.x[i], t.x, "x"), (pts.y[i], t.y, "y"), (pts.z[i], t.z, "z")] {
+                let raw = ((v - tr.offset) / tr.scale).round();
+                if !(raw >= i32::MIN as f64 && raw <= i32::MAX as f64) {
+                    return Err(bad(format!(
+                        "{axis} = {v} does not fit the scale/offset of the file"
+                    )));
+                }
+                bytes.extend_from_slice(&(raw as i32).to_le_bytes());
+            }
+            let get = |c: &[u8], d: u8| if c.is_empty() { d } else { c[i] };
+            let intensity = if pts.intensity.is_empty() { 0 } else { pts.intensity[i] };
+            bytes.extend_from_slice(&intensity.to_le_bytes());
+            let rn = get(&pts.return_number, 0);
+            let nr = get(&pts.number_of_returns, 0);
+            if rn > max_ret || nr > max_ret {
+                return Err(bad(format!(
+                    "return number {rn} / number of returns {nr} exceed {max_ret}"
+                )));
+            }
+            let class = get(&pts.classification, 0);
+            let psid = if pts.point_source_id.is_empty() { 0 } else { pts.point_source_id[i] };
+            if l.extended {
+                bytes.push(rn | (nr << 4));
+                bytes.push(0); // classification flags, channel, scan direction, edge
+                bytes.push(class);
+                bytes.push(0); // user data
+                bytes.extend_from_slice(&0i16.to_le_bytes()); // scan angle
+            } else {
+                if class > 31 {
+                    return Err(bad(format!(
+                        "classification {class} does not fit the 5 bits of point format {}",
+                        self.cfg.point_format
+                    )));
+                }
+                bytes.push(rn | (nr << 3));
+                bytes.push(class);
+                bytes.push(0); // scan angle rank
+                bytes.push(0); // user data
+            }
+            bytes.extend_from_slice(&psid.to_le_bytes());
+            if l.gps {
+                let g = if pts.gps_time.is_empty() { 0.0 } else { pts.gps_time[i] };
+                let g = if g.is_nan() { 0.0 } else { g };
+                bytes.extend_from_slice(&g.to_le_bytes());
+            }
+            if l.color {
+                bytes.extend_from_slice(&[0u8; 6]);
+            }
+            if l.nir {
+                bytes.extend_from_slice(&[0u8; 2]);
+            }
+            if l.waveform {
+                bytes.extend_from_slice(&[0u8; 29]);
+            }
+            for (col, ty) in &extras {
+                let v = col[i];
+                if let Some((lo, hi)) = ty.int_range() {
+                    if !(v.round() >= lo && v.round() <= hi) {
+                        return Err(bad(format!("extra value {v} does not fit {ty:?}")));
+                    }
+                }
+                ty.push(v, &mut bytes);
+            }
+        }
+        debug_assert_eq!(bytes.len(), n * self.record_len);
+        let data = las::PointDataBuilder::new()
+            .with_format(self.format)
+            .with_transforms(self.transforms)
+            .build_from_bytes(bytes)
+            .map_err(|e| las_err(&self.tmp, e))?;
+        let w = self
+            .writer
+            .as_mut()
+            .ok_or_else(|| Error::Internal("write after finish".into()))?;
+        w.write_points(&data).map_err(|e| las_err(&self.tmp, e))?;
+        self.written += n as u64;
+        Ok(())
+    }
+
+    /// Completes the header (counts, bounds), flushes and renames the
+    /// temporary file to its final name. Returns the number of points.
+    pub fn finish(mut self) -> Result<u64> {
+        let w = self
+            .writer
+            .take()
+            .ok_or_else(|| Error::Internal("finish called twice".into()))?;
+        let buf = w.into_inner().map_err(|e| las_err(&self.tmp, e))?;
+        let file = buf
+            .into_inner()
+            .map_err(|e| Error::io(&self.tmp, e.into_error()))?;
+        file.sync_all().map_err(|e| Error::io(&self.tmp, e))?;
+        drop(file);
+        std::fs::rename(&self.tmp, &self.dest).map_err(|e| Error::io(&self.dest, e))?;
+        Ok(self.written)
+    }
+}
+
+impl Drop for LasWriter {
+    fn drop(&mut self) {
+        if let Some(mut w) = self.writer.take() {
+            // `las::Writer` closes itself on drop and panics if that fails;
+            // close it here and, if that fails, leak it rather than panic
+            // inside a drop.
+            if w.close().is_ok() {
+                drop(w);
+            } else {
+                std::mem::forget(w);
+            }
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+fn las_err(path: &Path, e: las::Error) -> Error {
+    match e {
+        las::Error::Io(io) => Error::io(path, io),
+        other => Error::bad_input(path, format!("LAS writer: {other}")),
+    }
+}
