@@ -165,6 +165,37 @@ pub fn class_names() -> Vec<(u8, &'static str)> {
     ]
 }
 
+/// Per-profile bookkeeping computed beside the ray casting.
+#[derive(Debug, Default)]
+struct Tally {
+    /// (side, metre bin) of façade points in the foot band.
+    foot: Vec<(u8, u32)>,
+    /// (entrance, station, lateral) of riser points.
+    riser: Vec<(u16, f64, f64)>,
+}
+
+fn tally(p: &scanner::ProfilePoints, street: &street::Street, sides: &[scene::SideParams; 2], nbins: usize) -> Tally {
+    let mut t = Tally::default();
+    for i in 0..p.x.len() {
+        let c = p.class[i];
+        if c != C::FACADE && c != C::STEP_RISER {
+            continue;
+        }
+        let (s, w) = street.local(p.x[i], p.y[i]);
+        if c == C::FACADE {
+            let side = if w >= 0.0 { 0 } else { 1 };
+            let sp = sides[side];
+            let above = p.z[i] - street.z(s) - sp.ground_h(sp.u(w));
+            if (0.0..=0.5).contains(&above) && s >= 0.0 && (s.floor() as usize) < nbins {
+                t.foot.push((side as u8, s.floor() as u32));
+            }
+        } else if p.entrance[i] != 0 {
+            t.riser.push((p.entrance[i], s, w));
+        }
+    }
+    t
+}
+
 /// Density bookkeeping of one 1 m bin of façade.
 #[derive(Debug, Clone, Copy)]
 struct Bin {
@@ -214,7 +245,7 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
         None => cfg.scanner.max_range + 2.0,
     };
 
-    let mut writer = LasWriter::create(&cloud_path, &cloud_writer_config(cfg))?;
+    let writer = LasWriter::create(&cloud_path, &cloud_writer_config(cfg))?;
     let nprof = scanner.profile_count();
     let chunk = ((cfg.scanner.chunk_seconds * scanner.profile_rate).round() as u64).max(1);
     let bar = if progress {
@@ -233,102 +264,117 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
     let mut counts: [Vec<u32>; 2] = [vec![0; nbins], vec![0; nbins]];
     let mut entrances: Vec<EntranceTruth> = Vec::new();
     let mut distractors: Vec<DistractorTruth> = Vec::new();
-    // Per entrance with a riser: (first index into `entrances`, 5 cm bins).
+    // Per entrance with a riser: (index into `entrances`, 5 cm bins).
     let mut riser_bins: HashMap<u16, (usize, Vec<u32>)> = HashMap::new();
 
     let mut loaded: VecDeque<Block> = VecDeque::new();
     let mut next_block = 0u64;
     let mut bvh = Bvh::build(Vec::new());
-    let mut cols = PointColumns {
-        extra: vec![
-            ExtraColumn { name: TRUTH_FIELD.into(), values: Vec::new() },
-            ExtraColumn { name: ENTRANCE_FIELD.into(), values: Vec::new() },
-        ],
-        ..PointColumns::default()
-    };
     let mut pulses = 0u64;
-    let mut k0 = 0u64;
-    while k0 < nprof {
-        let k1 = (k0 + chunk).min(nprof);
-        let sa = scanner.profile_station(k0);
-        let sb = scanner.profile_station(k1);
-        let bmin = ((sa - reach) / block_len).floor().max(0.0) as u64;
-        let bmax = (((sb + reach) / block_len).floor().max(0.0) as u64).min(nblocks - 1);
-        let mut changed = false;
-        while next_block <= bmax {
-            let blk = gen.block(next_block);
-            register_block(&blk, &gen, &scanner, cfg, &mut bins);
-            for e in &blk.entrances {
-                if e.step_count > 0 {
-                    let n = ((e.width / 0.05).ceil() as usize).max(1);
-                    riser_bins.insert(e.id, (entrances.len(), vec![0; n]));
-                }
-                entrances.push(e.clone());
-            }
-            distractors.extend(blk.distractors.iter().cloned());
-            loaded.push_back(blk);
-            next_block += 1;
-            changed = true;
-        }
-        while loaded.front().is_some_and(|b| b.index < bmin) {
-            loaded.pop_front();
-            changed = true;
-        }
-        if changed {
-            let prims = loaded.iter().flat_map(|b| b.prims.iter().cloned()).collect();
-            bvh = Bvh::build(prims);
-        }
+    let sides = gen.sides;
 
-        let profiles: Vec<scanner::ProfilePoints> =
-            (k0..k1).into_par_iter().map(|k| scanner.profile(k, &bvh)).collect();
-        cols.clear();
-        for p in &profiles {
-            pulses += p.pulses;
-            cols.x.extend_from_slice(&p.x);
-            cols.y.extend_from_slice(&p.y);
-            cols.z.extend_from_slice(&p.z);
-            cols.gps_time.extend_from_slice(&p.t);
-            cols.intensity.extend_from_slice(&p.intensity);
-            cols.point_source_id.extend_from_slice(&p.head);
-            cols.extra[0].values.extend(p.class.iter().map(|&c| f64::from(c)));
-            cols.extra[1].values.extend(p.entrance.iter().map(|&e| f64::from(e)));
-            for i in 0..p.x.len() {
-                let c = p.class[i];
-                if c != C::FACADE && c != C::STEP_RISER {
-                    continue;
+    // The cloud is compressed and written on its own thread while the next
+    // chunk is being ray cast; two chunks in flight at most.
+    let (tx, rx) = crossbeam_channel::bounded::<PointColumns>(1);
+    let points = std::thread::scope(|scope| -> Result<u64> {
+        let handle = scope.spawn(move || -> Result<u64> {
+            let mut writer = writer;
+            for cols in rx {
+                writer.write(&cols)?;
+            }
+            writer.finish()
+        });
+        let mut k0 = 0u64;
+        while k0 < nprof {
+            let k1 = (k0 + chunk).min(nprof);
+            let sa = scanner.profile_station(k0);
+            let sb = scanner.profile_station(k1);
+            let bmin = ((sa - reach) / block_len).floor().max(0.0) as u64;
+            let bmax = (((sb + reach) / block_len).floor().max(0.0) as u64).min(nblocks - 1);
+            let mut changed = false;
+            while next_block <= bmax {
+                let blk = gen.block(next_block);
+                register_block(&blk, &gen, &scanner, cfg, &mut bins);
+                for e in &blk.entrances {
+                    if e.step_count > 0 {
+                        let n = ((e.width / 0.05).ceil() as usize).max(1);
+                        riser_bins.insert(e.id, (entrances.len(), vec![0; n]));
+                    }
+                    entrances.push(e.clone());
                 }
-                let (s, w) = street.local(p.x[i], p.y[i]);
-                if c == C::FACADE {
-                    let side = if w >= 0.0 { 0 } else { 1 };
-                    let sp = gen.sides[side];
-                    let above = p.z[i] - street.z(s) - sp.ground_h(sp.u(w));
-                    if (0.0..=0.5).contains(&above) && s >= 0.0 {
-                        let b = s.floor() as usize;
-                        if b < nbins {
-                            counts[side][b] += 1;
+                distractors.extend(blk.distractors.iter().cloned());
+                loaded.push_back(blk);
+                next_block += 1;
+                changed = true;
+            }
+            while loaded.front().is_some_and(|b| b.index < bmin) {
+                loaded.pop_front();
+                changed = true;
+            }
+            if changed {
+                let prims = loaded.iter().flat_map(|b| b.prims.iter().cloned()).collect();
+                bvh = Bvh::build(prims);
+            }
+
+            let profiles: Vec<(scanner::ProfilePoints, Tally)> = (k0..k1)
+                .into_par_iter()
+                .map(|k| {
+                    let p = scanner.profile(k, &bvh);
+                    let t = tally(&p, &street, &sides, nbins);
+                    (p, t)
+                })
+                .collect();
+            let n: usize = profiles.iter().map(|(p, _)| p.x.len()).sum();
+            let mut cols = PointColumns {
+                extra: vec![
+                    ExtraColumn { name: TRUTH_FIELD.into(), values: Vec::with_capacity(n) },
+                    ExtraColumn { name: ENTRANCE_FIELD.into(), values: Vec::with_capacity(n) },
+                ],
+                ..PointColumns::default()
+            };
+            cols.reserve(n);
+            for (p, t) in &profiles {
+                pulses += p.pulses;
+                cols.x.extend_from_slice(&p.x);
+                cols.y.extend_from_slice(&p.y);
+                cols.z.extend_from_slice(&p.z);
+                cols.gps_time.extend_from_slice(&p.t);
+                cols.intensity.extend_from_slice(&p.intensity);
+                cols.point_source_id.extend_from_slice(&p.head);
+                cols.extra[0].values.extend(p.class.iter().map(|&c| f64::from(c)));
+                cols.extra[1].values.extend(p.entrance.iter().map(|&e| f64::from(e)));
+                for &(side, b) in &t.foot {
+                    counts[side as usize][b as usize] += 1;
+                }
+                for &(id, s, w) in &t.riser {
+                    if let Some((ei, v)) = riser_bins.get_mut(&id) {
+                        let e = &entrances[*ei];
+                        let along = (s - e.station) * street.stretch(w) + e.width / 2.0;
+                        let b = (along / 0.05).floor();
+                        if b >= 0.0 && (b as usize) < v.len() {
+                            v[b as usize] += 1;
                         }
                     }
-                } else if let Some((ei, v)) = riser_bins.get_mut(&p.entrance[i]) {
-                    let e = &entrances[*ei];
-                    let along = (s - e.station) * street.stretch(w) + e.width / 2.0;
-                    let b = (along / 0.05).floor();
-                    if b >= 0.0 && (b as usize) < v.len() {
-                        v[b as usize] += 1;
-                    }
                 }
             }
+            drop(profiles);
+            cols.classification.resize(n, 0);
+            cols.return_number.resize(n, 1);
+            cols.number_of_returns.resize(n, 1);
+            if tx.send(cols).is_err() {
+                // The writer stopped on an error; it is reported below.
+                break;
+            }
+            bar.inc(k1 - k0);
+            bar.set_message(format!("{:.0} m", sb.min(cfg.street.length)));
+            k0 = k1;
         }
-        let n = cols.x.len();
-        cols.classification.resize(n, 0);
-        cols.return_number.resize(n, 1);
-        cols.number_of_returns.resize(n, 1);
-        writer.write(&cols)?;
-        bar.inc(k1 - k0);
-        bar.set_message(format!("{:.0} m", sb.min(cfg.street.length)));
-        k0 = k1;
-    }
+        drop(tx);
+        handle
+            .join()
+            .map_err(|_| Error::Internal("the cloud writer thread panicked".into()))?
+    })?;
     bar.finish_and_clear();
-    let points = writer.finish()?;
 
     write_trajectory(&traj_path, &scanner, &street)?;
 
