@@ -558,3 +558,158 @@ fn las_err(path: &Path, e: las::Error) -> Error {
         other => Error::bad_input(path, format!("LAS writer: {other}")),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::ExtraColumn;
+
+    fn sample(n: usize) -> PointColumns {
+        let mut p = PointColumns::default();
+        for i in 0..n {
+            p.x.push(520_000.0 + i as f64 * 0.123);
+            p.y.push(4_670_000.0 - i as f64 * 0.071);
+            p.z.push(20.0 + (i % 17) as f64 * 0.011);
+            p.gps_time.push(457_690_418.0 + i as f64 * 1e-5);
+            p.intensity.push((i * 37 % 65536) as u16);
+            p.classification.push((i % 20) as u8);
+            p.return_number.push(1);
+            p.number_of_returns.push(1);
+            p.point_source_id.push((i % 3) as u16 + 1);
+        }
+        p.extra = vec![
+            ExtraColumn { name: "a".into(), values: (0..n).map(|i| (i % 14) as f64).collect() },
+            ExtraColumn { name: "b".into(), values: (0..n).map(|i| (i * 7 % 60_000) as f64).collect() },
+            ExtraColumn { name: "c".into(), values: (0..n).map(|i| i as f64 * 0.25 - 3.0).collect() },
+        ];
+        p
+    }
+
+    fn cfg(format: u8, compress: bool) -> LasWriterConfig {
+        LasWriterConfig {
+            point_format: format,
+            offset: [520_000.0, 4_670_000.0, 0.0],
+            crs_wkt: Some("PROJCS[\"test\"]".into()),
+            extra_fields: vec![
+                ExtraFieldDef::new("a", ExtraDataType::U8, "class"),
+                ExtraFieldDef::new("b", ExtraDataType::U16, "id"),
+                ExtraFieldDef::new("c", ExtraDataType::F64, "value"),
+            ],
+            compress,
+            ..LasWriterConfig::default()
+        }
+    }
+
+    fn round_trip(format: u8, compress: bool) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(if compress { "t.laz" } else { "t.las" });
+        let pts = sample(1000);
+        let mut w = LasWriter::create(&path, &cfg(format, compress)).unwrap();
+        let mut half = pts.clone();
+        // Two chunks.
+        let mut second = PointColumns::default();
+        second.x = half.x.split_off(600);
+        second.y = half.y.split_off(600);
+        second.z = half.z.split_off(600);
+        second.gps_time = half.gps_time.split_off(600);
+        second.intensity = half.intensity.split_off(600);
+        second.classification = half.classification.split_off(600);
+        second.return_number = half.return_number.split_off(600);
+        second.number_of_returns = half.number_of_returns.split_off(600);
+        second.point_source_id = half.point_source_id.split_off(600);
+        second.extra = half
+            .extra
+            .iter_mut()
+            .map(|e| ExtraColumn { name: e.name.clone(), values: e.values.split_off(600) })
+            .collect();
+        w.write(&half).unwrap();
+        w.write(&second).unwrap();
+        assert!(!path.exists(), "visible before finish");
+        assert_eq!(w.finish().unwrap(), 1000);
+        assert!(path.exists());
+        assert!(!dir.path().join(if compress { "t.laz.tmp" } else { "t.las.tmp" }).exists());
+
+        let mut r = las::Reader::from_path(&path).unwrap();
+        let h = r.header().clone();
+        assert_eq!(h.number_of_points(), 1000);
+        assert_eq!(h.point_format().to_u8().unwrap(), format);
+        assert_eq!(h.point_format().extra_bytes, 11);
+        assert!((h.bounds().min.x - 520_000.0).abs() < 1e-6);
+        assert!((h.bounds().max.x - (520_000.0 + 999.0 * 0.123)).abs() < 1e-3);
+        let eb = h.vlrs().iter().find(|v| v.user_id == "LASF_Spec" && v.record_id == 4).unwrap();
+        assert_eq!(eb.data.len(), 3 * 192);
+        assert_eq!(&eb.data[4..5], b"a");
+        assert_eq!(eb.data[2], 1);
+        assert_eq!(eb.data[192 + 2], 3);
+        assert_eq!(eb.data[384 + 2], 10);
+        let wkt = h.vlrs().iter().find(|v| v.user_id == "LASF_Projection" && v.record_id == 2112).unwrap();
+        assert!(wkt.data.starts_with(b"PROJCS"));
+        assert!(h.has_wkt_crs());
+        let data = r.read_all().unwrap();
+        // Raw class codes (las maps legacy code 12 to the overlap flag).
+        let classes: Vec<u8> = data.classification().collect();
+        assert_eq!(classes, pts.classification);
+        for (i, p) in data.points().enumerate() {
+            let p = p.unwrap();
+            assert!((p.x - pts.x[i]).abs() < 6e-4);
+            assert!((p.y - pts.y[i]).abs() < 6e-4);
+            assert!((p.z - pts.z[i]).abs() < 6e-4);
+            assert_eq!(p.intensity, pts.intensity[i]);
+            assert_eq!(p.point_source_id, pts.point_source_id[i]);
+            assert_eq!(p.return_number, 1);
+            if let Some(t) = p.gps_time {
+                assert_eq!(t, pts.gps_time[i]);
+            }
+            assert_eq!(p.extra_bytes[0] as f64, pts.extra[0].values[i]);
+            assert_eq!(u16::from_le_bytes([p.extra_bytes[1], p.extra_bytes[2]]) as f64, pts.extra[1].values[i]);
+            let c = f64::from_le_bytes(p.extra_bytes[3..11].try_into().unwrap());
+            assert_eq!(c, pts.extra[2].values[i]);
+        }
+    }
+
+    #[test]
+    fn round_trip_every_las_format() {
+        for f in 0..=10 {
+            round_trip(f, false);
+        }
+    }
+
+    #[test]
+    fn round_trip_laz() {
+        for f in [0, 1, 2, 3, 6, 7, 8] {
+            round_trip(f, true);
+        }
+    }
+
+    #[test]
+    fn dropped_writer_removes_temp_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.laz");
+        {
+            let mut w = LasWriter::create(&path, &cfg(6, true)).unwrap();
+            w.write(&sample(10)).unwrap();
+            assert!(dir.path().join("x.laz.tmp").exists());
+        }
+        assert!(!dir.path().join("x.laz.tmp").exists());
+        assert!(!path.exists());
+    }
+
+    #[test]
+    fn bad_values_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.las");
+        let mut w = LasWriter::create(&path, &cfg(1, false)).unwrap();
+        let mut p = sample(3);
+        p.extra[0].values[1] = 300.0;
+        let e = w.write(&p).unwrap_err().to_string();
+        assert!(e.contains("point 1") && e.contains("x.las"), "{e}");
+        let mut p = sample(3);
+        p.extra.pop();
+        assert!(w.write(&p).is_err());
+        let mut p = sample(3);
+        p.classification[2] = 40;
+        assert!(w.write(&p).is_err());
+        let e = LasWriter::create(&path, &LasWriterConfig { point_format: 6, version: (1, 2), ..cfg(6, false) });
+        assert!(e.is_err());
+    }
+}
