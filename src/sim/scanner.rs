@@ -172,9 +172,22 @@ impl Scanner {
             })
             .collect();
         let step = scale(add(p1.o, scale(p0.o, -1.0)), 1.0 / n as f64);
+        // The mirror's angle is not locked to the vehicle's position: each
+        // profile starts at a different fraction of the angular step (a
+        // golden-ratio sequence), so successive profiles sample different
+        // heights of the same wall instead of the same scan lines.
+        let phase: Vec<(f64, f64)> = (0..self.heads.len())
+            .map(|h| {
+                let frac = ((k as f64 + 0.5 * h as f64) * 0.618_033_988_749_894_9).fract();
+                let a = frac * std::f64::consts::TAU / n as f64;
+                (a.cos(), a.sin())
+            })
+            .collect();
         for j in 0..n {
-            let (c, s) = self.trig[j];
+            let (c0, s0) = self.trig[j];
             for (hi, head) in self.heads.iter().enumerate() {
+                let (pc, ps) = phase[hi];
+                let (c, s) = (c0 * pc - s0 * ps, s0 * pc + c0 * ps);
                 let frac = j as f64 + head.phase;
                 let o = add(p0.o, scale(step, frac));
                 let (u, up) = axes[hi];
