@@ -26,12 +26,22 @@ fn try_main() -> Result<(), String> {
         let mut val = || args.next().ok_or_else(|| format!("{a} needs a value"));
         match a.as_str() {
             "--out" => out = Some(PathBuf::from(val()?)),
-            "--length" => length = Some(val()?.parse::<f64>().map_err(|e| format!("--length: {e}"))?),
+            "--length" => {
+                length = Some(
+                    val()?
+                        .parse::<f64>()
+                        .map_err(|e| format!("--length: {e}"))?,
+                )
+            }
             "--seed" => seed = Some(val()?.parse::<u64>().map_err(|e| format!("--seed: {e}"))?),
             "--config" => config = Some(PathBuf::from(val()?)),
             "--kind" => kind = Some(val()?.parse::<sim::StreetKind>()?),
             "--density-scale" => {
-                scale = Some(val()?.parse::<f64>().map_err(|e| format!("--density-scale: {e}"))?)
+                scale = Some(
+                    val()?
+                        .parse::<f64>()
+                        .map_err(|e| format!("--density-scale: {e}"))?,
+                )
             }
             "--no-progress" => progress = false,
             other => return Err(format!("unknown argument {other:?}")),
@@ -55,6 +65,9 @@ fn try_main() -> Result<(), String> {
         cfg.scanner.density_scale = f;
     }
     let summary = sim::run(&cfg, &out, progress).map_err(|e| e.to_string())?;
-    println!("{}", serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?);
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?
+    );
     Ok(())
 }

@@ -25,7 +25,10 @@ fn read_cloud(path: &Path) -> Cloud {
     assert!(h.vlrs().iter().any(|v| v.user_id == "LASF_Projection"
         && v.record_id == 2112
         && String::from_utf8_lossy(&v.data).contains("AUTHORITY[\"EPSG\",\"25829\"]]")));
-    assert!(h.vlrs().iter().any(|v| v.user_id == "LASF_Spec" && v.record_id == 4 && v.data.len() == 384));
+    assert!(h
+        .vlrs()
+        .iter()
+        .any(|v| v.user_id == "LASF_Spec" && v.record_id == 4 && v.data.len() == 384));
     let d = r.read_all().unwrap();
     let rl = d.record_len();
     let raw = d.raw_bytes();
@@ -68,7 +71,10 @@ fn trajectory(dir: &Path) -> Vec<[f64; 7]> {
 fn local(cfg: &SimConfig, x: f64, y: f64) -> (f64, f64) {
     let psi = (90.0 - cfg.crs.bearing_deg).to_radians();
     let (dx, dy) = (x - cfg.crs.origin[0], y - cfg.crs.origin[1]);
-    (dx * psi.cos() + dy * psi.sin(), -dx * psi.sin() + dy * psi.cos())
+    (
+        dx * psi.cos() + dy * psi.sin(),
+        -dx * psi.sin() + dy * psi.cos(),
+    )
 }
 
 fn base(length: f64, scale: f64) -> SimConfig {
@@ -104,11 +110,14 @@ fn facade_foot_density_follows_eq2() {
     let c = read_cloud(&dir.path().join("cloud.laz"));
     let tr = truth(dir.path());
     let right = &tr["sides"][1];
-    let (curb_h, slope) = (right["curb_height"].as_f64().unwrap(), right["cross_slope_percent"].as_f64().unwrap() / 100.0);
+    let (curb_h, slope) = (
+        right["curb_height"].as_f64().unwrap(),
+        right["cross_slope_percent"].as_f64().unwrap() / 100.0,
+    );
     let road_half = right["road_half_width"].as_f64().unwrap();
     let z0 = cfg.crs.origin[2];
     // Count façade points 0–0.5 m above the sidewalk per metre of station.
-    let mut counts = vec![0u32; 40];
+    let mut counts = [0u32; 40];
     for i in 0..c.x.len() {
         if c.class[i] != 4 {
             continue;
@@ -141,10 +150,21 @@ fn facade_foot_density_follows_eq2() {
     assert!(near.range > 5.0 && near.range < 8.0, "{near:?}");
     assert!(predicted > 2500.0 && predicted < 4000.0, "{predicted}");
     let ratio = measured / predicted;
-    assert!((0.7..=1.3).contains(&ratio), "measured {measured} vs eq. 2 {predicted} (ratio {ratio})");
+    assert!(
+        (0.7..=1.3).contains(&ratio),
+        "measured {measured} vs eq. 2 {predicted} (ratio {ratio})"
+    );
     let own = summary.measured_density / predicted;
-    assert!((0.7..=1.3).contains(&own), "summary measured {} vs {predicted}", summary.measured_density);
-    assert!((summary.measured_density - measured).abs() / measured < 0.15, "{} vs {measured}", summary.measured_density);
+    assert!(
+        (0.7..=1.3).contains(&own),
+        "summary measured {} vs {predicted}",
+        summary.measured_density
+    );
+    assert!(
+        (summary.measured_density - measured).abs() / measured < 0.15,
+        "{} vs {measured}",
+        summary.measured_density
+    );
 }
 
 #[test]
@@ -155,8 +175,14 @@ fn labels_match_truth_and_runs_are_deterministic() {
     cfg.entrances.gap = [1.0, 3.0];
     let a = tempfile::tempdir().unwrap();
     let b = tempfile::tempdir().unwrap();
-    let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let pool2 = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let pool1 = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let pool2 = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
     let sa = pool1.install(|| sim::run(&cfg, a.path(), false)).unwrap();
     let sb = pool2.install(|| sim::run(&cfg, b.path(), false)).unwrap();
     assert_eq!(sa.points, sb.points);
@@ -174,22 +200,39 @@ fn labels_match_truth_and_runs_are_deterministic() {
     let n = c.x.len();
     assert!(n > 100_000);
     // Finite, time ordered, two heads, truth classes in range.
-    assert!(c.x.iter().chain(&c.y).chain(&c.z).chain(&c.t).all(|v| v.is_finite()));
-    assert!(c.t.windows(2).all(|w| w[0] <= w[1]), "points not in GPS time order");
+    assert!(c
+        .x
+        .iter()
+        .chain(&c.y)
+        .chain(&c.z)
+        .chain(&c.t)
+        .all(|v| v.is_finite()));
+    assert!(
+        c.t.windows(2).all(|w| w[0] <= w[1]),
+        "points not in GPS time order"
+    );
     assert!(c.head.iter().all(|&h| h == 1 || h == 2));
     assert!(c.class.iter().all(|&k| (1..=13).contains(&k)));
     let traj = trajectory(a.path());
     assert!(traj[0][0] <= c.t[0] && traj.last().unwrap()[0] >= c.t[n - 1]);
-    assert!(traj.windows(2).all(|w| (w[1][0] - w[0][0] - 0.01).abs() < 1e-6));
+    assert!(traj
+        .windows(2)
+        .all(|w| (w[1][0] - w[0][0] - 0.01).abs() < 1e-6));
     for p in &traj {
         let (s, w) = local(&cfg, p[1], p[2]);
-        assert!(s > -0.1 && s < 50.5 && w.abs() < cfg.street.road_width / 2.0, "trajectory off the road: {s} {w}");
+        assert!(
+            s > -0.1 && s < 50.5 && w.abs() < cfg.street.road_width / 2.0,
+            "trajectory off the road: {s} {w}"
+        );
         assert!((p[3] - cfg.crs.origin[2] - cfg.scanner.height).abs() < 1e-6);
     }
 
     let entrances = tr["entrances"].as_array().unwrap();
     assert!(entrances.len() >= 12, "{}", entrances.len());
-    let kinds: std::collections::BTreeSet<&str> = entrances.iter().map(|e| e["kind"].as_str().unwrap()).collect();
+    let kinds: std::collections::BTreeSet<&str> = entrances
+        .iter()
+        .map(|e| e["kind"].as_str().unwrap())
+        .collect();
     assert!(kinds.len() >= 6, "{kinds:?}");
     // No riser points outside entrances.
     assert!(!(0..n).any(|i| c.class[i] == 5 && c.entrance[i] == 0));
@@ -202,12 +245,25 @@ fn labels_match_truth_and_runs_are_deterministic() {
         let idx: Vec<usize> = (0..n).filter(|&i| c.entrance[i] == id).collect();
         for &i in &idx {
             let d = (c.x[i] - ex).hypot(c.y[i] - ey);
-            assert!(d < width / 2.0 + 2.0, "entrance {id}: point {d:.2} m from its centre");
+            assert!(
+                d < width / 2.0 + 2.0,
+                "entrance {id}: point {d:.2} m from its centre"
+            );
         }
         let risers: Vec<usize> = idx.iter().copied().filter(|&i| c.class[i] == 5).collect();
-        let heights: Vec<f64> = e["riser_heights"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let heights: Vec<f64> = e["riser_heights"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
         if heights.is_empty() {
-            assert!(risers.is_empty(), "entrance {id} ({}) has no riser but {} riser points", e["kind"], risers.len());
+            assert!(
+                risers.is_empty(),
+                "entrance {id} ({}) has no riser but {} riser points",
+                e["kind"],
+                risers.len()
+            );
             continue;
         }
         let visible = e["riser_visible_fraction"].as_f64().unwrap();
@@ -216,12 +272,23 @@ fn labels_match_truth_and_runs_are_deterministic() {
         }
         for &i in &risers {
             let (s, _) = local(&cfg, c.x[i], c.y[i]);
-            assert!((s - station).abs() <= width / 2.0 + 0.05, "entrance {id}: riser point outside its width");
+            assert!(
+                (s - station).abs() <= width / 2.0 + 0.05,
+                "entrance {id}: riser point outside its width"
+            );
         }
-        let expected = if e["kind"] == "stairs" { heights.iter().sum::<f64>() } else { e["riser_max"].as_f64().unwrap() };
+        let expected = if e["kind"] == "stairs" {
+            heights.iter().sum::<f64>()
+        } else {
+            e["riser_max"].as_f64().unwrap()
+        };
         let mut z: Vec<f64> = risers.iter().map(|&i| c.z[i]).collect();
         let span = percentile(&mut z, 0.995) - percentile(&mut z, 0.005);
-        assert!((span - expected).abs() < 0.02 + 3.0 * 0.008, "entrance {id} ({}): riser span {span:.3} vs {expected:.3}", e["kind"]);
+        assert!(
+            (span - expected).abs() < 0.02 + 3.0 * 0.008,
+            "entrance {id} ({}): riser span {span:.3} vs {expected:.3}",
+            e["kind"]
+        );
         checked += 1;
     }
     assert!(checked >= 4, "only {checked} entrances checked");
@@ -244,7 +311,10 @@ fn curved_street_follows_the_arc() {
     sim::run(&cfg, dir.path(), false).unwrap();
     let r = cfg.street.radius;
     let psi = (90.0 - cfg.crs.bearing_deg).to_radians();
-    let centre = [cfg.crs.origin[0] - r * psi.sin(), cfg.crs.origin[1] + r * psi.cos()];
+    let centre = [
+        cfg.crs.origin[0] - r * psi.sin(),
+        cfg.crs.origin[1] + r * psi.cos(),
+    ];
     let rho = |x: f64, y: f64| (x - centre[0]).hypot(y - centre[1]);
     let traj = trajectory(dir.path());
     for p in &traj {
@@ -257,7 +327,9 @@ fn curved_street_follows_the_arc() {
     let c = read_cloud(&dir.path().join("cloud.laz"));
     for (si, sign) in [(0usize, 1.0), (1, -1.0)] {
         let side = &tr["sides"][si];
-        let line = side["road_half_width"].as_f64().unwrap() + 0.15 + side["sidewalk_width"].as_f64().unwrap();
+        let line = side["road_half_width"].as_f64().unwrap()
+            + 0.15
+            + side["sidewalk_width"].as_f64().unwrap();
         let (lo, hi) = (r - sign * (line + 0.5 + 0.05), r - sign * (line - 0.05));
         let (lo, hi) = (lo.min(hi), lo.max(hi));
         let mut total = 0;
@@ -273,7 +345,10 @@ fn curved_street_follows_the_arc() {
             }
         }
         assert!(total > 1000);
-        assert!(inside as f64 > 0.8 * total as f64, "side {si}: {inside} of {total} façade points on the arc");
+        assert!(
+            inside as f64 > 0.8 * total as f64,
+            "side {si}: {inside} of {total} façade points on the arc"
+        );
     }
 }
 
@@ -313,16 +388,27 @@ fn sloped_street_follows_the_grade() {
     let mut pts = Vec::new();
     for k in 5..45 {
         let k = k as f64;
-        let zmin = lows.iter().filter(|(s, _)| (s - k).abs() < 0.5).map(|p| p.1).fold(f64::INFINITY, f64::min);
+        let zmin = lows
+            .iter()
+            .filter(|(s, _)| (s - k).abs() < 0.5)
+            .map(|p| p.1)
+            .fold(f64::INFINITY, f64::min);
         if zmin.is_finite() {
             pts.push((k, zmin - cfg.crs.origin[2]));
         }
     }
     assert!(pts.len() > 30);
     let n = pts.len() as f64;
-    let (ms, mz) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
-    let slope = pts.iter().map(|p| (p.0 - ms) * (p.1 - mz)).sum::<f64>() / pts.iter().map(|p| (p.0 - ms).powi(2)).sum::<f64>();
-    assert!((slope - g).abs() < 0.01, "façade foot climbs at {slope} for a grade of {g}");
+    let (ms, mz) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / n,
+        pts.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let slope = pts.iter().map(|p| (p.0 - ms) * (p.1 - mz)).sum::<f64>()
+        / pts.iter().map(|p| (p.0 - ms).powi(2)).sum::<f64>();
+    assert!(
+        (slope - g).abs() < 0.01,
+        "façade foot climbs at {slope} for a grade of {g}"
+    );
     let mut off: Vec<f64> = pts.iter().map(|p| p.1 - g * p.0).collect();
     let med = percentile(&mut off, 0.5);
     assert!(med > 0.0 && med < 0.4, "façade foot {med} m above the road");
@@ -339,6 +425,11 @@ fn narrow_street_has_no_kerb_and_scanner_in_the_middle() {
     }
     let c = read_cloud(&dir.path().join("cloud.laz"));
     assert!(!c.class.iter().any(|&k| k == 1 || k == 2 || k == 10));
-    let walls: Vec<f64> = (0..c.x.len()).filter(|&i| c.class[i] == 4).map(|i| local(&cfg, c.x[i], c.y[i]).1.abs()).collect();
-    assert!(walls.iter().all(|&w| w > 2.9 && w < 3.0 + cfg.buildings.setback[1] + 1.7));
+    let walls: Vec<f64> = (0..c.x.len())
+        .filter(|&i| c.class[i] == 4)
+        .map(|i| local(&cfg, c.x[i], c.y[i]).1.abs())
+        .collect();
+    assert!(walls
+        .iter()
+        .all(|&w| w > 2.9 && w < 3.0 + cfg.buildings.setback[1] + 1.7));
 }

@@ -308,8 +308,8 @@ impl LasWriter {
         let mut format = las::point::Format::new(cfg.point_format)
             .map_err(|e| Error::bad_input(path, e.to_string()))?;
         let extra_len: usize = cfg.extra_fields.iter().map(|f| f.data_type.size()).sum();
-        format.extra_bytes = u16::try_from(extra_len)
-            .map_err(|_| Error::bad_input(path, "too many extra bytes"))?;
+        format.extra_bytes =
+            u16::try_from(extra_len).map_err(|_| Error::bad_input(path, "too many extra bytes"))?;
         format.is_compressed = cfg.compress;
 
         let mut builder = las::Builder::from(cfg.version);
@@ -414,7 +414,8 @@ impl LasWriter {
                 path.display()
             )));
         }
-        let mut extras: Vec<(&[f64], ExtraDataType)> = Vec::with_capacity(self.cfg.extra_fields.len());
+        let mut extras: Vec<(&[f64], ExtraDataType)> =
+            Vec::with_capacity(self.cfg.extra_fields.len());
         for f in &self.cfg.extra_fields {
             let col = pts.extra(&f.name).ok_or_else(|| {
                 Error::Internal(format!(
@@ -438,8 +439,13 @@ impl LasWriter {
         let max_ret = if l.extended { 15 } else { 7 };
         let mut bytes = Vec::with_capacity(n * self.record_len);
         for i in 0..n {
-            let bad = |what: String| Error::bad_input(&path, format!("point {i} of the chunk: {what}"));
-            for (v, tr, axis) in [(pts.x[i], t.x, "x"), (pts.y[i], t.y, "y"), (pts.z[i], t.z, "z")] {
+            let bad =
+                |what: String| Error::bad_input(&path, format!("point {i} of the chunk: {what}"));
+            for (v, tr, axis) in [
+                (pts.x[i], t.x, "x"),
+                (pts.y[i], t.y, "y"),
+                (pts.z[i], t.z, "z"),
+            ] {
                 let raw = ((v - tr.offset) / tr.scale).round();
                 if !(raw >= i32::MIN as f64 && raw <= i32::MAX as f64) {
                     return Err(bad(format!(
@@ -449,7 +455,11 @@ impl LasWriter {
                 bytes.extend_from_slice(&(raw as i32).to_le_bytes());
             }
             let get = |c: &[u8], d: u8| if c.is_empty() { d } else { c[i] };
-            let intensity = if pts.intensity.is_empty() { 0 } else { pts.intensity[i] };
+            let intensity = if pts.intensity.is_empty() {
+                0
+            } else {
+                pts.intensity[i]
+            };
             bytes.extend_from_slice(&intensity.to_le_bytes());
             let rn = get(&pts.return_number, 0);
             let nr = get(&pts.number_of_returns, 0);
@@ -459,7 +469,11 @@ impl LasWriter {
                 )));
             }
             let class = get(&pts.classification, 0);
-            let psid = if pts.point_source_id.is_empty() { 0 } else { pts.point_source_id[i] };
+            let psid = if pts.point_source_id.is_empty() {
+                0
+            } else {
+                pts.point_source_id[i]
+            };
             if l.extended {
                 bytes.push(rn | (nr << 4));
                 bytes.push(0); // classification flags, channel, scan direction, edge
@@ -480,7 +494,11 @@ impl LasWriter {
             }
             bytes.extend_from_slice(&psid.to_le_bytes());
             if l.gps {
-                let g = if pts.gps_time.is_empty() { 0.0 } else { pts.gps_time[i] };
+                let g = if pts.gps_time.is_empty() {
+                    0.0
+                } else {
+                    pts.gps_time[i]
+                };
                 let g = if g.is_nan() { 0.0 } else { g };
                 bytes.extend_from_slice(&g.to_le_bytes());
             }
@@ -578,9 +596,18 @@ mod tests {
             p.point_source_id.push((i % 3) as u16 + 1);
         }
         p.extra = vec![
-            ExtraColumn { name: "a".into(), values: (0..n).map(|i| (i % 14) as f64).collect() },
-            ExtraColumn { name: "b".into(), values: (0..n).map(|i| (i * 7 % 60_000) as f64).collect() },
-            ExtraColumn { name: "c".into(), values: (0..n).map(|i| i as f64 * 0.25 - 3.0).collect() },
+            ExtraColumn {
+                name: "a".into(),
+                values: (0..n).map(|i| (i % 14) as f64).collect(),
+            },
+            ExtraColumn {
+                name: "b".into(),
+                values: (0..n).map(|i| (i * 7 % 60_000) as f64).collect(),
+            },
+            ExtraColumn {
+                name: "c".into(),
+                values: (0..n).map(|i| i as f64 * 0.25 - 3.0).collect(),
+            },
         ];
         p
     }
@@ -607,27 +634,35 @@ mod tests {
         let mut w = LasWriter::create(&path, &cfg(format, compress)).unwrap();
         let mut half = pts.clone();
         // Two chunks.
-        let mut second = PointColumns::default();
-        second.x = half.x.split_off(600);
-        second.y = half.y.split_off(600);
-        second.z = half.z.split_off(600);
-        second.gps_time = half.gps_time.split_off(600);
-        second.intensity = half.intensity.split_off(600);
-        second.classification = half.classification.split_off(600);
-        second.return_number = half.return_number.split_off(600);
-        second.number_of_returns = half.number_of_returns.split_off(600);
-        second.point_source_id = half.point_source_id.split_off(600);
-        second.extra = half
-            .extra
-            .iter_mut()
-            .map(|e| ExtraColumn { name: e.name.clone(), values: e.values.split_off(600) })
-            .collect();
+        let second = PointColumns {
+            x: half.x.split_off(600),
+            y: half.y.split_off(600),
+            z: half.z.split_off(600),
+            gps_time: half.gps_time.split_off(600),
+            intensity: half.intensity.split_off(600),
+            classification: half.classification.split_off(600),
+            return_number: half.return_number.split_off(600),
+            number_of_returns: half.number_of_returns.split_off(600),
+            point_source_id: half.point_source_id.split_off(600),
+            index: Vec::new(),
+            extra: half
+                .extra
+                .iter_mut()
+                .map(|e| ExtraColumn {
+                    name: e.name.clone(),
+                    values: e.values.split_off(600),
+                })
+                .collect(),
+        };
         w.write(&half).unwrap();
         w.write(&second).unwrap();
         assert!(!path.exists(), "visible before finish");
         assert_eq!(w.finish().unwrap(), 1000);
         assert!(path.exists());
-        assert!(!dir.path().join(if compress { "t.laz.tmp" } else { "t.las.tmp" }).exists());
+        assert!(!dir
+            .path()
+            .join(if compress { "t.laz.tmp" } else { "t.las.tmp" })
+            .exists());
 
         let mut r = las::Reader::from_path(&path).unwrap();
         let h = r.header().clone();
@@ -636,13 +671,21 @@ mod tests {
         assert_eq!(h.point_format().extra_bytes, 11);
         assert!((h.bounds().min.x - 520_000.0).abs() < 1e-6);
         assert!((h.bounds().max.x - (520_000.0 + 999.0 * 0.123)).abs() < 1e-3);
-        let eb = h.vlrs().iter().find(|v| v.user_id == "LASF_Spec" && v.record_id == 4).unwrap();
+        let eb = h
+            .vlrs()
+            .iter()
+            .find(|v| v.user_id == "LASF_Spec" && v.record_id == 4)
+            .unwrap();
         assert_eq!(eb.data.len(), 3 * 192);
         assert_eq!(&eb.data[4..5], b"a");
         assert_eq!(eb.data[2], 1);
         assert_eq!(eb.data[192 + 2], 3);
         assert_eq!(eb.data[384 + 2], 10);
-        let wkt = h.vlrs().iter().find(|v| v.user_id == "LASF_Projection" && v.record_id == 2112).unwrap();
+        let wkt = h
+            .vlrs()
+            .iter()
+            .find(|v| v.user_id == "LASF_Projection" && v.record_id == 2112)
+            .unwrap();
         assert!(wkt.data.starts_with(b"PROJCS"));
         assert!(h.has_wkt_crs());
         let data = r.read_all().unwrap();
@@ -661,7 +704,10 @@ mod tests {
                 assert_eq!(t, pts.gps_time[i]);
             }
             assert_eq!(p.extra_bytes[0] as f64, pts.extra[0].values[i]);
-            assert_eq!(u16::from_le_bytes([p.extra_bytes[1], p.extra_bytes[2]]) as f64, pts.extra[1].values[i]);
+            assert_eq!(
+                u16::from_le_bytes([p.extra_bytes[1], p.extra_bytes[2]]) as f64,
+                pts.extra[1].values[i]
+            );
             let c = f64::from_le_bytes(p.extra_bytes[3..11].try_into().unwrap());
             assert_eq!(c, pts.extra[2].values[i]);
         }
@@ -709,7 +755,14 @@ mod tests {
         let mut p = sample(3);
         p.classification[2] = 40;
         assert!(w.write(&p).is_err());
-        let e = LasWriter::create(&path, &LasWriterConfig { point_format: 6, version: (1, 2), ..cfg(6, false) });
+        let e = LasWriter::create(
+            &path,
+            &LasWriterConfig {
+                point_format: 6,
+                version: (1, 2),
+                ..cfg(6, false)
+            },
+        );
         assert!(e.is_err());
     }
 }

@@ -33,7 +33,10 @@ impl Bvh {
             build_rec(&boxes, &mut idx, 0, &mut nodes);
         }
         let mut slots: Vec<Option<Prim>> = prims.into_iter().map(Some).collect();
-        let prims = idx.iter().map(|&i| slots[i].take().expect("unique")).collect();
+        let prims = idx
+            .iter()
+            .map(|&i| slots[i].take().expect("unique"))
+            .collect();
         Bvh { nodes, prims }
     }
 
@@ -63,9 +66,7 @@ impl Bvh {
         let mut stack = [0u32; 64];
         let mut sp = 0usize;
         let mut node = 0usize;
-        if self.nodes[0].bb.hit(o, inv, tbest).is_none() {
-            return None;
-        }
+        self.nodes[0].bb.hit(o, inv, tbest)?;
         loop {
             let n = &self.nodes[node];
             if n.count > 0 {
@@ -175,16 +176,28 @@ mod tests {
         let prims: Vec<Prim> = (0..300)
             .map(|i| Prim {
                 shape: Shape::Obb {
-                    c: [rng.range(-20.0, 20.0), rng.range(-20.0, 20.0), rng.range(-5.0, 5.0)],
+                    c: [
+                        rng.range(-20.0, 20.0),
+                        rng.range(-20.0, 20.0),
+                        rng.range(-5.0, 5.0),
+                    ],
                     axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-                    half: [rng.range(0.1, 2.0), rng.range(0.1, 2.0), rng.range(0.1, 2.0)],
+                    half: [
+                        rng.range(0.1, 2.0),
+                        rng.range(0.1, 2.0),
+                        rng.range(0.1, 2.0),
+                    ],
                 },
                 tag: Tag::uniform((i % 13) as u8, 0, 0.5),
             })
             .collect();
         let bvh = Bvh::build(prims.clone());
         for _ in 0..2000 {
-            let o = [rng.range(-30.0, 30.0), rng.range(-30.0, 30.0), rng.range(-8.0, 8.0)];
+            let o = [
+                rng.range(-30.0, 30.0),
+                rng.range(-30.0, 30.0),
+                rng.range(-8.0, 8.0),
+            ];
             let d = super::super::geometry::norm([rng.normal(), rng.normal(), rng.normal()]);
             let brute = prims
                 .iter()

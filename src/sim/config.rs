@@ -238,8 +238,8 @@ impl SimConfig {
 
     /// Parses and validates TOML text; `path` names it in errors.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
-        let cfg: SimConfig =
-            toml::from_str(text).map_err(|e| Error::bad_input(path, e.to_string().trim_end().to_string()))?;
+        let cfg: SimConfig = toml::from_str(text)
+            .map_err(|e| Error::bad_input(path, e.to_string().trim_end().to_string()))?;
         cfg.validate(path)?;
         Ok(cfg)
     }
@@ -270,17 +270,35 @@ impl SimConfig {
             return bad("street.length", "at most 100 km".into());
         }
         if s.radius.is_nan() || s.radius < 20.0 {
-            return bad("street.radius", format!("must be at least 20 m, got {}", s.radius));
+            return bad(
+                "street.radius",
+                format!("must be at least 20 m, got {}", s.radius),
+            );
         }
-        if !(s.grade_percent.abs() <= 20.0) {
+        if s.grade_percent.is_nan() || s.grade_percent.abs() > 20.0 {
             return bad("street.grade_percent", "must be within ±20 %".into());
         }
         range("street.road_width", [s.road_width, s.road_width], 3.0, 30.0)?;
-        range("street.narrow_width", [s.narrow_width, s.narrow_width], 3.0, 20.0)?;
+        range(
+            "street.narrow_width",
+            [s.narrow_width, s.narrow_width],
+            3.0,
+            20.0,
+        )?;
         range("street.curb_height", s.curb_height, 0.0, 0.3)?;
         range("street.sidewalk_width", s.sidewalk_width, 1.5, 10.0)?;
-        range("street.cross_slope_percent", s.cross_slope_percent, 0.0, 5.0)?;
-        range("street.block_length", [s.block_length, s.block_length], 10.0, 200.0)?;
+        range(
+            "street.cross_slope_percent",
+            s.cross_slope_percent,
+            0.0,
+            5.0,
+        )?;
+        range(
+            "street.block_length",
+            [s.block_length, s.block_length],
+            10.0,
+            200.0,
+        )?;
         let b = &self.buildings;
         range("buildings.width", b.width, 4.0, 100.0)?;
         range("buildings.height", b.height, 3.0, 200.0)?;
@@ -292,8 +310,18 @@ impl SimConfig {
         let sc = &self.scanner;
         pos("scanner.speed_kmh", sc.speed_kmh)?;
         range("scanner.height", [sc.height, sc.height], 0.5, 5.0)?;
-        range("scanner.lane_offset", [sc.lane_offset, sc.lane_offset], -s.road_width / 2.0 + 0.5, s.road_width / 2.0 - 0.5)?;
-        range("scanner.profile_rate", [sc.profile_rate, sc.profile_rate], 1.0, 1000.0)?;
+        range(
+            "scanner.lane_offset",
+            [sc.lane_offset, sc.lane_offset],
+            -s.road_width / 2.0 + 0.5,
+            s.road_width / 2.0 - 0.5,
+        )?;
+        range(
+            "scanner.profile_rate",
+            [sc.profile_rate, sc.profile_rate],
+            1.0,
+            1000.0,
+        )?;
         pos("scanner.pulse_rate", sc.pulse_rate)?;
         pos("scanner.density_scale", sc.density_scale)?;
         let pulses = sc.pulse_rate * sc.density_scale / sc.profile_rate;
@@ -303,37 +331,103 @@ impl SimConfig {
                 format!("gives {pulses:.0} pulses per profile (pulse_rate × density_scale / profile_rate); must be 8 to 2,000,000"),
             );
         }
-        range("scanner.head_tilt_deg", [sc.head_tilt_deg, sc.head_tilt_deg], -60.0, 60.0)?;
-        range("scanner.range_noise", [sc.range_noise, sc.range_noise], 0.0, 0.5)?;
-        range("scanner.max_range", [sc.max_range, sc.max_range], 5.0, 500.0)?;
+        range(
+            "scanner.head_tilt_deg",
+            [sc.head_tilt_deg, sc.head_tilt_deg],
+            -60.0,
+            60.0,
+        )?;
+        range(
+            "scanner.range_noise",
+            [sc.range_noise, sc.range_noise],
+            0.0,
+            0.5,
+        )?;
+        range(
+            "scanner.max_range",
+            [sc.max_range, sc.max_range],
+            5.0,
+            500.0,
+        )?;
         if !sc.start_gps_time.is_finite() {
             return bad("scanner.start_gps_time", "must be finite".into());
         }
-        range("scanner.trajectory_rate", [sc.trajectory_rate, sc.trajectory_rate], 1.0, 1000.0)?;
-        range("scanner.chunk_seconds", [sc.chunk_seconds, sc.chunk_seconds], 0.05, 10.0)?;
+        range(
+            "scanner.trajectory_rate",
+            [sc.trajectory_rate, sc.trajectory_rate],
+            1.0,
+            1000.0,
+        )?;
+        range(
+            "scanner.chunk_seconds",
+            [sc.chunk_seconds, sc.chunk_seconds],
+            0.05,
+            10.0,
+        )?;
         let e = &self.entrances;
         range("entrances.gap", e.gap, 0.5, 100.0)?;
-        let w = [e.level, e.step, e.variable_step, e.stairs, e.ramp, e.step_ramp, e.recessed, e.closed, e.garage];
+        let w = [
+            e.level,
+            e.step,
+            e.variable_step,
+            e.stairs,
+            e.ramp,
+            e.step_ramp,
+            e.recessed,
+            e.closed,
+            e.garage,
+        ];
         if w.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
             return bad("entrances", "kind weights must be >= 0".into());
         }
         if w.iter().sum::<f64>() <= 0.0 {
-            return bad("entrances", "at least one kind weight must be positive".into());
+            return bad(
+                "entrances",
+                "at least one kind weight must be positive".into(),
+            );
         }
         if e.step_heights.is_empty() || e.step_heights.iter().any(|h| !(*h > 0.0 && *h <= 0.4)) {
-            return bad("entrances.step_heights", "must be a non-empty list of heights in (0, 0.4] m".into());
+            return bad(
+                "entrances.step_heights",
+                "must be a non-empty list of heights in (0, 0.4] m".into(),
+            );
         }
         range("entrances.width", e.width, 0.5, 3.0)?;
-        range("entrances.narrow_share", [e.narrow_share, e.narrow_share], 0.0, 1.0)?;
+        range(
+            "entrances.narrow_share",
+            [e.narrow_share, e.narrow_share],
+            0.0,
+            1.0,
+        )?;
         range("entrances.stair_riser", e.stair_riser, 0.05, 0.25)?;
         range("entrances.stair_tread", e.stair_tread, 0.2, 0.5)?;
-        range("entrances.ramp_slope_percent", e.ramp_slope_percent, 1.0, 25.0)?;
+        range(
+            "entrances.ramp_slope_percent",
+            e.ramp_slope_percent,
+            1.0,
+            25.0,
+        )?;
         range("entrances.recess_depth", e.recess_depth, 0.05, 1.0)?;
         let d = &self.distractors;
-        range("distractors.plinth_share", [d.plinth_share, d.plinth_share], 0.0, 1.0)?;
-        range("distractors.car_share", [d.car_share, d.car_share], 0.0, 1.0)?;
+        range(
+            "distractors.plinth_share",
+            [d.plinth_share, d.plinth_share],
+            0.0,
+            1.0,
+        )?;
+        range(
+            "distractors.car_share",
+            [d.car_share, d.car_share],
+            0.0,
+            1.0,
+        )?;
         range("distractors.tree_spacing", d.tree_spacing, 3.0, 1000.0)?;
-        range("distractors.pedestrians_per_100m", [d.pedestrians_per_100m, d.pedestrians_per_100m], 0.0, 100.0)?;
+        range(
+            "distractors.pedestrians_per_100m",
+            [d.pedestrians_per_100m, d.pedestrians_per_100m],
+            0.0,
+            100.0,
+        )?;
         Ok(())
     }
 
@@ -362,10 +456,14 @@ mod tests {
     #[test]
     fn unknown_key_and_bad_value_refused() {
         let mut t = DEFAULT_TOML.replace("[street]", "[street]\ncolour = 3");
-        let e = SimConfig::from_toml_str(&t, Path::new("x.toml")).unwrap_err().to_string();
+        let e = SimConfig::from_toml_str(&t, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("x.toml") && e.contains("colour"), "{e}");
         t = DEFAULT_TOML.replace("speed_kmh = 20.0", "speed_kmh = -1.0");
-        let e = SimConfig::from_toml_str(&t, Path::new("x.toml")).unwrap_err().to_string();
+        let e = SimConfig::from_toml_str(&t, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("scanner.speed_kmh"), "{e}");
     }
 }

@@ -214,7 +214,11 @@ impl Prim {
                     let a = (-half[k] - ok) * inv;
                     let b = (half[k] - ok) * inv;
                     // Entering through the −axis face when moving along +axis.
-                    let (lo, hi, f) = if a < b { (a, b, 2 * k) } else { (b, a, 2 * k + 1) };
+                    let (lo, hi, f) = if a < b {
+                        (a, b, 2 * k)
+                    } else {
+                        (b, a, 2 * k + 1)
+                    };
                     if lo > t0 {
                         t0 = lo;
                         face = f;
@@ -320,12 +324,20 @@ mod tests {
                 reflectance: 0.5,
             },
         };
-        let (t, n, c) = p.intersect([-5.0, 0.0, 0.0], [1.0, 0.0, 0.0], 100.0).unwrap();
+        let (t, n, c) = p
+            .intersect([-5.0, 0.0, 0.0], [1.0, 0.0, 0.0], 100.0)
+            .unwrap();
         assert!((t - 4.0).abs() < 1e-12 && n == [-1.0, 0.0, 0.0] && c == 1);
-        let (t, _, c) = p.intersect([0.0, 0.0, 10.0], [0.0, 0.0, -1.0], 100.0).unwrap();
+        let (t, _, c) = p
+            .intersect([0.0, 0.0, 10.0], [0.0, 0.0, -1.0], 100.0)
+            .unwrap();
         assert!((t - 7.0).abs() < 1e-12 && c == 6);
-        assert!(p.intersect([0.0, 0.0, 10.0], [0.0, 0.0, 1.0], 100.0).is_none());
-        assert!(p.intersect([0.0, 0.0, 10.0], [0.0, 0.0, -1.0], 5.0).is_none());
+        assert!(p
+            .intersect([0.0, 0.0, 10.0], [0.0, 0.0, 1.0], 100.0)
+            .is_none());
+        assert!(p
+            .intersect([0.0, 0.0, 10.0], [0.0, 0.0, -1.0], 5.0)
+            .is_none());
     }
 
     #[test]
@@ -338,9 +350,13 @@ mod tests {
             },
             tag: Tag::uniform(11, 0, 0.3),
         };
-        let (t, n, _) = cyl.intersect([-5.0, 0.0, 1.0], [1.0, 0.0, 0.0], 100.0).unwrap();
+        let (t, n, _) = cyl
+            .intersect([-5.0, 0.0, 1.0], [1.0, 0.0, 0.0], 100.0)
+            .unwrap();
         assert!((t - 4.0).abs() < 1e-9 && (n[0] + 1.0).abs() < 1e-9);
-        let (t, n, _) = cyl.intersect([0.2, 0.0, 5.0], [0.0, 0.0, -1.0], 100.0).unwrap();
+        let (t, n, _) = cyl
+            .intersect([0.2, 0.0, 5.0], [0.0, 0.0, -1.0], 100.0)
+            .unwrap();
         assert!((t - 3.0).abs() < 1e-9 && n[2] == 1.0);
         let e = Prim {
             shape: Shape::Ellipsoid {
@@ -350,7 +366,9 @@ mod tests {
             },
             tag: Tag::uniform(11, 0, 0.3),
         };
-        let (t, _, _) = e.intersect([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 100.0).unwrap();
+        let (t, _, _) = e
+            .intersect([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 100.0)
+            .unwrap();
         assert!((t - 8.0).abs() < 1e-9);
     }
 }

@@ -174,7 +174,12 @@ struct Tally {
     riser: Vec<(u16, f64, f64)>,
 }
 
-fn tally(p: &scanner::ProfilePoints, street: &street::Street, sides: &[scene::SideParams; 2], nbins: usize) -> Tally {
+fn tally(
+    p: &scanner::ProfilePoints,
+    street: &street::Street,
+    sides: &[scene::SideParams; 2],
+    nbins: usize,
+) -> Tally {
     let mut t = Tally::default();
     for i in 0..p.x.len() {
         let c = p.class[i];
@@ -209,12 +214,24 @@ struct Bin {
 pub fn cloud_writer_config(cfg: &SimConfig) -> LasWriterConfig {
     let o = cfg.crs.origin;
     LasWriterConfig {
-        offset: [(o[0] / 1000.0).round() * 1000.0, (o[1] / 1000.0).round() * 1000.0, 0.0],
+        offset: [
+            (o[0] / 1000.0).round() * 1000.0,
+            (o[1] / 1000.0).round() * 1000.0,
+            0.0,
+        ],
         crs_wkt: Some(EPSG_25829_WKT.to_string()),
         gps_time_type: GpsTimeType::AdjustedStandard,
         extra_fields: vec![
-            ExtraFieldDef::new(TRUTH_FIELD, ExtraDataType::U8, "umbral simulator truth class"),
-            ExtraFieldDef::new(ENTRANCE_FIELD, ExtraDataType::U16, "umbral simulator entrance id"),
+            ExtraFieldDef::new(
+                TRUTH_FIELD,
+                ExtraDataType::U8,
+                "umbral simulator truth class",
+            ),
+            ExtraFieldDef::new(
+                ENTRANCE_FIELD,
+                ExtraDataType::U16,
+                "umbral simulator entrance id",
+            ),
         ],
         system_identifier: "umbral simulate".to_string(),
         compress: true,
@@ -249,10 +266,15 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
     let nprof = scanner.profile_count();
     let chunk = ((cfg.scanner.chunk_seconds * scanner.profile_rate).round() as u64).max(1);
     let bar = if progress {
-        let b = indicatif::ProgressBar::with_draw_target(Some(nprof), indicatif::ProgressDrawTarget::stderr());
+        let b = indicatif::ProgressBar::with_draw_target(
+            Some(nprof),
+            indicatif::ProgressDrawTarget::stderr(),
+        );
         b.set_style(
-            indicatif::ProgressStyle::with_template("simulate {bar:40} {percent:>3}% {msg} eta {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            indicatif::ProgressStyle::with_template(
+                "simulate {bar:40} {percent:>3}% {msg} eta {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         b
     } else {
@@ -312,7 +334,10 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
                 changed = true;
             }
             if changed {
-                let prims = loaded.iter().flat_map(|b| b.prims.iter().cloned()).collect();
+                let prims = loaded
+                    .iter()
+                    .flat_map(|b| b.prims.iter().cloned())
+                    .collect();
                 bvh = Bvh::build(prims);
             }
 
@@ -327,8 +352,14 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
             let n: usize = profiles.iter().map(|(p, _)| p.x.len()).sum();
             let mut cols = PointColumns {
                 extra: vec![
-                    ExtraColumn { name: TRUTH_FIELD.into(), values: Vec::with_capacity(n) },
-                    ExtraColumn { name: ENTRANCE_FIELD.into(), values: Vec::with_capacity(n) },
+                    ExtraColumn {
+                        name: TRUTH_FIELD.into(),
+                        values: Vec::with_capacity(n),
+                    },
+                    ExtraColumn {
+                        name: ENTRANCE_FIELD.into(),
+                        values: Vec::with_capacity(n),
+                    },
                 ],
                 ..PointColumns::default()
             };
@@ -341,8 +372,12 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
                 cols.gps_time.extend_from_slice(&p.t);
                 cols.intensity.extend_from_slice(&p.intensity);
                 cols.point_source_id.extend_from_slice(&p.head);
-                cols.extra[0].values.extend(p.class.iter().map(|&c| f64::from(c)));
-                cols.extra[1].values.extend(p.entrance.iter().map(|&e| f64::from(e)));
+                cols.extra[0]
+                    .values
+                    .extend(p.class.iter().map(|&c| f64::from(c)));
+                cols.extra[1]
+                    .values
+                    .extend(p.entrance.iter().map(|&e| f64::from(e)));
                 for &(side, b) in &t.foot {
                     counts[side as usize][b as usize] += 1;
                 }
@@ -389,13 +424,20 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
         .iter()
         .map(|&side| side_density(side, &bins[side.index()], &counts[side.index()]))
         .collect();
-    let near = if scanner.lane_w <= 0.0 { &density[1] } else { &density[0] };
+    let near = if scanner.lane_w <= 0.0 {
+        &density[1]
+    } else {
+        &density[0]
+    };
     let (predicted_density, measured_density) = (near.predicted, near.measured);
 
     let doc = TruthDoc {
         format: "umbral-sim-truth/1",
         config: cfg,
-        crs: CrsDoc { epsg: EPSG, wkt: EPSG_25829_WKT },
+        crs: CrsDoc {
+            epsg: EPSG,
+            wkt: EPSG_25829_WKT,
+        },
         gps_time_type: "adjusted_standard",
         start_gps_time: scanner.t0,
         duration: scanner.duration(),
@@ -435,7 +477,13 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
 
 /// Records the façade bins of a new block that are plain wall along the
 /// whole metre, with their eq. 2 prediction.
-fn register_block(blk: &Block, gen: &SceneGen, scanner: &Scanner, cfg: &SimConfig, bins: &mut [Vec<Option<Bin>>; 2]) {
+fn register_block(
+    blk: &Block,
+    gen: &SceneGen,
+    scanner: &Scanner,
+    cfg: &SimConfig,
+    bins: &mut [Vec<Option<Bin>>; 2],
+) {
     let street = &gen.street;
     let prr = scanner.head_rate * scanner.heads.len() as f64;
     // Skip the street ends, where the scanner does not pass on both sides.
@@ -458,7 +506,12 @@ fn register_block(blk: &Block, gen: &SceneGen, scanner: &Scanner, cfg: &SimConfi
             let range = distance.hypot(dz);
             let predicted = prr / (std::f64::consts::TAU * range * scanner.speed);
             if let Some(slot) = bins[si].get_mut(k as usize) {
-                *slot = Some(Bin { area: st * 0.5, predicted, distance, range });
+                *slot = Some(Bin {
+                    area: st * 0.5,
+                    predicted,
+                    distance,
+                    range,
+                });
             }
         }
     }
@@ -478,7 +531,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn side_density(side: Side, bins: &[Option<Bin>], counts: &[u32]) -> SideDensity {
-    let used: Vec<(Bin, u32)> = bins.iter().zip(counts).filter_map(|(b, &c)| b.map(|b| (b, c))).collect();
+    let used: Vec<(Bin, u32)> = bins
+        .iter()
+        .zip(counts)
+        .filter_map(|(b, &c)| b.map(|b| (b, c)))
+        .collect();
     SideDensity {
         side,
         distance: median(used.iter().map(|(b, _)| b.distance).collect()),

@@ -16,7 +16,7 @@ pub fn mix64(mut x: u64) -> u64 {
 
 /// A seed derived from a base seed and a path of indices (block, stream...).
 pub fn derive(seed: u64, path: &[u64]) -> u64 {
-    let mut h = mix64(seed ^ 0x5EED_0F_0AB5_7AC7);
+    let mut h = mix64(seed ^ 0x005E_ED0F_0AB5_7AC7);
     for &p in path {
         h = mix64(h ^ mix64(p.wrapping_add(0xA076_1D64_78BD_642F)));
     }

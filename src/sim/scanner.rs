@@ -91,8 +91,23 @@ impl Scanner {
         let sc = &cfg.scanner;
         let tilt = sc.head_tilt_deg.to_radians();
         let heads = match sc.heads {
-            Heads::One => vec![Head { id: 1, tilt, phase: 0.0 }],
-            Heads::Two => vec![Head { id: 1, tilt, phase: 0.0 }, Head { id: 2, tilt: -tilt, phase: 0.5 }],
+            Heads::One => vec![Head {
+                id: 1,
+                tilt,
+                phase: 0.0,
+            }],
+            Heads::Two => vec![
+                Head {
+                    id: 1,
+                    tilt,
+                    phase: 0.0,
+                },
+                Head {
+                    id: 2,
+                    tilt: -tilt,
+                    phase: 0.5,
+                },
+            ],
         };
         let per_head = cfg.effective_pulse_rate() / heads.len() as f64;
         let n = (per_head / sc.profile_rate).round().max(8.0) as usize;
@@ -109,7 +124,11 @@ impl Scanner {
             head_rate: n as f64 * sc.profile_rate,
             profile_rate: sc.profile_rate,
             speed: cfg.speed(),
-            lane_w: if cfg.street.kind == StreetKind::Narrow { 0.0 } else { -sc.lane_offset },
+            lane_w: if cfg.street.kind == StreetKind::Narrow {
+                0.0
+            } else {
+                -sc.lane_offset
+            },
             height: sc.height,
             t0: sc.start_gps_time,
             trajectory_rate: sc.trajectory_rate,
@@ -135,7 +154,13 @@ impl Scanner {
         let s = self.speed * dt;
         let f = self.street.frame(s);
         let o = add(add(f.p, scale(f.n, self.lane_w)), [0.0, 0.0, self.height]);
-        Pose { o, fwd: f.t3, left: f.n, up: f.up3, s }
+        Pose {
+            o,
+            fwd: f.t3,
+            left: f.n,
+            up: f.up3,
+            s,
+        }
     }
 
     /// Station of profile `k`.
@@ -193,13 +218,16 @@ impl Scanner {
                 let (u, up) = axes[hi];
                 let d = add(scale(u, c), scale(up, s));
                 out.pulses += 1;
-                let Some(hit) = bvh.cast(o, d, self.max_range) else { continue };
+                let Some(hit) = bvh.cast(o, d, self.max_range) else {
+                    continue;
+                };
                 let prim = bvh.prim(hit.prim);
                 let r = hit.t + self.noise * rng.normal();
                 let p = add(o, scale(d, r));
                 let cos_inc = dot(d, hit.normal).abs();
                 let refl = f64::from(prim.tag.reflectance);
-                let i = refl * (0.25 + 0.75 * cos_inc) / (1.0 + hit.t / 20.0) * (1.0 + 0.03 * rng.normal());
+                let i = refl * (0.25 + 0.75 * cos_inc) / (1.0 + hit.t / 20.0)
+                    * (1.0 + 0.03 * rng.normal());
                 out.x.push(p[0]);
                 out.y.push(p[1]);
                 out.z.push(p[2]);
@@ -207,7 +235,11 @@ impl Scanner {
                 out.intensity.push((i.clamp(0.0, 1.0) * 65535.0) as u16);
                 out.head.push(head.id);
                 out.class.push(hit.class);
-                out.entrance.push(if hit.class == C::NONE { 0 } else { prim.tag.entrance });
+                out.entrance.push(if hit.class == C::NONE {
+                    0
+                } else {
+                    prim.tag.entrance
+                });
             }
         }
         out

@@ -79,7 +79,10 @@ impl Faces {
         }
     }
     fn with_top(c: u8, top: u8) -> Self {
-        Faces { top, ..Faces::all(c) }
+        Faces {
+            top,
+            ..Faces::all(c)
+        }
     }
     /// Box face order −a0, +a0, −a1, +a1, −a2, +a2 with a1 = left normal.
     fn to_array(self, side: Side) -> [u8; 6] {
@@ -158,9 +161,17 @@ impl SceneGen {
         let mk = |side: Side, rng: &mut Rng| SideParams {
             side,
             road_half: if narrow { 0.0 } else { s.road_width / 2.0 },
-            curb_h: if narrow { 0.0 } else { rng.within(s.curb_height) },
+            curb_h: if narrow {
+                0.0
+            } else {
+                rng.within(s.curb_height)
+            },
             curb_w: if narrow { 0.0 } else { 0.15 },
-            sidewalk_w: if narrow { s.narrow_width / 2.0 } else { rng.within(s.sidewalk_width) },
+            sidewalk_w: if narrow {
+                s.narrow_width / 2.0
+            } else {
+                rng.within(s.sidewalk_width)
+            },
             slope: rng.within(s.cross_slope_percent) / 100.0,
         };
         let left = mk(Side::Left, &mut rng);
@@ -170,13 +181,19 @@ impl SceneGen {
             street,
             sides: [left, right],
             next_id: 1,
-            seg: if street.radius.is_some() { 2.0 } else { f64::INFINITY },
+            seg: if street.radius.is_some() {
+                2.0
+            } else {
+                f64::INFINITY
+            },
         }
     }
 
     /// Number of blocks covering the street.
     pub fn block_count(&self) -> u64 {
-        (self.cfg.street.length / self.cfg.street.block_length).ceil().max(1.0) as u64
+        (self.cfg.street.length / self.cfg.street.block_length)
+            .ceil()
+            .max(1.0) as u64
     }
 
     /// Station range of block `b`.
@@ -241,7 +258,20 @@ impl SceneGen {
     /// stations s0..s1, u0..u1 and heights h0..h1 relative to the road level
     /// of the centre line at each piece's middle station.
     #[allow(clippy::too_many_arguments)]
-    fn vbox(&self, out: &mut Vec<Prim>, side: Side, s0: f64, s1: f64, u0: f64, u1: f64, h0: f64, h1: f64, faces: Faces, entrance: u16, refl: f32) {
+    fn vbox(
+        &self,
+        out: &mut Vec<Prim>,
+        side: Side,
+        s0: f64,
+        s1: f64,
+        u0: f64,
+        u1: f64,
+        h0: f64,
+        h1: f64,
+        faces: Faces,
+        entrance: u16,
+        refl: f32,
+    ) {
         let sp = self.sp(side);
         let (wa, wb) = (sp.w(u0), sp.w(u1));
         for (a, b, split) in self.pieces(s0, s1) {
@@ -253,7 +283,11 @@ impl SceneGen {
                 shape: Shape::Obb {
                     c,
                     axes: [f.t, f.n, [0.0, 0.0, 1.0]],
-                    half: [self.half_len(a, b, wa, wb, split), 0.5 * (wb - wa).abs(), 0.5 * (h1 - h0)],
+                    half: [
+                        self.half_len(a, b, wa, wb, split),
+                        0.5 * (wb - wa).abs(),
+                        0.5 * (h1 - h0),
+                    ],
                 },
                 tag: Tag {
                     class: faces.to_array(side),
@@ -267,7 +301,21 @@ impl SceneGen {
     /// A slab following the grade whose top runs from height `ha` at `u0`
     /// to `hb` at `u1` (cross slope), `thick` deep.
     #[allow(clippy::too_many_arguments)]
-    fn slab(&self, out: &mut Vec<Prim>, side: Side, s0: f64, s1: f64, u0: f64, u1: f64, ha: f64, hb: f64, thick: f64, faces: Faces, entrance: u16, refl: f32) {
+    fn slab(
+        &self,
+        out: &mut Vec<Prim>,
+        side: Side,
+        s0: f64,
+        s1: f64,
+        u0: f64,
+        u1: f64,
+        ha: f64,
+        hb: f64,
+        thick: f64,
+        faces: Faces,
+        entrance: u16,
+        refl: f32,
+    ) {
         let sp = self.sp(side);
         let (wa, wb) = (sp.w(u0), sp.w(u1));
         let dhdw = (hb - ha) / (wb - wa);
@@ -279,12 +327,17 @@ impl SceneGen {
             let wm = 0.5 * (wa + wb);
             let top = add(f.p, add(scale(f.n, wm), [0.0, 0.0, 0.5 * (ha + hb)]));
             let c = sub(top, scale(a2, 0.5 * thick));
-            let along = self.half_len(a, b, wa, wb, split) * (1.0 + self.street.grade.powi(2)).sqrt();
+            let along =
+                self.half_len(a, b, wa, wb, split) * (1.0 + self.street.grade.powi(2)).sqrt();
             out.push(Prim {
                 shape: Shape::Obb {
                     c,
                     axes: [f.t3, a1, a2],
-                    half: [along, 0.5 * (wb - wa).abs() * (1.0 + dhdw * dhdw).sqrt(), 0.5 * thick],
+                    half: [
+                        along,
+                        0.5 * (wb - wa).abs() * (1.0 + dhdw * dhdw).sqrt(),
+                        0.5 * thick,
+                    ],
                 },
                 tag: Tag {
                     class: faces.to_array(side),
@@ -301,7 +354,22 @@ impl SceneGen {
     /// station (the box climbs with a sloped street); otherwise relative to
     /// the road level at the middle of s0..s1 (level unless ha != hb).
     #[allow(clippy::too_many_arguments)]
-    fn along_slab(&self, out: &mut Vec<Prim>, side: Side, s0: f64, s1: f64, u0: f64, u1: f64, ha: f64, hb: f64, depth: f64, follow_grade: bool, faces: Faces, entrance: u16, refl: f32) {
+    fn along_slab(
+        &self,
+        out: &mut Vec<Prim>,
+        side: Side,
+        s0: f64,
+        s1: f64,
+        u0: f64,
+        u1: f64,
+        ha: f64,
+        hb: f64,
+        depth: f64,
+        follow_grade: bool,
+        faces: Faces,
+        entrance: u16,
+        refl: f32,
+    ) {
         let sp = self.sp(side);
         let (wa, wb) = (sp.w(u0), sp.w(u1));
         let g = self.street.grade;
@@ -330,7 +398,11 @@ impl SceneGen {
                 shape: Shape::Obb {
                     c,
                     axes: [a0, f.n, a2],
-                    half: [0.5 * (len * len + (tb - ta).powi(2)).sqrt(), 0.5 * (wb - wa).abs(), 0.5 * thick],
+                    half: [
+                        0.5 * (len * len + (tb - ta).powi(2)).sqrt(),
+                        0.5 * (wb - wa).abs(),
+                        0.5 * thick,
+                    ],
                 },
                 tag: Tag {
                     class: faces.to_array(side),
@@ -356,7 +428,20 @@ impl SceneGen {
         if !narrow {
             // Road: one slab across both lanes (as the left side's u < 0).
             let rh = self.sides[0].road_half;
-            self.slab(p, Side::Left, s0, s1, -2.0 * rh, 0.0, 0.0, 0.0, 0.3, Faces::all(C::ROAD), 0, 0.12);
+            self.slab(
+                p,
+                Side::Left,
+                s0,
+                s1,
+                -2.0 * rh,
+                0.0,
+                0.0,
+                0.0,
+                0.3,
+                Faces::all(C::ROAD),
+                0,
+                0.12,
+            );
         }
         for side in [Side::Left, Side::Right] {
             let sp = self.sp(side);
@@ -379,16 +464,82 @@ impl SceneGen {
                     continue;
                 }
                 if narrow {
-                    self.slab(p, side, a, b, 0.0, uf, 0.0, sp.ground_h(uf), 0.3, Faces::all(C::SIDEWALK), 0, 0.25);
+                    self.slab(
+                        p,
+                        side,
+                        a,
+                        b,
+                        0.0,
+                        uf,
+                        0.0,
+                        sp.ground_h(uf),
+                        0.3,
+                        Faces::all(C::SIDEWALK),
+                        0,
+                        0.25,
+                    );
                 } else if cut {
                     // Kerb cut: a ramp from the road to the sidewalk 0.8 m in.
                     let ue = sp.curb_w + 0.65;
-                    self.slab(p, side, a, b, 0.0, ue, 0.02, sp.ground_h(ue), 0.4, Faces::all(C::CURB), 0, 0.3);
-                    self.slab(p, side, a, b, ue, uf, sp.ground_h(ue), sp.ground_h(uf), 0.3, Faces::all(C::SIDEWALK), 0, 0.28);
+                    self.slab(
+                        p,
+                        side,
+                        a,
+                        b,
+                        0.0,
+                        ue,
+                        0.02,
+                        sp.ground_h(ue),
+                        0.4,
+                        Faces::all(C::CURB),
+                        0,
+                        0.3,
+                    );
+                    self.slab(
+                        p,
+                        side,
+                        a,
+                        b,
+                        ue,
+                        uf,
+                        sp.ground_h(ue),
+                        sp.ground_h(uf),
+                        0.3,
+                        Faces::all(C::SIDEWALK),
+                        0,
+                        0.28,
+                    );
                 } else {
-                    self.along_slab(p, side, a, b, 0.0, sp.curb_w, sp.curb_h, sp.curb_h, sp.curb_h + 0.3, true, Faces::all(C::CURB), 0, 0.3);
+                    self.along_slab(
+                        p,
+                        side,
+                        a,
+                        b,
+                        0.0,
+                        sp.curb_w,
+                        sp.curb_h,
+                        sp.curb_h,
+                        sp.curb_h + 0.3,
+                        true,
+                        Faces::all(C::CURB),
+                        0,
+                        0.3,
+                    );
                     let ua = sp.curb_w;
-                    self.slab(p, side, a, b, ua, uf, sp.ground_h(ua), sp.ground_h(uf), 0.3, Faces::all(C::SIDEWALK), 0, 0.28);
+                    self.slab(
+                        p,
+                        side,
+                        a,
+                        b,
+                        ua,
+                        uf,
+                        sp.ground_h(ua),
+                        sp.ground_h(uf),
+                        0.3,
+                        Faces::all(C::SIDEWALK),
+                        0,
+                        0.28,
+                    );
                 }
             }
         }
@@ -396,7 +547,15 @@ impl SceneGen {
 
     // ----- buildings and entrances -----------------------------------------
 
-    fn buildings(&mut self, out: &mut Block, rng: &mut Rng, side: Side, s0: f64, s1: f64, cuts: &mut Vec<(f64, f64)>) {
+    fn buildings(
+        &mut self,
+        out: &mut Block,
+        rng: &mut Rng,
+        side: Side,
+        s0: f64,
+        s1: f64,
+        cuts: &mut Vec<(f64, f64)>,
+    ) {
         let bc = self.cfg.buildings.clone();
         let mut a = s0;
         while a < s1 - 1e-9 {
@@ -412,7 +571,17 @@ impl SceneGen {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn building(&mut self, out: &mut Block, rng: &mut Rng, side: Side, a: f64, b: f64, setback: f64, height: f64, cuts: &mut Vec<(f64, f64)>) {
+    fn building(
+        &mut self,
+        out: &mut Block,
+        rng: &mut Rng,
+        side: Side,
+        a: f64,
+        b: f64,
+        setback: f64,
+        height: f64,
+        cuts: &mut Vec<(f64, f64)>,
+    ) {
         let sp = self.sp(side);
         let uf = sp.building_line() + setback;
         let hb = sp.ground_h(uf);
@@ -422,7 +591,12 @@ impl SceneGen {
         let wall_bottom = hb - 0.6 - grade_drop;
         let wall_top = hb + height;
         let wall_refl = rng.range(0.35, 0.65) as f32;
-        out.facades.push(FacadeSpan { side, s0: a, s1: b, u: uf });
+        out.facades.push(FacadeSpan {
+            side,
+            s0: a,
+            s1: b,
+            u: uf,
+        });
         let si = side.index();
 
         let plinth = rng.chance(self.cfg.distractors.plinth_share);
@@ -441,9 +615,42 @@ impl SceneGen {
                 let base = rng.range(0.3, 0.6);
                 let (o0, o1) = (s, s + ds);
                 let p = &mut out.prims;
-                self.along_slab(p, side, o0, o1, uf - 0.03, uf + 0.25, hb + base, hb + base, base + 0.3, true, Faces::all(C::PLINTH), 0, 0.4);
-                self.along_slab(p, side, o0, o1, uf + 0.10, uf + 0.13, hb + 2.6, hb + 2.6, 2.6 - base, true, Faces::all(C::FACADE), 0, 0.1);
-                openings.push(Opening { s0: o0, s1: o1, top: 2.6, reveal: C::FACADE });
+                self.along_slab(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf - 0.03,
+                    uf + 0.25,
+                    hb + base,
+                    hb + base,
+                    base + 0.3,
+                    true,
+                    Faces::all(C::PLINTH),
+                    0,
+                    0.4,
+                );
+                self.along_slab(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf + 0.10,
+                    uf + 0.13,
+                    hb + 2.6,
+                    hb + 2.6,
+                    2.6 - base,
+                    true,
+                    Faces::all(C::FACADE),
+                    0,
+                    0.1,
+                );
+                openings.push(Opening {
+                    s0: o0,
+                    s1: o1,
+                    top: 2.6,
+                    reveal: C::FACADE,
+                });
                 out.foot_excluded[si].push((o0, o1));
                 let c = self.world(side, 0.5 * (o0 + o1), uf, hb);
                 out.distractors.push(DistractorTruth {
@@ -458,7 +665,17 @@ impl SceneGen {
                 s = o1 + rng.within(ec.gap) / stretch;
                 continue;
             }
-            let weights = [ec.level, ec.step, ec.variable_step, ec.stairs, ec.ramp, ec.step_ramp, ec.recessed, ec.closed, ec.garage];
+            let weights = [
+                ec.level,
+                ec.step,
+                ec.variable_step,
+                ec.stairs,
+                ec.ramp,
+                ec.step_ramp,
+                ec.recessed,
+                ec.closed,
+                ec.garage,
+            ];
             let kinds = [
                 EntranceKind::Level,
                 EntranceKind::Step,
@@ -505,17 +722,63 @@ impl SceneGen {
         let mut prev_reveal = C::FACADE;
         for op in &openings {
             if op.s0 > cur {
-                let f = Faces { start: prev_reveal, end: op.reveal, ..Faces::all(C::FACADE) };
-                self.vbox(p, side, cur, op.s0, uf, uf + DEPTH, wall_bottom, wall_top, f, 0, wall_refl);
+                let f = Faces {
+                    start: prev_reveal,
+                    end: op.reveal,
+                    ..Faces::all(C::FACADE)
+                };
+                self.vbox(
+                    p,
+                    side,
+                    cur,
+                    op.s0,
+                    uf,
+                    uf + DEPTH,
+                    wall_bottom,
+                    wall_top,
+                    f,
+                    0,
+                    wall_refl,
+                );
             }
-            let f = Faces { bottom: op.reveal, ..Faces::all(C::FACADE) };
-            self.vbox(p, side, op.s0, op.s1, uf, uf + DEPTH, hb + op.top, wall_top, f, 0, wall_refl);
+            let f = Faces {
+                bottom: op.reveal,
+                ..Faces::all(C::FACADE)
+            };
+            self.vbox(
+                p,
+                side,
+                op.s0,
+                op.s1,
+                uf,
+                uf + DEPTH,
+                hb + op.top,
+                wall_top,
+                f,
+                0,
+                wall_refl,
+            );
             cur = op.s1;
             prev_reveal = op.reveal;
         }
         if b > cur {
-            let f = Faces { start: prev_reveal, ..Faces::all(C::FACADE) };
-            self.vbox(p, side, cur, b, uf, uf + DEPTH, wall_bottom, wall_top, f, 0, wall_refl);
+            let f = Faces {
+                start: prev_reveal,
+                ..Faces::all(C::FACADE)
+            };
+            self.vbox(
+                p,
+                side,
+                cur,
+                b,
+                uf,
+                uf + DEPTH,
+                wall_bottom,
+                wall_top,
+                f,
+                0,
+                wall_refl,
+            );
         }
         if plinth {
             let proud = rng.range(0.005, 0.03);
@@ -532,7 +795,21 @@ impl SceneGen {
                 spans.push((cur, b));
             }
             for (x0, x1) in spans {
-                self.along_slab(p, side, x0, x1, uf - proud, uf + 0.01, hb + ph, hb + ph, ph + 0.3, true, Faces::all(C::PLINTH), 0, 0.45);
+                self.along_slab(
+                    p,
+                    side,
+                    x0,
+                    x1,
+                    uf - proud,
+                    uf + 0.01,
+                    hb + ph,
+                    hb + ph,
+                    ph + 0.3,
+                    true,
+                    Faces::all(C::PLINTH),
+                    0,
+                    0.45,
+                );
             }
             out.foot_excluded[si].push((a, b));
             let c = self.world(side, 0.5 * (a + b), uf, hb);
@@ -571,7 +848,12 @@ impl SceneGen {
         // much from one end to the other.
         let half_grade = self.street.grade * 0.5 * (o1 - o0);
         let door_refl = rng.range(0.2, 0.5) as f32;
-        let riser = Faces { front: C::STEP_RISER, start: C::STEP_RISER, end: C::STEP_RISER, ..Faces::with_top(C::STEP_TREAD, C::STEP_TREAD) };
+        let riser = Faces {
+            front: C::STEP_RISER,
+            start: C::STEP_RISER,
+            end: C::STEP_RISER,
+            ..Faces::with_top(C::STEP_TREAD, C::STEP_TREAD)
+        };
         let step_refl = rng.range(0.3, 0.5) as f32;
         let door = Faces::all(C::DOOR);
         // Free room on the sidewalk in front of the façade.
@@ -600,7 +882,12 @@ impl SceneGen {
             paper_barrier: false,
         };
         let p = &mut out.prims;
-        let mut opening = Some(Opening { s0: o0, s1: o1, top: 2.2, reveal: C::DOOR });
+        let mut opening = Some(Opening {
+            s0: o0,
+            s1: o1,
+            top: 2.2,
+            reveal: C::DOOR,
+        });
         let set_first = |t: &mut EntranceTruth, ha: f64, hb_: f64| {
             // Riser heights at both ends including the grade.
             let a = ha + half_grade;
@@ -610,33 +897,113 @@ impl SceneGen {
         };
         match kind {
             EntranceKind::Level => {
-                self.vbox(p, side, o0, o1, uf + 0.05, uf + 0.10, hb - 0.3, hb + 2.2, door, id, door_refl);
+                self.vbox(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf + 0.05,
+                    uf + 0.10,
+                    hb - 0.3,
+                    hb + 2.2,
+                    door,
+                    id,
+                    door_refl,
+                );
             }
             EntranceKind::Step => {
                 let h = *rng.pick(&ec.step_heights);
-                let prot = if rng.chance(0.5) { 0.0 } else { rng.range(0.25, 0.35).min(room) };
+                let prot = if rng.chance(0.5) {
+                    0.0
+                } else {
+                    rng.range(0.25, 0.35).min(room)
+                };
                 let base = g(uf - prot);
-                self.vbox(p, side, o0, o1, uf - prot, uf + 0.12, base - 0.3, base + h, riser, id, step_refl);
-                self.vbox(p, side, o0, o1, uf + 0.12, uf + 0.17, base + h - 0.05, hb + h + 2.15, door, id, door_refl);
+                self.vbox(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf - prot,
+                    uf + 0.12,
+                    base - 0.3,
+                    base + h,
+                    riser,
+                    id,
+                    step_refl,
+                );
+                self.vbox(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf + 0.12,
+                    uf + 0.17,
+                    base + h - 0.05,
+                    hb + h + 2.15,
+                    door,
+                    id,
+                    door_refl,
+                );
                 t.riser_heights = vec![h];
                 t.step_count = 1;
                 t.protrusion = prot;
                 set_first(&mut t, h, h);
-                opening = Some(Opening { s0: o0, s1: o1, top: h + 2.2, reveal: C::DOOR });
+                opening = Some(Opening {
+                    s0: o0,
+                    s1: o1,
+                    top: h + 2.2,
+                    reveal: C::DOOR,
+                });
             }
             EntranceKind::VariableStep => {
                 let lo = rng.range(0.0, 0.04);
                 let hi = rng.range(0.08, 0.18);
                 let (ha, hb2) = if rng.chance(0.5) { (lo, hi) } else { (hi, lo) };
-                let prot = if rng.chance(0.5) { 0.0 } else { rng.range(0.25, 0.35).min(room) };
+                let prot = if rng.chance(0.5) {
+                    0.0
+                } else {
+                    rng.range(0.25, 0.35).min(room)
+                };
                 let base = g(uf - prot);
-                self.along_slab(p, side, o0, o1, uf - prot, uf + 0.12, base + ha, base + hb2, ha.min(hb2) + 0.3, false, riser, id, step_refl);
-                self.vbox(p, side, o0, o1, uf + 0.12, uf + 0.17, base + hi - 0.05, hb + hi + 2.15, door, id, door_refl);
+                self.along_slab(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf - prot,
+                    uf + 0.12,
+                    base + ha,
+                    base + hb2,
+                    ha.min(hb2) + 0.3,
+                    false,
+                    riser,
+                    id,
+                    step_refl,
+                );
+                self.vbox(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf + 0.12,
+                    uf + 0.17,
+                    base + hi - 0.05,
+                    hb + hi + 2.15,
+                    door,
+                    id,
+                    door_refl,
+                );
                 t.riser_heights = vec![lo, hi];
                 t.step_count = 1;
                 t.protrusion = prot;
                 set_first(&mut t, ha, hb2);
-                opening = Some(Opening { s0: o0, s1: o1, top: hi + 2.2, reveal: C::DOOR });
+                opening = Some(Opening {
+                    s0: o0,
+                    s1: o1,
+                    top: hi + 2.2,
+                    reveal: C::DOOR,
+                });
             }
             EntranceKind::Stairs => {
                 let r = rng.within(ec.stair_riser);
@@ -650,22 +1017,59 @@ impl SceneGen {
                 if inset {
                     n = n.min(3);
                 }
-                let first_u = if inset { uf } else { uf - (n + q - 1) as f64 * tr };
+                let first_u = if inset {
+                    uf
+                } else {
+                    uf - (n + q - 1) as f64 * tr
+                };
                 let base = g(first_u);
-                let back = if inset { uf + n as f64 * tr + 0.05 } else { uf + 0.3 };
+                let back = if inset {
+                    uf + n as f64 * tr + 0.05
+                } else {
+                    uf + 0.3
+                };
                 for k in 1..=n {
                     let u_k = first_u + (k - 1) as f64 * tr;
-                    self.vbox(p, side, o0, o1, u_k, back, base - 0.3, base + k as f64 * r, riser, id, step_refl);
+                    self.vbox(
+                        p,
+                        side,
+                        o0,
+                        o1,
+                        u_k,
+                        back,
+                        base - 0.3,
+                        base + k as f64 * r,
+                        riser,
+                        id,
+                        step_refl,
+                    );
                 }
                 let top = base + n as f64 * r;
-                self.vbox(p, side, o0, o1, back, back + 0.05, top - 0.05, top + 2.15, door, id, door_refl);
+                self.vbox(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    back,
+                    back + 0.05,
+                    top - 0.05,
+                    top + 2.15,
+                    door,
+                    id,
+                    door_refl,
+                );
                 t.riser_heights = vec![r; n as usize];
                 t.step_count = n;
                 t.tread_depth = Some(tr);
                 t.protrusion = uf - first_u;
                 t.recess_depth = back - uf;
                 set_first(&mut t, r, r);
-                opening = Some(Opening { s0: o0, s1: o1, top: top - hb + 2.2, reveal: C::DOOR });
+                opening = Some(Opening {
+                    s0: o0,
+                    s1: o1,
+                    top: top - hb + 2.2,
+                    reveal: C::DOOR,
+                });
             }
             EntranceKind::Ramp | EntranceKind::StepRamp => {
                 let slope = rng.within(ec.ramp_slope_percent) / 100.0;
@@ -680,12 +1084,37 @@ impl SceneGen {
                 let foot = g(u0);
                 let ramp_faces = Faces::all(C::RAMP);
                 // Extend the slab 2 cm under the door at the same slope.
-                self.slab(p, side, o0, o1, u0, uf + 0.02, foot, foot + rise * (len + 0.02) / len, rise + 0.3, ramp_faces, id, step_refl);
+                self.slab(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    u0,
+                    uf + 0.02,
+                    foot,
+                    foot + rise * (len + 0.02) / len,
+                    rise + 0.3,
+                    ramp_faces,
+                    id,
+                    step_refl,
+                );
                 let top = foot + rise;
                 let mut door_h = top;
                 if kind == EntranceKind::StepRamp {
                     let h = *rng.pick(&[0.02, 0.03, 0.045, 0.065, 0.1]);
-                    self.vbox(p, side, o0, o1, uf, uf + 0.3, foot - 0.3, top + h, riser, id, step_refl);
+                    self.vbox(
+                        p,
+                        side,
+                        o0,
+                        o1,
+                        uf,
+                        uf + 0.3,
+                        foot - 0.3,
+                        top + h,
+                        riser,
+                        id,
+                        step_refl,
+                    );
                     door_h = top + h;
                     t.riser_heights = vec![h];
                     t.step_count = 1;
@@ -693,40 +1122,131 @@ impl SceneGen {
                     set_first(&mut t, h, h);
                 } else {
                     let landing = Faces::all(C::STEP_TREAD);
-                    self.vbox(p, side, o0, o1, uf + 0.02, uf + 0.3, foot - 0.3, top, landing, id, step_refl);
+                    self.vbox(
+                        p,
+                        side,
+                        o0,
+                        o1,
+                        uf + 0.02,
+                        uf + 0.3,
+                        foot - 0.3,
+                        top,
+                        landing,
+                        id,
+                        step_refl,
+                    );
                 }
-                self.vbox(p, side, o0, o1, uf + 0.3, uf + 0.35, door_h - 0.05, door_h + 2.15, door, id, door_refl);
+                self.vbox(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf + 0.3,
+                    uf + 0.35,
+                    door_h - 0.05,
+                    door_h + 2.15,
+                    door,
+                    id,
+                    door_refl,
+                );
                 t.ramp_slope_percent = Some((rise / len) * 100.0);
                 t.ramp_length = Some(len);
-                opening = Some(Opening { s0: o0, s1: o1, top: door_h - hb + 2.2, reveal: C::DOOR });
+                opening = Some(Opening {
+                    s0: o0,
+                    s1: o1,
+                    top: door_h - hb + 2.2,
+                    reveal: C::DOOR,
+                });
             }
             EntranceKind::Recessed => {
                 let d = rng.within(ec.recess_depth);
-                let sill = if rng.chance(0.6) { *rng.pick(&ec.step_heights) } else { 0.0 };
+                let sill = if rng.chance(0.6) {
+                    *rng.pick(&ec.step_heights)
+                } else {
+                    0.0
+                };
                 if sill > 0.0 {
-                    self.vbox(p, side, o0, o1, uf, uf + d + 0.02, hb - 0.3, hb + sill, riser, id, step_refl);
+                    self.vbox(
+                        p,
+                        side,
+                        o0,
+                        o1,
+                        uf,
+                        uf + d + 0.02,
+                        hb - 0.3,
+                        hb + sill,
+                        riser,
+                        id,
+                        step_refl,
+                    );
                     t.riser_heights = vec![sill];
                     t.step_count = 1;
                     set_first(&mut t, sill, sill);
                 }
-                self.vbox(p, side, o0, o1, uf + d, uf + d + 0.05, hb + sill - 0.05, hb + sill + 2.2, door, id, door_refl);
+                self.vbox(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf + d,
+                    uf + d + 0.05,
+                    hb + sill - 0.05,
+                    hb + sill + 2.2,
+                    door,
+                    id,
+                    door_refl,
+                );
                 t.recess_depth = d;
-                opening = Some(Opening { s0: o0, s1: o1, top: sill + 2.3, reveal: C::DOOR });
+                opening = Some(Opening {
+                    s0: o0,
+                    s1: o1,
+                    top: sill + 2.3,
+                    reveal: C::DOOR,
+                });
             }
             EntranceKind::Closed => {
-                self.vbox(p, side, o0, o1, uf - 0.01, uf + 0.02, hb - 0.3, hb + 2.2, door, id, door_refl);
+                self.vbox(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf - 0.01,
+                    uf + 0.02,
+                    hb - 0.3,
+                    hb + 2.2,
+                    door,
+                    id,
+                    door_refl,
+                );
                 t.recess_depth = 0.0;
                 opening = None;
             }
             EntranceKind::Garage => {
-                self.vbox(p, side, o0, o1, uf + 0.10, uf + 0.15, hb - 0.3, hb + 2.5, door, id, door_refl);
+                self.vbox(
+                    p,
+                    side,
+                    o0,
+                    o1,
+                    uf + 0.10,
+                    uf + 0.15,
+                    hb - 0.3,
+                    hb + 2.5,
+                    door,
+                    id,
+                    door_refl,
+                );
                 t.recess_depth = 0.10;
                 if self.cfg.street.kind != StreetKind::Narrow && rng.chance(0.6) {
                     t.curb_cut = true;
                     let stretch = self.street.stretch(sp.w(0.0));
                     cuts.push((o0 - 0.4 / stretch, o1 + 0.4 / stretch));
                 }
-                opening = Some(Opening { s0: o0, s1: o1, top: 2.5, reveal: C::DOOR });
+                opening = Some(Opening {
+                    s0: o0,
+                    s1: o1,
+                    top: 2.5,
+                    reveal: C::DOOR,
+                });
             }
         }
         let c = self.world(side, t.station, uf, hb);
@@ -750,7 +1270,15 @@ impl SceneGen {
 
     // ----- distractors -----------------------------------------------------
 
-    fn distractors(&self, out: &mut Block, rng: &mut Rng, side: Side, s0: f64, s1: f64, cuts: &[(f64, f64)]) {
+    fn distractors(
+        &self,
+        out: &mut Block,
+        rng: &mut Rng,
+        side: Side,
+        s0: f64,
+        s1: f64,
+        cuts: &[(f64, f64)],
+    ) {
         let dc = self.cfg.distractors.clone();
         let sp = self.sp(side);
         let narrow = self.cfg.street.kind == StreetKind::Narrow;
@@ -760,13 +1288,26 @@ impl SceneGen {
             .entrances
             .iter()
             .filter(|e| e.side == side)
-            .map(|e| (e.station - e.width / 2.0 - 0.6, e.station + e.width / 2.0 + 0.6))
+            .map(|e| {
+                (
+                    e.station - e.width / 2.0 - 0.6,
+                    e.station + e.width / 2.0 + 0.6,
+                )
+            })
             .collect();
         let free = |a: f64, b: f64, list: &[(f64, f64)]| list.iter().all(|&(x, y)| b < x || a > y);
         let uline = sp.building_line();
         let push = |out: &mut Block, kind: &'static str, s: f64, u: f64, len: f64, h: f64| {
             let c = self.world(side, s, u, 0.0);
-            out.distractors.push(DistractorTruth { kind, side, station: s, length: len, height: h, x: c[0], y: c[1] });
+            out.distractors.push(DistractorTruth {
+                kind,
+                side,
+                station: s,
+                length: len,
+                height: h,
+                x: c[0],
+                y: c[1],
+            });
         };
         if dc.cars && !narrow {
             let mut s = s0 + rng.range(0.5, 3.0);
@@ -796,8 +1337,22 @@ impl SceneGen {
                     let cr = rng.range(1.5, 2.3).min((sp.sidewalk_w - 0.7).max(0.8));
                     let rz = cr * 1.2;
                     let refl = rng.range(0.25, 0.4) as f32;
-                    out.prims.push(Prim { shape: Shape::Cylinder { c: [c[0], c[1]], r: tr, z: [z0, z0 + th + 0.5] }, tag: Tag::uniform(C::TREE, 0, refl) });
-                    out.prims.push(Prim { shape: Shape::Ellipsoid { c: [c[0], c[1], z0 + th + 0.7 * rz], r: cr, rz }, tag: Tag::uniform(C::TREE, 0, refl) });
+                    out.prims.push(Prim {
+                        shape: Shape::Cylinder {
+                            c: [c[0], c[1]],
+                            r: tr,
+                            z: [z0, z0 + th + 0.5],
+                        },
+                        tag: Tag::uniform(C::TREE, 0, refl),
+                    });
+                    out.prims.push(Prim {
+                        shape: Shape::Ellipsoid {
+                            c: [c[0], c[1], z0 + th + 0.7 * rz],
+                            r: cr,
+                            rz,
+                        },
+                        tag: Tag::uniform(C::TREE, 0, refl),
+                    });
                     push(out, "tree", s, u, 2.0 * cr, th + 1.7 * rz);
                 }
                 s += rng.within(dc.tree_spacing);
@@ -814,7 +1369,14 @@ impl SceneGen {
                 let u = sp.curb_w + 0.3;
                 let c = self.world(side, s, u, 0.0);
                 let z0 = self.street.z(s) + sp.ground_h(u) - 0.05;
-                out.prims.push(Prim { shape: Shape::Cylinder { c: [c[0], c[1]], r: 0.08, z: [z0, z0 + 0.95] }, tag: Tag::uniform(C::FURNITURE, 0, 0.5) });
+                out.prims.push(Prim {
+                    shape: Shape::Cylinder {
+                        c: [c[0], c[1]],
+                        r: 0.08,
+                        z: [z0, z0 + 0.95],
+                    },
+                    tag: Tag::uniform(C::FURNITURE, 0, 0.5),
+                });
                 push(out, "bollard", s, u, 0.16, 0.9);
             }
         }
@@ -842,7 +1404,11 @@ impl SceneGen {
                     continue;
                 }
                 let uf = self.facade_u(out, side, s);
-                let (u, h) = if prot >= 0.25 { (uf - prot + 0.15, sp.ground_h(uf - prot) + total) } else { (uf - 0.35, sp.ground_h(uf - 0.35)) };
+                let (u, h) = if prot >= 0.25 {
+                    (uf - prot + 0.15, sp.ground_h(uf - prot) + total)
+                } else {
+                    (uf - 0.35, sp.ground_h(uf - 0.35))
+                };
                 self.pedestrian(&mut out.prims, side, s, u, h);
                 push(out, "pedestrian", s, u, 0.4, 1.75);
             }
@@ -881,11 +1447,38 @@ impl SceneGen {
         let (u0, u1) = (-1.95, -0.15);
         let len = b - a;
         self.vbox(p, side, a, b, u0, u1, 0.3, 0.95, f, 0, refl);
-        self.vbox(p, side, a + 0.2 * len, b - 0.25 * len, u0 + 0.1, u1 - 0.1, 0.95, rng.range(1.35, 1.5), f, 0, refl);
-        for (s, u) in [(a + 0.7, u0 + 0.25), (a + 0.7, u1 - 0.25), (b - 0.8, u0 + 0.25), (b - 0.8, u1 - 0.25)] {
+        self.vbox(
+            p,
+            side,
+            a + 0.2 * len,
+            b - 0.25 * len,
+            u0 + 0.1,
+            u1 - 0.1,
+            0.95,
+            rng.range(1.35, 1.5),
+            f,
+            0,
+            refl,
+        );
+        for (s, u) in [
+            (a + 0.7, u0 + 0.25),
+            (a + 0.7, u1 - 0.25),
+            (b - 0.8, u0 + 0.25),
+            (b - 0.8, u1 - 0.25),
+        ] {
             let c = self.world(side, s, u, 0.0);
             let z0 = self.street.z(s);
-            p.push(Prim { shape: Shape::Cylinder { c: [c[0], c[1]], r: 0.3, z: [z0, z0 + 0.32] }, tag: Tag { reflectance: 0.08, ..t } });
+            p.push(Prim {
+                shape: Shape::Cylinder {
+                    c: [c[0], c[1]],
+                    r: 0.3,
+                    z: [z0, z0 + 0.32],
+                },
+                tag: Tag {
+                    reflectance: 0.08,
+                    ..t
+                },
+            });
         }
     }
 
@@ -893,31 +1486,97 @@ impl SceneGen {
         let c = self.world(side, s, u, 0.0);
         let z0 = self.street.z(s) + h;
         let t = Tag::uniform(C::PEDESTRIAN, 0, 0.35);
-        p.push(Prim { shape: Shape::Cylinder { c: [c[0], c[1]], r: 0.18, z: [z0, z0 + 1.5] }, tag: t });
-        p.push(Prim { shape: Shape::Ellipsoid { c: [c[0], c[1], z0 + 1.63], r: 0.1, rz: 0.12 }, tag: t });
+        p.push(Prim {
+            shape: Shape::Cylinder {
+                c: [c[0], c[1]],
+                r: 0.18,
+                z: [z0, z0 + 1.5],
+            },
+            tag: t,
+        });
+        p.push(Prim {
+            shape: Shape::Ellipsoid {
+                c: [c[0], c[1], z0 + 1.63],
+                r: 0.1,
+                rz: 0.12,
+            },
+            tag: t,
+        });
     }
 
     fn a_board(&self, p: &mut Vec<Prim>, side: Side, s: f64, u: f64, h: f64) {
         let f = self.street.frame(s);
-        let base = add(self.world(side, s, u, 0.0), [0.0, 0.0, self.street.z(s) - f.p[2] + h]);
+        let base = add(
+            self.world(side, s, u, 0.0),
+            [0.0, 0.0, self.street.z(s) - f.p[2] + h],
+        );
         let tilt = 0.26f64; // 15°
         for sgn in [-1.0, 1.0] {
             // Panel leaning about the along-street axis.
-            let up = norm(add(scale([0.0, 0.0, 1.0], tilt.cos()), scale(f.n, sgn * tilt.sin())));
+            let up = norm(add(
+                scale([0.0, 0.0, 1.0], tilt.cos()),
+                scale(f.n, sgn * tilt.sin()),
+            ));
             let a1 = cross(up, f.t);
-            let c = add(add(base, scale(up, 0.5)), scale(f.n, -sgn * 0.5 * tilt.sin()));
-            p.push(Prim { shape: Shape::Obb { c, axes: [f.t, a1, up], half: [0.3, 0.01, 0.5] }, tag: Tag::uniform(C::FURNITURE, 0, 0.6) });
+            let c = add(
+                add(base, scale(up, 0.5)),
+                scale(f.n, -sgn * 0.5 * tilt.sin()),
+            );
+            p.push(Prim {
+                shape: Shape::Obb {
+                    c,
+                    axes: [f.t, a1, up],
+                    half: [0.3, 0.01, 0.5],
+                },
+                tag: Tag::uniform(C::FURNITURE, 0, 0.6),
+            });
         }
     }
 
     fn bench(&self, p: &mut Vec<Prim>, side: Side, s: f64, u: f64, h: f64) {
         let f = Faces::all(C::FURNITURE);
         let half = 0.9 / self.street.stretch(self.sp(side).w(u));
-        self.vbox(p, side, s - half, s + half, u, u + 0.45, h + 0.40, h + 0.45, f, 0, 0.4);
-        self.vbox(p, side, s - half, s + half, u, u + 0.05, h + 0.5, h + 0.85, f, 0, 0.4);
+        self.vbox(
+            p,
+            side,
+            s - half,
+            s + half,
+            u,
+            u + 0.45,
+            h + 0.40,
+            h + 0.45,
+            f,
+            0,
+            0.4,
+        );
+        self.vbox(
+            p,
+            side,
+            s - half,
+            s + half,
+            u,
+            u + 0.05,
+            h + 0.5,
+            h + 0.85,
+            f,
+            0,
+            0.4,
+        );
         for k in [-1.0, 1.0] {
             let sl = s + k * (half - 0.1);
-            self.vbox(p, side, sl - 0.03, sl + 0.03, u + 0.05, u + 0.4, h - 0.05, h + 0.4, f, 0, 0.4);
+            self.vbox(
+                p,
+                side,
+                sl - 0.03,
+                sl + 0.03,
+                u + 0.05,
+                u + 0.4,
+                h - 0.05,
+                h + 0.4,
+                f,
+                0,
+                0.4,
+            );
         }
     }
 

@@ -101,7 +101,8 @@ impl Street {
                 let psi = d[0].atan2(-d[1]);
                 let mut a = psi - self.psi0;
                 // Wrap into (−π, π] around the start.
-                a = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+                a = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
                 (a * r, r - rho)
             }
             None => {
@@ -139,7 +140,10 @@ mod tests {
             for &(s, w) in &[(0.0, 0.0), (12.5, 3.0), (150.0, -9.0), (60.0, 14.0)] {
                 let p = st.world(s, w, 0.0);
                 let (s2, w2) = st.local(p[0], p[1]);
-                assert!((s - s2).abs() < 1e-6 && (w - w2).abs() < 1e-6, "{kind:?} {s} {w} {s2} {w2}");
+                assert!(
+                    (s - s2).abs() < 1e-6 && (w - w2).abs() < 1e-6,
+                    "{kind:?} {s} {w} {s2} {w2}"
+                );
             }
         }
     }

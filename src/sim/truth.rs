@@ -158,5 +158,8 @@ pub struct DistractorTruth {
 
 /// The paper's barrier rule for one entrance.
 pub fn paper_barrier(risers_max: &[f64], width: f64) -> bool {
-    width >= 0.8 - 1e-9 && risers_max.iter().any(|h| (0.015 - 1e-9..=0.200 + 1e-9).contains(h))
+    width >= 0.8 - 1e-9
+        && risers_max
+            .iter()
+            .any(|h| (0.015 - 1e-9..=0.200 + 1e-9).contains(h))
 }
