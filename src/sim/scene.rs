@@ -1282,7 +1282,6 @@ impl SceneGen {
         let dc = self.cfg.distractors.clone();
         let sp = self.sp(side);
         let narrow = self.cfg.street.kind == StreetKind::Narrow;
-        let si = side.index();
         // Entrance station ranges on this side (kept clear of furniture).
         let busy: Vec<(f64, f64)> = out
             .entrances
@@ -1388,7 +1387,9 @@ impl SceneGen {
                 if !free(s - 0.3, s + 0.3, &busy) {
                     continue;
                 }
-                let u = rng.range(sp.curb_w + 0.6, uline - 0.4);
+                // Keep clear of the platform on a pedestrian street.
+                let umin = if narrow { 1.3 } else { sp.curb_w + 0.6 };
+                let u = rng.range(umin, uline - 0.4);
                 self.pedestrian(&mut out.prims, side, s, u, sp.ground_h(u));
                 push(out, "pedestrian", s, u, 0.4, 1.75);
             }
@@ -1429,7 +1430,6 @@ impl SceneGen {
                 push(out, "bench", s, u, 1.8, 0.85);
             }
         }
-        let _ = si;
     }
 
     fn facade_u(&self, out: &Block, side: Side, s: f64) -> f64 {
