@@ -1,26 +1,558 @@
-//! Placeholder, replaced by the real reader.
-use crate::error::{Error, Result};
-use crate::io::{CloudInfo, PointSource};
-use crate::model::PointColumns;
-use std::path::Path;
+//! Chunked reader of ASPRS LAS and LASzip LAZ files (LAS 1.0–1.4, point
+//! formats 0–10, COPC files read as plain LAZ, in file order).
+//!
+//! The file is memory-mapped, never loaded whole. The header, VLRs and EVLRs
+//! are parsed here with every count and length checked against the file
+//! size ([`las_header`](super::las_header)); uncompressed records are
+//! decoded straight from the map; compressed ones go through the `laz`
+//! crate's parallel chunk decompressor (the decompressor the `las` crate
+//! uses; `las::Reader` itself is not `Send`, which [`PointSource`] needs).
+//!
+//! Broken input gives an [`Error::BadInput`] naming the file and what is
+//! wrong, never a panic: the chunk table of a LAZ file is checked before the
+//! `laz` crate sees it (so that no corrupt count makes it allocate), and all
+//! decoding runs under a panic guard ([`guard`](super::guard)).
+//!
+//! A header announcing more points than the file holds is an error, reported
+//! when the file is opened for LAS, and for LAZ at open when the chunk table
+//! shows it or else at the point where decoding breaks.
+//!
+//! Memory-mapping means that a file truncated by another process while it is
+//! being read can still crash the process (SIGBUS); files being written must
+//! not be read.
 
-/// Chunked reader (not written yet).
+use crate::error::{Error, Result};
+use crate::io::crs::crs_from_vlrs;
+use crate::io::guard::guarded;
+use crate::io::las_decode::RecordDecoder;
+use crate::io::las_extra::parse_descriptors;
+use crate::io::las_header::{u32_at, u64_at, LasHeader};
+use crate::io::{CloudFormat, CloudInfo, GpsTimeType, PointSource};
+use crate::model::{Bounds3, PointColumns};
+use memmap2::Mmap;
+use std::io::{Cursor, Read, Seek, SeekFrom};
+use std::path::Path;
+use std::sync::Arc;
+
+/// Largest decoded size of one LAZ chunk accepted (real files use chunks of
+/// 50,000 points, a few MiB; COPC nodes are of the same order).
+const MAX_CHUNK_BYTES: u64 = 256 << 20;
+/// Decoded bytes a LAZ read-ahead batch aims at, at most.
+const MAX_BATCH_BYTES: usize = 64 << 20;
+/// Fewest compressed bytes of a non-empty LAZ chunk (its first point is
+/// stored raw, and the smallest point item has 20 bytes).
+const MIN_CHUNK_BYTES: u64 = 20;
+
+/// The memory map, shareable with the LAZ decompressor's cursor.
+#[derive(Clone)]
+struct SharedMap(Arc<Mmap>);
+
+impl AsRef<[u8]> for SharedMap {
+    fn as_ref(&self) -> &[u8] {
+        &self.0
+    }
+}
+
+/// A reader that refuses to seek: it makes the sequential LAZ decompressor
+/// skip its chunk table lookup (used when the table is missing) and start
+/// decoding right after the 8-byte table offset.
+struct Unseekable(Cursor<SharedMap>);
+
+impl Read for Unseekable {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.0.read(buf)
+    }
+}
+
+impl Seek for Unseekable {
+    fn seek(&mut self, _: SeekFrom) -> std::io::Result<u64> {
+        Err(std::io::Error::new(
+            std::io::ErrorKind::Unsupported,
+            "no seeking without a chunk table",
+        ))
+    }
+}
+
+enum Decompressor {
+    /// Chunk table present and checked: chunks are decoded in parallel.
+    Parallel(laz::ParLasZipDecompressor<Cursor<SharedMap>>),
+    /// No usable chunk table (fixed-size chunks): decoded point by point.
+    Sequential(laz::LasZipDecompressor<'static, Unseekable>),
+}
+
+/// LAZ state: the decompressor and a read-ahead buffer of decoded records.
+struct LazReader {
+    decompressor: Decompressor,
+    buf: Vec<u8>,
+    /// Bytes of `buf` already handed out.
+    pos: usize,
+    /// Points decoded per refill (more than one chunk, for parallelism).
+    batch: usize,
+}
+
+enum Backend {
+    /// Uncompressed records from `data_start` in the map.
+    Las {
+        map: SharedMap,
+        data_start: usize,
+    },
+    Laz(Box<LazReader>),
+    /// No points.
+    Empty,
+}
+
+/// Chunked reader of a LAS or LAZ file.
 pub struct LasSource {
     info: CloudInfo,
+    decoder: RecordDecoder,
+    /// Points to read (the header's count).
+    count: u64,
+    /// Index of the next point.
+    next: u64,
+    backend: Backend,
+    /// Set after a decoding error: the reader cannot go on.
+    failure: Option<String>,
+}
+
+fn bad(path: &Path, what: impl Into<String>) -> Error {
+    Error::bad_input(path, what)
 }
 
 impl LasSource {
-    /// Opens the file.
+    /// Opens a LAS/LAZ file: maps it, parses and checks its header and
+    /// VLRs, and for LAZ checks the chunk table. Points are read later with
+    /// [`PointSource::read_chunk`].
     pub fn open(path: &Path) -> Result<Self> {
-        Err(Error::bad_input(path, "reader not written yet"))
+        let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+        if meta.is_dir() {
+            return Err(bad(path, "is a directory, expected a LAS/LAZ file"));
+        }
+        if meta.len() == 0 {
+            return Err(bad(path, "file is empty"));
+        }
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        // SAFETY: the map is only read. Undefined behaviour would need the
+        // file to change while mapped, which the module docs rule out.
+        let map = unsafe { Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
+        let map = SharedMap(Arc::new(map));
+        let bytes: &[u8] = map.as_ref();
+        let file_size = bytes.len() as u64;
+        let header = LasHeader::parse(path, bytes)?;
+
+        let payload = |user: &str, record: u16| {
+            header
+                .find_vlr(user, record)
+                .and_then(|v| bytes.get(v.data.clone()))
+        };
+        let crs = crs_from_vlrs(
+            payload("LASF_Projection", 2112),
+            payload("LASF_Projection", 34735),
+        );
+        let base_len = header.format.base_len;
+        let extras = payload("LASF_Spec", 4)
+            .map(|d| parse_descriptors(d, base_len, header.record_length - base_len))
+            .unwrap_or_default();
+        let is_copc = header
+            .vlrs
+            .iter()
+            .any(|v| v.user_id == "copc" && v.record_id == 1);
+        let gps_time_type = header.format.gps_time.map(|_| {
+            if header.global_encoding & 1 == 1 {
+                GpsTimeType::AdjustedStandard
+            } else {
+                GpsTimeType::WeekSeconds
+            }
+        });
+        let info = CloudInfo {
+            path: path.to_path_buf(),
+            file_size,
+            format: if header.compressed {
+                CloudFormat::Laz
+            } else {
+                CloudFormat::Las
+            },
+            version: Some(format!("{}.{}", header.version.0, header.version.1)),
+            point_format: Some(header.format.id),
+            point_count: Some(header.point_count),
+            legacy_point_count: Some(header.legacy_point_count),
+            bounds: Some(Bounds3 {
+                min: header.min,
+                max: header.max,
+            }),
+            scale: Some(header.scale),
+            offset: Some(header.offset),
+            crs,
+            gps_time_type,
+            extra_fields: extras.iter().map(|f| f.name.clone()).collect(),
+            generating_software: Some(header.generating_software.clone()),
+            system_identifier: Some(header.system_identifier.clone()),
+            is_copc,
+        };
+        let decoder = RecordDecoder {
+            layout: header.format,
+            record_len: header.record_length,
+            scale: header.scale,
+            offset: header.offset,
+            extras,
+        };
+
+        let backend = if header.point_count == 0 {
+            Backend::Empty
+        } else if header.compressed {
+            Backend::Laz(Box::new(LazReader::open(path, &map, &header)?))
+        } else {
+            header.check_uncompressed_size(path, file_size)?;
+            Backend::Las {
+                map: map.clone(),
+                data_start: header.offset_to_point_data as usize,
+            }
+        };
+        Ok(LasSource {
+            info,
+            decoder,
+            count: header.point_count,
+            next: 0,
+            backend,
+            failure: None,
+        })
     }
+
+    fn path(&self) -> &Path {
+        &self.info.path
+    }
+
+    /// Reads the next `want` points (all of which exist per the header).
+    fn read_points(&mut self, want: usize, out: &mut PointColumns) -> Result<(), String> {
+        let first = self.next;
+        let decoder = &self.decoder;
+        let len = decoder.record_len;
+        match &mut self.backend {
+            Backend::Empty => Ok(()),
+            Backend::Las { map, data_start } => {
+                let start = usize::try_from(first)
+                    .ok()
+                    .and_then(|f| f.checked_mul(len))
+                    .and_then(|b| b.checked_add(*data_start));
+                let records = start
+                    .and_then(|s| Some(s..s.checked_add(want.checked_mul(len)?)?))
+                    .and_then(|r| map.as_ref().get(r));
+                let records = records.ok_or_else(|| {
+                    format!("points {first} and on lie outside the file, which was checked when it was opened; was it changed since?")
+                })?;
+                guarded(|| decoder.decode(records, first, out)).map_err(|p| {
+                    format!(
+                        "decoding points {first} to {} failed unexpectedly ({p})",
+                        first + want as u64 - 1
+                    )
+                })
+            }
+            Backend::Laz(laz) => {
+                let remaining = self.count - first;
+                let mut done = 0usize;
+                while done < want {
+                    if laz.pos >= laz.buf.len() {
+                        let n = (want - done).max(laz.batch) as u64;
+                        let n = n.min(remaining - done as u64) as usize;
+                        laz.refill(n, len, first + done as u64, self.count)?;
+                    }
+                    let avail = (laz.buf.len() - laz.pos) / len.max(1);
+                    let take = avail.min(want - done);
+                    let end = laz.pos + take * len;
+                    let records = laz.buf.get(laz.pos..end).unwrap_or_default();
+                    let at = first + done as u64;
+                    guarded(|| decoder.decode(records, at, out)).map_err(|p| {
+                        format!("decoding points from {at} failed unexpectedly ({p})")
+                    })?;
+                    laz.pos = end;
+                    done += take;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+impl LazReader {
+    /// Sets up decompression after checking the LASzip VLR and chunk table.
+    fn open(path: &Path, map: &SharedMap, header: &LasHeader) -> Result<Self> {
+        let bytes: &[u8] = map.as_ref();
+        let vlr = header.find_vlr("laszip encoded", 22204).ok_or_else(|| {
+            bad(
+                path,
+                "the point format is marked compressed (LAZ) but the file has no LASzip VLR",
+            )
+        })?;
+        let vlr_bytes = bytes.get(vlr.data.clone()).unwrap_or_default();
+        let laz_vlr = guarded(|| laz::LazVlr::from_buffer(vlr_bytes))
+            .map_err(|p| {
+                bad(
+                    path,
+                    format!("its LASzip VLR could not be read (laz crate panic: {p})"),
+                )
+            })?
+            .map_err(|e| bad(path, format!("its LASzip VLR could not be read: {e}")))?;
+        let compressor = u32::from(vlr_bytes.first().copied().unwrap_or(0))
+            | u32::from(vlr_bytes.get(1).copied().unwrap_or(0)) << 8;
+        match compressor {
+            2 | 3 => {}
+            1 => {
+                return Err(bad(
+                    path,
+                    "it uses the old LASzip \"pointwise\" compressor without chunks, which this reader \
+                     does not support; re-compress it with a current laszip or las2las",
+                ))
+            }
+            c => {
+                return Err(bad(
+                    path,
+                    format!("its LASzip VLR names compressor type {c}, which is not a chunked LAZ compressor"),
+                ))
+            }
+        }
+        let items_size: u64 = laz_vlr.items().iter().map(|i| u64::from(i.size())).sum();
+        let record_len = header.record_length as u64;
+        if items_size != record_len {
+            return Err(bad(
+                path,
+                format!("its LASzip VLR describes {items_size}-byte points but the header says {record_len} bytes"),
+            ));
+        }
+        let variable = laz_vlr.uses_variable_size_chunks();
+        let count = header.point_count;
+        let data_start = header.offset_to_point_data;
+        if !variable && u64::from(laz_vlr.chunk_size()) * record_len > MAX_CHUNK_BYTES {
+            return Err(bad(
+                path,
+                format!(
+                    "its LASzip VLR says chunks of {} points, more than this reader accepts ({} MiB decoded per chunk)",
+                    laz_vlr.chunk_size(),
+                    MAX_CHUNK_BYTES >> 20
+                ),
+            ));
+        }
+
+        let threads = rayon::current_num_threads().max(1);
+        let batch_for = |typical: u64| -> usize {
+            let typical = typical.max(1) as usize;
+            let cap = (MAX_BATCH_BYTES / header.record_length.max(1)).max(typical);
+            typical.saturating_mul(threads).min(cap)
+        };
+
+        match check_chunk_table(
+            bytes,
+            data_start,
+            variable,
+            laz_vlr.chunk_size(),
+            record_len,
+        ) {
+            Ok(table) => {
+                let total: u64 = table.iter().map(|e| e.point_count).sum();
+                if total < count {
+                    let how = if variable {
+                        format!("its chunk table holds {total} points")
+                    } else {
+                        format!(
+                            "its chunk table lists {} chunks of {} points, at most {total} points",
+                            table.len(),
+                            laz_vlr.chunk_size()
+                        )
+                    };
+                    return Err(bad(
+                        path,
+                        format!("header says {count} points but {how}: the file is truncated or its header is wrong"),
+                    ));
+                }
+                let typical = table.iter().map(|e| e.point_count).max().unwrap_or(1);
+                let mut cursor = Cursor::new(map.clone());
+                cursor.set_position(data_start);
+                let vlr_copy = laz_vlr.clone();
+                let dec = guarded(move || laz::ParLasZipDecompressor::new(cursor, vlr_copy))
+                    .map_err(|p| {
+                        bad(
+                            path,
+                            format!("the LAZ decompressor could not start (laz crate panic: {p})"),
+                        )
+                    })?
+                    .map_err(|e| bad(path, format!("the LAZ decompressor could not start: {e}")))?;
+                Ok(LazReader {
+                    decompressor: Decompressor::Parallel(dec),
+                    buf: Vec::new(),
+                    pos: 0,
+                    batch: batch_for(typical),
+                })
+            }
+            Err(why) => {
+                // Fixed-size chunks (and layered chunks, which store their
+                // point counts) can be decoded without the table.
+                if variable && compressor != 3 {
+                    return Err(bad(
+                        path,
+                        format!("{why}, and its variable-size chunks cannot be decoded without it (is the file truncated?)"),
+                    ));
+                }
+                let mut cursor = Cursor::new(map.clone());
+                cursor.set_position(data_start);
+                let src = Unseekable(cursor);
+                let vlr_copy = laz_vlr.clone();
+                let dec = guarded(move || laz::LasZipDecompressor::new(src, vlr_copy))
+                    .map_err(|p| bad(path, format!("{why}, and the LAZ decompressor could not start without it (laz crate panic: {p})")))?
+                    .map_err(|e| bad(path, format!("{why}, and the LAZ decompressor could not start without it: {e}")))?;
+                Ok(LazReader {
+                    decompressor: Decompressor::Sequential(dec),
+                    buf: Vec::new(),
+                    pos: 0,
+                    batch: 1,
+                })
+            }
+        }
+    }
+
+    /// Decodes the next `n` points (starting at point `first`) into `buf`.
+    fn refill(
+        &mut self,
+        n: usize,
+        record_len: usize,
+        first: u64,
+        count: u64,
+    ) -> Result<(), String> {
+        self.pos = 0;
+        self.buf.clear();
+        let bytes = n.checked_mul(record_len).ok_or("read request too large")?;
+        self.buf.resize(bytes, 0);
+        let last = first + n as u64 - 1;
+        match &mut self.decompressor {
+            Decompressor::Parallel(dec) => {
+                let buf = &mut self.buf;
+                match guarded(|| dec.decompress_many(buf)) {
+                    Ok(Ok(())) => Ok(()),
+                    Ok(Err(e)) => Err(format!(
+                        "LAZ decoding failed in points {first} to {last} (of {count} the header announces): \
+                         the compressed data is truncated or corrupt ({e})"
+                    )),
+                    Err(p) => Err(format!(
+                        "the LAZ decoder crashed in points {first} to {last} (of {count} the header announces): \
+                         the compressed data is corrupt (laz crate panic: {p})"
+                    )),
+                }
+            }
+            Decompressor::Sequential(dec) => {
+                let buf = &mut self.buf;
+                let step = record_len.max(1);
+                let mut at = first;
+                let result = guarded(|| -> std::io::Result<()> {
+                    for rec in buf.chunks_exact_mut(step) {
+                        dec.decompress_one(rec)?;
+                        at += 1;
+                    }
+                    Ok(())
+                });
+                match result {
+                    Ok(Ok(())) => Ok(()),
+                    Ok(Err(e)) => Err(format!(
+                        "LAZ decoding stopped at point {at} of the {count} the header announces: \
+                         the file is truncated or corrupt ({e})"
+                    )),
+                    Err(p) => Err(format!(
+                        "the LAZ decoder crashed at point {at} of the {count} the header announces: \
+                         the compressed data is corrupt (laz crate panic: {p})"
+                    )),
+                }
+            }
+        }
+    }
+}
+
+/// Finds, bounds-checks and reads the chunk table of LAZ data starting at
+/// `data_start`, so that the decompressor never sees counts that would make
+/// it allocate beyond the file. For fixed-size chunks the point counts are
+/// the chunk size. Errors say why the table cannot be used.
+fn check_chunk_table(
+    bytes: &[u8],
+    data_start: u64,
+    variable: bool,
+    chunk_size: u32,
+    record_len: u64,
+) -> Result<Vec<laz::laszip::ChunkTableEntry>, String> {
+    let file_size = bytes.len() as u64;
+    let at = |o: u64| usize::try_from(o).ok();
+    let first = at(data_start)
+        .and_then(|o| u64_at(bytes, o))
+        .ok_or("the file ends before its LAZ point data starts")? as i64;
+    let table = if first > data_start as i64 {
+        first as u64
+    } else {
+        // Writers that could not seek back store the offset at the end.
+        let last = u64_at(bytes, bytes.len().saturating_sub(8)).unwrap_or(0) as i64;
+        if last <= data_start as i64 {
+            return Err("its LAZ chunk table offset is not set".to_string());
+        }
+        last as u64
+    };
+    if table.saturating_add(8) > file_size {
+        return Err(format!(
+            "its LAZ chunk table should be at byte {table} but the file has only {file_size} bytes"
+        ));
+    }
+    let chunks = at(table + 4).and_then(|o| u32_at(bytes, o)).unwrap_or(0);
+    let data_bytes = table.saturating_sub(data_start + 8);
+    if u64::from(chunks) > data_bytes / MIN_CHUNK_BYTES + 1 {
+        return Err(format!(
+            "its LAZ chunk table claims {chunks} chunks in {data_bytes} bytes of compressed data, which cannot be"
+        ));
+    }
+    let tail = at(table).and_then(|o| bytes.get(o..)).unwrap_or_default();
+    let mut cursor = Cursor::new(tail);
+    let mut entries = guarded(|| laz::laszip::ChunkTable::read(&mut cursor, variable))
+        .map_err(|p| format!("its LAZ chunk table is corrupt (laz crate panic: {p})"))?
+        .map_err(|e| format!("its LAZ chunk table could not be read ({e})"))?
+        .as_ref()
+        .to_vec();
+    let mut sum_bytes = 0u64;
+    for (k, e) in entries.iter_mut().enumerate() {
+        sum_bytes = sum_bytes.saturating_add(e.byte_count);
+        if !variable {
+            e.point_count = u64::from(chunk_size);
+        } else if e.point_count.saturating_mul(record_len) > MAX_CHUNK_BYTES {
+            return Err(format!(
+                "its LAZ chunk {k} claims {} points, more than this reader accepts ({} MiB decoded per chunk)",
+                e.point_count,
+                MAX_CHUNK_BYTES >> 20
+            ));
+        }
+    }
+    if sum_bytes > data_bytes {
+        return Err(format!(
+            "its LAZ chunk table lists {sum_bytes} bytes of chunks but only {data_bytes} bytes lie before the table"
+        ));
+    }
+    Ok(entries)
 }
 
 impl PointSource for LasSource {
     fn info(&self) -> &CloudInfo {
         &self.info
     }
-    fn read_chunk(&mut self, _max: usize, _out: &mut PointColumns) -> Result<usize> {
-        Err(Error::Internal("reader not written yet".into()))
+
+    fn read_chunk(&mut self, max: usize, out: &mut PointColumns) -> Result<usize> {
+        out.clear();
+        self.decoder.prepare(out);
+        if let Some(f) = &self.failure {
+            return Err(bad(self.path(), f.clone()));
+        }
+        let want = (max as u64).min(self.count - self.next) as usize;
+        if want == 0 {
+            return Ok(0);
+        }
+        match self.read_points(want, out) {
+            Ok(()) => {
+                self.next += want as u64;
+                Ok(want)
+            }
+            Err(what) => {
+                out.clear();
+                self.failure = Some(what.clone());
+                Err(bad(self.path(), what))
+            }
+        }
     }
 }

@@ -5,7 +5,12 @@
 //! loaded whole: [`open_cloud`] picks the reader from the file's magic bytes
 //! and extension.
 
+mod crs;
+mod guard;
 pub mod las;
+mod las_decode;
+mod las_extra;
+mod las_header;
 pub mod ply;
 pub mod trajectory;
 pub mod xyz;
