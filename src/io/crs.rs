@@ -19,7 +19,10 @@ const USER_DEFINED: u16 = 32767;
 /// the WKT names no EPSG code. `source` says which one gave the EPSG code
 /// (or, without any code, whether a WKT text is there).
 pub(crate) fn crs_from_vlrs(wkt: Option<&[u8]>, geokeys: Option<&[u8]>) -> Crs {
-    let wkt_text = wkt.map(wkt_string).filter(|s| !s.is_empty());
+    // A payload without any CRS node (seen: empty, or just `''`) is no WKT.
+    let wkt_text = wkt
+        .map(wkt_string)
+        .filter(|s| parse_wkt(s).iter().any(|n| is_crs(&n.keyword)));
     let wkt_epsg = wkt_text.as_deref().and_then(wkt_epsg);
     let geotiff_epsg = geokeys.and_then(geotiff_epsg);
     let (epsg, source) = match (wkt_epsg, geotiff_epsg, &wkt_text) {
@@ -280,11 +283,16 @@ fn crs_epsg(node: &Node, depth: usize) -> Option<u32> {
     }
 }
 
-/// The EPSG code of the outermost CRS of a WKT text: the last top-level CRS
-/// node's own AUTHORITY/ID (not the ones of its datum, units or base CRS).
+/// The EPSG code of the outermost CRS of a WKT text: the last top-level
+/// (non-vertical) CRS node's own AUTHORITY/ID, not the ones of its datum,
+/// units or base CRS.
 pub(crate) fn wkt_epsg(text: &str) -> Option<u32> {
     let nodes = parse_wkt(text);
-    let root = nodes.iter().rev().find(|n| is_crs(&n.keyword))?;
+    let root = nodes
+        .iter()
+        .rev()
+        .find(|n| is_crs(&n.keyword) && !n.keyword.starts_with("VERT"))
+        .or_else(|| nodes.iter().rev().find(|n| is_crs(&n.keyword)))?;
     crs_epsg(root, 0)
 }
 
@@ -378,6 +386,8 @@ mod tests {
         assert_eq!((c.epsg, c.source), (Some(26910), CrsSource::GeoTiff));
         assert_eq!(c.wkt.as_deref(), Some("PROJCS[\"a\"]"));
         let c = crs_from_vlrs(None, None);
+        assert_eq!(c, Crs::unknown());
+        let c = crs_from_vlrs(Some(b"''"), None);
         assert_eq!(c, Crs::unknown());
     }
 }
