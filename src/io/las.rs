@@ -510,6 +510,9 @@ fn check_chunk_table(
     let mut sum_bytes = 0u64;
     for (k, e) in entries.iter_mut().enumerate() {
         sum_bytes = sum_bytes.saturating_add(e.byte_count);
+        if e.byte_count == 0 && (!variable || e.point_count > 0) {
+            return Err(format!("its LAZ chunk table gives chunk {k} no bytes"));
+        }
         if !variable {
             e.point_count = u64::from(chunk_size);
         } else if e.point_count.saturating_mul(record_len) > MAX_CHUNK_BYTES {
