@@ -580,3 +580,69 @@ fn errors_are_sticky_and_zero_max_reads_nothing() {
     assert_eq!(first_err, again);
     assert!(cols.is_empty());
 }
+
+/// A one-byte corruption of a corpus COPC file that makes the laz crate
+/// panic ("attempt to multiply with overflow") when overflow checks are on.
+fn laz_panic_file(dir: &Path) -> PathBuf {
+    let corpus = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/compat/");
+    let mut c = std::fs::read(format!("{corpus}las-rs/tests/data/autzen.copc.laz")).unwrap();
+    c[3554] = 96;
+    write_bytes(dir, "laz_panic.copc.laz", &c)
+}
+
+fn read_laz_panic_file(dir: &Path) -> umbral::Result<PointColumns> {
+    let mut src = LasSource::open(&laz_panic_file(dir))?;
+    read_all(&mut src, 50_000)
+}
+
+#[test]
+fn laz_crate_panic_becomes_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = catch_unwind(AssertUnwindSafe(|| read_laz_panic_file(dir.path())));
+    match r {
+        Err(_) => panic!("the panic escaped"),
+        Ok(Ok(all)) => assert!(!cfg!(debug_assertions), "read {} points", all.len()),
+        Ok(Err(e)) => {
+            let msg = e.to_string();
+            assert!(msg.contains("laz_panic.copc.laz"), "{msg}");
+            if cfg!(debug_assertions) {
+                assert!(msg.contains("laz crate panic"), "{msg}");
+                assert!(msg.contains("points 0 to 106"), "{msg}");
+            }
+        }
+    }
+}
+
+/// The caught panic must not print the default panic message: the test
+/// binary runs itself on the panicking file and looks at its stderr.
+#[test]
+fn caught_panics_print_nothing() {
+    if std::env::var_os("UMBRAL_PANIC_CHILD").is_some() {
+        let dir = tempfile::tempdir().unwrap();
+        let r = read_laz_panic_file(dir.path());
+        println!("CHILD_DONE ok={}", r.is_ok());
+        return;
+    }
+    let out = std::process::Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "caught_panics_print_nothing",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env("UMBRAL_PANIC_CHILD", "1")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "child failed: {stdout}\n{stderr}");
+    assert!(stdout.contains("CHILD_DONE"), "{stdout}");
+    assert!(
+        !stderr.contains("panicked"),
+        "panic message printed: {stderr}"
+    );
+    assert!(
+        !stdout.contains("panicked"),
+        "panic message printed: {stdout}"
+    );
+}

@@ -85,6 +85,40 @@ mod tests {
         assert_eq!(r, Err("at 7".to_string()));
     }
 
+    /// Runs this test binary again on the test `test` only and returns its
+    /// stdout and stderr (where the child's panic messages, if any, go).
+    fn run_child(test: &str) -> (String, String) {
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", test, "--nocapture", "--test-threads=1"])
+            .env("UMBRAL_GUARD_CHILD", "1")
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        (
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    }
+
+    #[test]
+    fn guarded_panics_are_silent_others_are_not() {
+        if std::env::var_os("UMBRAL_GUARD_CHILD").is_some() {
+            let r = guarded(|| rayon::join(|| (), || panic!("guarded-on-worker")));
+            assert!(r.is_err());
+            let r: Result<(), String> = guarded(|| panic!("guarded-on-caller"));
+            assert!(r.is_err());
+            let t = std::thread::spawn(|| panic!("unguarded-elsewhere")).join();
+            assert!(t.is_err());
+            println!("CHILD_DONE");
+            return;
+        }
+        let (stdout, stderr) =
+            run_child("io::guard::tests::guarded_panics_are_silent_others_are_not");
+        assert!(stdout.contains("CHILD_DONE"), "{stdout}");
+        assert!(!stderr.contains("guarded-on"), "{stderr}");
+        assert!(stderr.contains("unguarded-elsewhere"), "{stderr}");
+    }
+
     #[test]
     fn panic_on_rayon_thread_is_caught() {
         let r: Result<(), String> = guarded(|| {
