@@ -293,13 +293,16 @@ fn open_err(rel: &str) -> String {
 
 #[test]
 fn broken_laszip_truncations_are_errors() {
-    for name in [
-        "broken_coder.laz",
-        "broken_compressor.laz",
-        "broken_size.laz",
+    // 1,000-byte truncations of a LASzip 1.x file, each also with one
+    // field of its LASzip VLR broken: the error says what.
+    for (name, what) in [
+        ("broken_coder.laz", "coder 15"),
+        ("broken_compressor.laz", "Compressor type 16"),
+        ("broken_size.laz", "pointwise"),
     ] {
         let msg = open_err(&format!("laszip/data/{name}"));
         assert!(msg.contains(name), "{msg}");
+        assert!(msg.contains(what), "{msg}");
     }
 }
 

@@ -601,7 +601,11 @@ fn laz_crate_panic_becomes_an_error() {
     let r = catch_unwind(AssertUnwindSafe(|| read_laz_panic_file(dir.path())));
     match r {
         Err(_) => panic!("the panic escaped"),
-        Ok(Ok(all)) => assert!(!cfg!(debug_assertions), "read {} points", all.len()),
+        Ok(Ok(all)) => {
+            // Without overflow checks the corrupt chunk may decode to junk.
+            let checks_on = cfg!(debug_assertions);
+            assert!(!checks_on, "read {} points", all.len());
+        }
         Ok(Err(e)) => {
             let msg = e.to_string();
             assert!(msg.contains("laz_panic.copc.laz"), "{msg}");

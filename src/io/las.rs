@@ -251,8 +251,9 @@ impl LasSource {
                 let mut done = 0usize;
                 while done < want {
                     if laz.pos >= laz.buf.len() {
-                        let n = (want - done).max(laz.batch) as u64;
-                        let n = n.min(remaining - done as u64) as usize;
+                        // The buffer never grows beyond one batch, however
+                        // many points are asked for.
+                        let n = (laz.batch as u64).min(remaining - done as u64) as usize;
                         laz.refill(n, len, first + done as u64, self.count)?;
                     }
                     let avail = (laz.buf.len() - laz.pos) / len.max(1);
@@ -291,6 +292,22 @@ impl LazReader {
                 )
             })?
             .map_err(|e| bad(path, format!("its LASzip VLR could not be read: {e}")))?;
+        let coder = u32::from(vlr_bytes.get(2).copied().unwrap_or(0))
+            | u32::from(vlr_bytes.get(3).copied().unwrap_or(0)) << 8;
+        if coder != 0 {
+            return Err(bad(
+                path,
+                format!("its LASzip VLR names coder {coder}, but the only LAZ coder is the arithmetic coder (0)"),
+            ));
+        }
+        let items_size: u64 = laz_vlr.items().iter().map(|i| u64::from(i.size())).sum();
+        let record_len = header.record_length as u64;
+        if items_size != record_len {
+            return Err(bad(
+                path,
+                format!("its LASzip VLR describes {items_size}-byte points but the header says {record_len} bytes"),
+            ));
+        }
         let compressor = u32::from(vlr_bytes.first().copied().unwrap_or(0))
             | u32::from(vlr_bytes.get(1).copied().unwrap_or(0)) << 8;
         match compressor {
@@ -308,14 +325,6 @@ impl LazReader {
                     format!("its LASzip VLR names compressor type {c}, which is not a chunked LAZ compressor"),
                 ))
             }
-        }
-        let items_size: u64 = laz_vlr.items().iter().map(|i| u64::from(i.size())).sum();
-        let record_len = header.record_length as u64;
-        if items_size != record_len {
-            return Err(bad(
-                path,
-                format!("its LASzip VLR describes {items_size}-byte points but the header says {record_len} bytes"),
-            ));
         }
         let variable = laz_vlr.uses_variable_size_chunks();
         let count = header.point_count;
@@ -401,7 +410,7 @@ impl LazReader {
                     decompressor: Decompressor::Sequential(dec),
                     buf: Vec::new(),
                     pos: 0,
-                    batch: 1,
+                    batch: (MAX_BATCH_BYTES / header.record_length.max(1)).clamp(1, 65_536),
                 })
             }
         }
