@@ -88,6 +88,8 @@ struct LazReader {
     pos: usize,
     /// Points decoded per refill (more than one chunk, for parallelism).
     batch: usize,
+    /// Why the chunk table is not used, when it is not (for messages).
+    no_table: Option<String>,
 }
 
 enum Backend {
@@ -388,6 +390,7 @@ impl LazReader {
                     buf: Vec::new(),
                     pos: 0,
                     batch: batch_for(typical),
+                    no_table: None,
                 })
             }
             Err(why) => {
@@ -411,6 +414,7 @@ impl LazReader {
                     buf: Vec::new(),
                     pos: 0,
                     batch: (MAX_BATCH_BYTES / header.record_length.max(1)).clamp(1, 65_536),
+                    no_table: Some(why),
                 })
             }
         }
@@ -455,15 +459,16 @@ impl LazReader {
                     }
                     Ok(())
                 });
+                let why = self.no_table.as_deref().unwrap_or("no chunk table");
                 match result {
                     Ok(Ok(())) => Ok(()),
                     Ok(Err(e)) => Err(format!(
                         "LAZ decoding stopped at point {at} of the {count} the header announces: \
-                         the file is truncated or corrupt ({e})"
+                         the file is truncated or corrupt ({e}; decoded without the chunk table because {why})"
                     )),
                     Err(p) => Err(format!(
                         "the LAZ decoder crashed at point {at} of the {count} the header announces: \
-                         the compressed data is corrupt (laz crate panic: {p})"
+                         the compressed data is corrupt (laz crate panic: {p}; decoded without the chunk table because {why})"
                     )),
                 }
             }
