@@ -650,3 +650,38 @@ fn caught_panics_print_nothing() {
         "panic message printed: {stdout}"
     );
 }
+
+#[test]
+fn las14_point_count_prefers_the_64_bit_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = valid_bytes(dir.path(), 6, false, 3);
+    let count_at = |b: &[u8]| {
+        (
+            u32::from_le_bytes(b[107..111].try_into().unwrap()),
+            u64::from_le_bytes(b[247..255].try_into().unwrap()),
+        )
+    };
+    assert_eq!(count_at(&b).1, 3);
+    // A legacy count that disagrees: the LAS 1.4 count wins.
+    let mut c = b.clone();
+    put_u32(&mut c, 107, 5);
+    let p = write_bytes(dir.path(), "legacy5.las", &c);
+    let mut src = LasSource::open(&p).unwrap();
+    assert_eq!(src.info().point_count, Some(3));
+    assert_eq!(src.info().legacy_point_count, Some(5));
+    assert_eq!(read_all(&mut src, 10).unwrap().len(), 3);
+    // No LAS 1.4 count: the legacy one is used.
+    let mut c = b.clone();
+    put_u32(&mut c, 107, 3);
+    c[247..255].copy_from_slice(&0u64.to_le_bytes());
+    let p = write_bytes(dir.path(), "legacy_only.las", &c);
+    let mut src = LasSource::open(&p).unwrap();
+    assert_eq!(src.info().point_count, Some(3));
+    assert_eq!(read_all(&mut src, 2).unwrap().len(), 3);
+    // GPS week time when global encoding bit 0 is clear.
+    let mut c = b.clone();
+    c[6] &= !1;
+    let p = write_bytes(dir.path(), "week.las", &c);
+    let src = LasSource::open(&p).unwrap();
+    assert_eq!(src.info().gps_time_type, Some(UGps::WeekSeconds));
+}

@@ -136,6 +136,11 @@ impl LasSource {
         // SAFETY: the map is only read. Undefined behaviour would need the
         // file to change while mapped, which the module docs rule out.
         let map = unsafe { Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
+        #[cfg(unix)]
+        {
+            // Only a hint for the kernel's read-ahead; failure is harmless.
+            let _ = map.advise(memmap2::Advice::Sequential);
+        }
         let map = SharedMap(Arc::new(map));
         let bytes: &[u8] = map.as_ref();
         let file_size = bytes.len() as u64;
@@ -186,8 +191,8 @@ impl LasSource {
             crs,
             gps_time_type,
             extra_fields: extras.iter().map(|f| f.name.clone()).collect(),
-            generating_software: Some(header.generating_software.clone()),
-            system_identifier: Some(header.system_identifier.clone()),
+            generating_software: Some(header.generating_software.clone()).filter(|s| !s.is_empty()),
+            system_identifier: Some(header.system_identifier.clone()).filter(|s| !s.is_empty()),
             is_copc,
         };
         let decoder = RecordDecoder {
@@ -346,7 +351,8 @@ impl LazReader {
         let batch_for = |typical: u64| -> usize {
             let typical = typical.max(1) as usize;
             let cap = (MAX_BATCH_BYTES / header.record_length.max(1)).max(typical);
-            typical.saturating_mul(threads).min(cap)
+            // Two chunks per thread, so that rayon can even out the work.
+            typical.saturating_mul(2 * threads).min(cap)
         };
 
         match check_chunk_table(
