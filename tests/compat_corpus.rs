@@ -388,9 +388,29 @@ fn lots_of_vlrs() {
 
 #[test]
 fn extra_bytes_from_the_corpus() {
-    let src = open("pdal/test/data/las/extrabytes.las");
+    // PDAL wrote copies of standard attributes as extra bytes, after 7
+    // undocumented (type 0) bytes: u16×3 "Colors", i8×2 "Flags", u32
+    // "Intensity", u64 "Time". The copies must equal the originals.
+    let mut src = open("pdal/test/data/las/extrabytes.las");
     let names = &src.info().extra_fields;
-    assert!(!names.is_empty(), "extrabytes.las declares extra bytes");
+    let want = [
+        "Colors[0]",
+        "Colors[1]",
+        "Colors[2]",
+        "Flags[0]",
+        "Flags[1]",
+        "Intensity",
+        "Time",
+    ];
+    assert_eq!(names, &want);
+    let mut cols = PointColumns::default();
+    assert_eq!(src.read_chunk(CHUNK, &mut cols).unwrap(), 1065);
+    let intensity = cols.extra("Intensity").unwrap();
+    let time = cols.extra("Time").unwrap();
+    for i in 0..1065 {
+        assert_eq!(intensity[i], f64::from(cols.intensity[i]), "point {i}");
+        assert_eq!(time[i], cols.gps_time[i].trunc(), "point {i}");
+    }
     let mut src = open("las-rs/tests/data/extrabytes.laz");
     let mut cols = PointColumns::default();
     let n = src.read_chunk(CHUNK, &mut cols).unwrap();
