@@ -3,7 +3,7 @@
 //!
 //! The file is memory-mapped, never loaded whole. The header, VLRs and EVLRs
 //! are parsed here with every count and length checked against the file
-//! size ([`las_header`](super::las_header)); uncompressed records are
+//! size (module `las_header`); uncompressed records are
 //! decoded straight from the map; compressed ones go through the `laz`
 //! crate's parallel chunk decompressor (the decompressor the `las` crate
 //! uses; `las::Reader` itself is not `Send`, which [`PointSource`] needs).
@@ -11,7 +11,10 @@
 //! Broken input gives an [`Error::BadInput`] naming the file and what is
 //! wrong, never a panic: the chunk table of a LAZ file is checked before the
 //! `laz` crate sees it (so that no corrupt count makes it allocate), and all
-//! decoding runs under a panic guard ([`guard`](super::guard)).
+//! decoding runs under a panic guard (module `guard`). A LAZ file whose
+//! chunk table is missing or unusable is still read, point by point, when
+//! its chunks can be decoded without the table (fixed-size or layered
+//! chunks); otherwise that is an error.
 //!
 //! A header announcing more points than the file holds is an error, reported
 //! when the file is opened for LAS, and for LAZ at open when the chunk table
