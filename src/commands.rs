@@ -83,7 +83,11 @@ pub fn demo(a: &DemoArgs, progress: bool) -> Result<()> {
         speed_kmh: None,
     };
     let cfg = sim_config(&args)?;
-    println!("umbral demo: simulating a {:.0} m street into {}", a.length, street.display());
+    println!(
+        "umbral demo: simulating a {:.0} m street into {}",
+        a.length,
+        street.display()
+    );
     let s = sim::run(&cfg, &street, progress)?;
     print_summary(&s);
     println!();

@@ -4,6 +4,8 @@
 
 pub mod cli;
 pub mod commands;
+pub mod config;
+pub mod detect;
 pub mod error;
 pub mod inspect;
 pub mod inspect_text;

@@ -3,6 +3,8 @@
 //! Nothing here reads a file or spawns a thread. Coordinates are f64 world
 //! coordinates in the cloud's projected CRS, in metres.
 
+use serde::{Deserialize, Serialize};
+
 /// A chunk of points as columns (structure of arrays).
 ///
 /// Columns are kept separate because the stages touch few attributes of many
@@ -124,4 +126,221 @@ impl Bounds3 {
             self.max[i] = self.max[i].max(*v);
         }
     }
+}
+
+/// Side of the street relative to the direction of travel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Side {
+    /// Left of the direction of travel (`w` coordinate ≥ 0).
+    Left,
+    /// Right of the direction of travel (`w` coordinate < 0).
+    Right,
+}
+
+impl Side {
+    /// The side of a point whose `w` (across) coordinate is `across`; a
+    /// point exactly on the path counts as left.
+    pub fn of(across: f64) -> Side {
+        if across >= 0.0 {
+            Side::Left
+        } else {
+            Side::Right
+        }
+    }
+}
+
+/// The frame and extent of one stretch S_i (vector V_i).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StretchFrame {
+    /// Index `i` of the stretch, 0-based in travel order.
+    pub index: usize,
+    /// Start node of V_i (world, metres): origin of the local frame.
+    pub origin: [f64; 3],
+    /// End node of V_i (world, metres).
+    pub end: [f64; 3],
+    /// Unit vector along the street, with its slope: the 3-D chord
+    /// `end - origin`, normalised.
+    pub v: [f64; 3],
+    /// Horizontal unit vector perpendicular to `v`, to the left of travel.
+    pub w: [f64; 3],
+    /// `v × w`: unit, perpendicular to both, upwards (tilted with the slope).
+    pub u: [f64; 3],
+    /// Horizontal arc length along the (smoothed) path at `origin`, metres.
+    pub station_start: f64,
+    /// Horizontal arc length along the path at `end`, metres.
+    pub station_end: f64,
+    /// Earliest time the scanner was in the stretch; `None` without time.
+    pub t_enter: Option<f64>,
+    /// Latest time the scanner was in the stretch; `None` without time.
+    pub t_exit: Option<f64>,
+}
+
+impl StretchFrame {
+    /// Horizontal arc length of the stretch's vector, metres.
+    pub fn length_m(&self) -> f64 {
+        self.station_end - self.station_start
+    }
+
+    /// Local coordinates `[along v, across w, up u]` of world point `p`,
+    /// relative to `origin`, metres.
+    pub fn to_local(&self, p: [f64; 3]) -> [f64; 3] {
+        let d = [
+            p[0] - self.origin[0],
+            p[1] - self.origin[1],
+            p[2] - self.origin[2],
+        ];
+        let dot = |a: [f64; 3]| d[0] * a[0] + d[1] * a[1] + d[2] * a[2];
+        [dot(self.v), dot(self.w), dot(self.u)]
+    }
+
+    /// World point of local coordinates `[along, across, up]`.
+    pub fn to_world(&self, l: [f64; 3]) -> [f64; 3] {
+        let mut p = self.origin;
+        for (k, pk) in p.iter_mut().enumerate() {
+            *pk += l[0] * self.v[k] + l[1] * self.w[k] + l[2] * self.u[k];
+        }
+        p
+    }
+}
+
+/// Per-point labels written to `points.laz` (`umbral_label`, u8) and used by
+/// the evaluation. Documented in `docs/outputs.md`.
+pub mod label {
+    /// Outside every ROI.
+    pub const OUTSIDE: u8 = 0;
+    /// In a ROI, none of the below.
+    pub const ROI: u8 = 1;
+    /// ROI ground (the walkable surface in front of the façade).
+    pub const ROI_GROUND: u8 = 2;
+    /// Vertical ROI point (|n_z| below the threshold).
+    pub const ROI_VERTICAL: u8 = 3;
+    /// Part of a level change lower than the profile's minimum step height
+    /// (accessible under it).
+    pub const LEVEL_CHANGE: u8 = 4;
+    /// Point of an inaccessible (barrier) step: the contract for per-point
+    /// evaluation.
+    pub const BARRIER_STEP: u8 = 5;
+    /// Ramp surface.
+    pub const RAMP: u8 = 6;
+    /// Point of a step that is a barrier by height but narrower than the
+    /// minimum free passage (dropped by the width test).
+    pub const NARROW_STEP: u8 = 7;
+}
+
+/// The points a stretch holds, as columns in world coordinates.
+///
+/// The first `owned` points belong to the stretch; the rest are overlap from
+/// its neighbours, given as context only (labels and steps are reported for
+/// owned points alone).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StretchPoints {
+    /// World x, metres.
+    pub x: Vec<f64>,
+    /// World y, metres.
+    pub y: Vec<f64>,
+    /// World z, metres.
+    pub z: Vec<f64>,
+    /// GPS time (NaN when the cloud has none).
+    pub gps_time: Vec<f64>,
+    /// Global point id: `(file index << 40) | index in file`.
+    pub id: Vec<u64>,
+}
+
+impl StretchPoints {
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when there are none.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Appends one point.
+    pub fn push(&mut self, x: f64, y: f64, z: f64, t: f64, id: u64) {
+        self.x.push(x);
+        self.y.push(y);
+        self.z.push(z);
+        self.gps_time.push(t);
+        self.id.push(id);
+    }
+}
+
+/// Builds a global point id from a file index and the point's index in it.
+pub fn point_id(file: usize, index: u64) -> u64 {
+    ((file as u64) << 40) | (index & ((1u64 << 40) - 1))
+}
+
+/// One stretch S_i with its points: the unit of work of every stage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stretch {
+    /// Frame and extent.
+    pub frame: StretchFrame,
+    /// Owned points first, then overlap.
+    pub points: StretchPoints,
+    /// How many of `points` are owned.
+    pub owned: usize,
+}
+
+/// A barrier (or candidate) step found at the foot of a façade.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Step {
+    /// Stretch that found it (the one owning most of its points).
+    pub stretch: usize,
+    /// Side of the street.
+    pub side: Side,
+    /// Largest riser height, metres.
+    pub height_max_m: f64,
+    /// Median riser height along the step, metres.
+    pub height_median_m: f64,
+    /// Width along the façade (largest plan distance between its points),
+    /// metres.
+    pub width_m: f64,
+    /// The two ends of the step edge (world, metres), in travel order.
+    pub edge: [[f64; 3]; 2],
+    /// Ground height in front of it (world z), metres.
+    pub ground_z: f64,
+    /// Ids of the points labelled as this step (owned and overlap).
+    #[serde(skip)]
+    pub point_ids: Vec<u64>,
+    /// True when it passes every test of the profile (height in range,
+    /// near the ground, wide enough): an inaccessible step.
+    pub barrier: bool,
+}
+
+/// What the stages found on one side of one stretch.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SideReport {
+    /// Side.
+    pub side: Side,
+    /// Whether a façade (and so a ROI) was found; when not, `note` says why.
+    pub has_roi: bool,
+    /// Plan distance of the façade plane from the stretch's chord, metres.
+    pub facade_offset_m: Option<f64>,
+    /// Façade angle α (radians, from world x, counter-clockwise).
+    pub facade_angle_rad: Option<f64>,
+    /// Ground z (25th percentile of ROI ground points), metres.
+    pub ground_z: Option<f64>,
+    /// Points in the ROI.
+    pub roi_points: usize,
+    /// Vertical points in the ROI.
+    pub vertical_points: usize,
+    /// Points per m² on the façade foot.
+    pub foot_density_per_m2: Option<f64>,
+    /// Why there is no ROI, or anything else worth saying.
+    pub note: Option<String>,
+}
+
+/// The result of the stages on one stretch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StretchResult {
+    /// Stretch index.
+    pub stretch: usize,
+    /// Label of each owned point (same order as `Stretch::points`).
+    pub labels: Vec<u8>,
+    /// Steps found (barrier or not), before cross-stretch merging.
+    pub steps: Vec<Step>,
+    /// Per side.
+    pub sides: Vec<SideReport>,
 }

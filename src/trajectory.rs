@@ -62,6 +62,7 @@ use std::sync::OnceLock;
 
 mod index;
 
+pub use crate::model::{Side, StretchFrame};
 pub use index::{Location, Outside, OverlapTargets, StretchIndex};
 
 /// One sample of the scanner path, in world coordinates (metres, the
@@ -266,76 +267,6 @@ pub enum SegmentError {
         /// Turn between the two vectors, degrees.
         turn_deg: f64,
     },
-}
-
-/// Side of the street relative to the direction of travel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Side {
-    /// Left of the direction of travel (`w` coordinate ≥ 0).
-    Left,
-    /// Right of the direction of travel (`w` coordinate < 0).
-    Right,
-}
-
-impl Side {
-    /// The side of a point whose `w` (across) coordinate is `across`; a
-    /// point exactly on the path counts as left.
-    pub fn of(across: f64) -> Side {
-        if across >= 0.0 {
-            Side::Left
-        } else {
-            Side::Right
-        }
-    }
-}
-
-/// The frame and extent of one stretch S_i (vector V_i).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct StretchFrame {
-    /// Index `i` of the stretch, 0-based in travel order.
-    pub index: usize,
-    /// Start node of V_i (world, metres): origin of the local frame.
-    pub origin: [f64; 3],
-    /// End node of V_i (world, metres).
-    pub end: [f64; 3],
-    /// Unit vector along the street, with its slope: the 3-D chord
-    /// `end - origin`, normalised.
-    pub v: [f64; 3],
-    /// Horizontal unit vector perpendicular to `v`, to the left of travel.
-    pub w: [f64; 3],
-    /// `v × w`: unit, perpendicular to both, upwards (tilted with the slope).
-    pub u: [f64; 3],
-    /// Horizontal arc length along the (smoothed) path at `origin`, metres.
-    pub station_start: f64,
-    /// Horizontal arc length along the path at `end`, metres.
-    pub station_end: f64,
-    /// Earliest time the scanner was in the stretch; `None` without time.
-    pub t_enter: Option<f64>,
-    /// Latest time the scanner was in the stretch; `None` without time.
-    pub t_exit: Option<f64>,
-}
-
-impl StretchFrame {
-    /// Horizontal arc length of the stretch's vector, metres.
-    pub fn length_m(&self) -> f64 {
-        self.station_end - self.station_start
-    }
-
-    /// Local coordinates `[along v, across w, up u]` of world point `p`,
-    /// relative to `origin`, metres.
-    pub fn to_local(&self, p: [f64; 3]) -> [f64; 3] {
-        let d = sub(p, self.origin);
-        [dot(d, self.v), dot(d, self.w), dot(d, self.u)]
-    }
-
-    /// World point of local coordinates `[along, across, up]`.
-    pub fn to_world(&self, l: [f64; 3]) -> [f64; 3] {
-        let mut p = self.origin;
-        for (k, pk) in p.iter_mut().enumerate() {
-            *pk += l[0] * self.v[k] + l[1] * self.w[k] + l[2] * self.u[k];
-        }
-        p
-    }
 }
 
 /// A vertical plane perpendicular to the path, bounding stretches.
