@@ -5,6 +5,10 @@
 //! loaded whole: [`open_cloud`] picks the reader from the file's magic bytes
 //! and extension.
 
+pub mod atomic;
+pub mod csv_out;
+pub mod geo;
+pub mod geojson;
 pub mod las;
 pub mod ply;
 pub mod trajectory;
