@@ -248,11 +248,14 @@ fn kruger_series_reproduces_the_os_control_point() {
     assert!((e - 500_000.0).abs() < 1e-9 && n.abs() < 1e-9);
 }
 
+/// (EPSG code, zone, south, ellipsoid, [(lat, lon)]).
+type UtmCase = (u32, u32, bool, (f64, f64), &'static [(f64, f64)]);
+
 #[test]
 fn utm_etrs89_wgs84_nad83_against_kruger() {
-    // (EPSG, zone, south, ellipsoid, [(lat, lon)]) — places where MLS
-    // campaigns run, including zone edges (±3° from the central meridian).
-    let cases: &[(u32, u32, bool, (f64, f64), &[(f64, f64)])] = &[
+    // Places where MLS campaigns run, including near zone edges (±3° from
+    // the central meridian).
+    let cases: &[UtmCase] = &[
         (
             25829,
             29,
@@ -520,4 +523,299 @@ fn coverage_of_campaign_crss() {
             "EPSG:{code}: {back:?}"
         );
     }
+}
+
+// ---------------------------------------------------------------------------
+// Writers
+// ---------------------------------------------------------------------------
+
+use serde_json::Value;
+use umbral::io::csv_out::{CsvColumn, CsvWriter};
+use umbral::io::geojson::{Feature, GeoJsonOptions, GeoJsonWriter, Geometry, Position};
+
+/// A small steps layer as `umbral diagnose` would write it: a step edge in
+/// ETRS89 / UTM 29N (Santiago de Compostela), an entrance point, a stair.
+fn steps_layer(t: Option<&ToWgs84>) -> Vec<Feature> {
+    let p = |x: f64, y: f64, z: f64| match t {
+        Some(t) => {
+            let (lon, lat) = t.lonlat(x, y).unwrap();
+            Position::xyz(lon, lat, z)
+        }
+        None => Position::xyz(x, y, z),
+    };
+    vec![
+        Feature::new(Geometry::LineString(vec![
+            p(537_120.412, 4_747_305.118, 261.045),
+            p(537_121.637, 4_747_305.902, 261.051),
+        ]))
+        .with("id", 1)
+        .with("kind", "step")
+        .with("height_m", 0.045)
+        .with("width_m", 1.455)
+        .with("reason", "single 45 mm step, profile \"uk\": max 15 mm"),
+        Feature::new(Geometry::Point(p(537_121.0, 4_747_305.5, 261.0)))
+            .with("id", 2)
+            .with("kind", "entrance")
+            .with("verdict", "inaccessible"),
+        Feature::new(Geometry::MultiLineString(vec![
+            vec![
+                p(537_130.0, 4_747_310.0, 261.0),
+                p(537_131.0, 4_747_310.5, 261.0),
+            ],
+            vec![
+                p(537_130.1, 4_747_310.3, 261.17),
+                p(537_131.1, 4_747_310.8, 261.17),
+            ],
+        ]))
+        .with("id", 3)
+        .with("kind", "stair")
+        .with("risers", 2),
+    ]
+}
+
+fn write_layer(path: &std::path::Path, options: &GeoJsonOptions, features: &[Feature]) -> u64 {
+    let mut w = GeoJsonWriter::create(path, options).unwrap();
+    for f in features {
+        w.write_feature(f).unwrap();
+    }
+    w.finish().unwrap()
+}
+
+#[test]
+fn geojson_wgs84_is_rfc7946_and_lon_lat() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("steps.geojson");
+    let t = ToWgs84::from_epsg(25829).unwrap();
+    let n = write_layer(
+        &path,
+        &GeoJsonOptions::wgs84("steps"),
+        &steps_layer(Some(&t)),
+    );
+    assert_eq!(n, 3);
+    assert!(!dir.path().join("steps.geojson.tmp").exists());
+
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(v["type"], "FeatureCollection");
+    assert!(v.get("crs").is_none(), "RFC 7946 has no crs member");
+    let features = v["features"].as_array().unwrap();
+    assert_eq!(features.len(), 3);
+    let kinds: Vec<&str> = features
+        .iter()
+        .map(|f| f["geometry"]["type"].as_str().unwrap())
+        .collect();
+    assert_eq!(kinds, ["LineString", "Point", "MultiLineString"]);
+    for f in features {
+        assert_eq!(f["type"], "Feature");
+        assert!(f["properties"].is_object());
+    }
+    // Santiago de Compostela: longitude ≈ −8.54 first, latitude ≈ 42.88 second.
+    let c = &features[1]["geometry"]["coordinates"];
+    let (lon, lat, z) = (
+        c[0].as_f64().unwrap(),
+        c[1].as_f64().unwrap(),
+        c[2].as_f64().unwrap(),
+    );
+    assert!(
+        (-8.56..-8.52).contains(&lon) && (42.87..42.89).contains(&lat),
+        "{c}"
+    );
+    assert_eq!(z, 261.0);
+    // ... and it is the right place, to the millimetre.
+    let back = t.to_source(lon, lat).unwrap();
+    assert!((back.0 - 537_121.0).abs() < 2e-3 && (back.1 - 4_747_305.5).abs() < 2e-3);
+    // At most 8 decimals on lon/lat, 3 on heights.
+    let text = std::fs::read_to_string(&path).unwrap();
+    for num in c.as_array().unwrap() {
+        let s = num.to_string();
+        let decimals = s.split('.').nth(1).map_or(0, str::len);
+        assert!(decimals <= 8, "{s}");
+    }
+    // Properties keep the order they were added in.
+    let first = text
+        .lines()
+        .find(|l| l.contains("\"kind\":\"step\""))
+        .unwrap();
+    let order: Vec<usize> = [
+        "\"id\"",
+        "\"kind\"",
+        "\"height_m\"",
+        "\"width_m\"",
+        "\"reason\"",
+    ]
+    .iter()
+    .map(|k| first.find(k).unwrap())
+    .collect();
+    assert!(order.windows(2).all(|w| w[0] < w[1]), "{first}");
+    assert_eq!(
+        features[0]["properties"]["reason"],
+        "single 45 mm step, profile \"uk\": max 15 mm"
+    );
+}
+
+#[test]
+fn geojson_source_crs_variant_names_the_crs() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("steps_25829.geojson");
+    write_layer(
+        &path,
+        &GeoJsonOptions::source("steps", Some(25829)),
+        &steps_layer(None),
+    );
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(v["crs"]["type"], "name");
+    assert_eq!(
+        v["crs"]["properties"]["name"],
+        "urn:ogc:def:crs:EPSG::25829"
+    );
+    assert_eq!(v["name"], "steps");
+    let c = &v["features"][0]["geometry"]["coordinates"][0];
+    assert_eq!(c[0].as_f64(), Some(537_120.412));
+    assert_eq!(c[1].as_f64(), Some(4_747_305.118));
+    // Source coordinates refused in a WGS84 file rather than written.
+    let mut w =
+        GeoJsonWriter::create(dir.path().join("w.geojson"), &GeoJsonOptions::wgs84("x")).unwrap();
+    let e = w.write_feature(&steps_layer(None)[0]).unwrap_err();
+    assert!(e.to_string().contains("not a longitude/latitude"), "{e}");
+}
+
+#[test]
+fn geojson_is_byte_identical_for_the_same_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = ToWgs84::from_epsg(25829).unwrap();
+    let (a, b) = (dir.path().join("a.geojson"), dir.path().join("b.geojson"));
+    write_layer(&a, &GeoJsonOptions::wgs84("steps"), &steps_layer(Some(&t)));
+    let t2 = ToWgs84::from_epsg(25829).unwrap();
+    write_layer(&b, &GeoJsonOptions::wgs84("steps"), &steps_layer(Some(&t2)));
+    let (ba, bb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert_eq!(ba, bb);
+    // Overwriting an existing output replaces it whole.
+    write_layer(
+        &a,
+        &GeoJsonOptions::wgs84("steps"),
+        &steps_layer(Some(&t))[..1],
+    );
+    let v: Value = serde_json::from_slice(&std::fs::read(&a).unwrap()).unwrap();
+    assert_eq!(v["features"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn unfinished_writers_leave_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let gj = dir.path().join("steps.geojson");
+    let csv = dir.path().join("steps.csv");
+    {
+        let mut w = GeoJsonWriter::create(&gj, &GeoJsonOptions::wgs84("steps")).unwrap();
+        w.write_feature(&Feature::new(Geometry::Point(Position::xy(1.0, 2.0))))
+            .unwrap();
+        assert!(dir.path().join("steps.geojson.tmp").exists());
+        let mut c = CsvWriter::create(&csv, &[CsvColumn::new("id")]).unwrap();
+        c.write_row(&[1u32.into()]).unwrap();
+        assert!(dir.path().join("steps.csv.tmp").exists());
+    }
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+#[test]
+fn unwritable_destinations_name_the_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a_file");
+    std::fs::write(&file, b"x").unwrap();
+    // A missing directory, and a "directory" that is a regular file (a
+    // permission test would pass as root, so these stand in for it).
+    for path in [
+        dir.path().join("missing/steps.geojson"),
+        file.join("steps.geojson"),
+    ] {
+        let e = GeoJsonWriter::create(&path, &GeoJsonOptions::wgs84("s")).unwrap_err();
+        assert!(e.to_string().contains(&path.display().to_string()), "{e}");
+        assert_eq!(e.exit_code(), 2);
+        let e = CsvWriter::create(&path, &[CsvColumn::new("a")]).unwrap_err();
+        assert!(e.to_string().contains(&path.display().to_string()), "{e}");
+        let e = umbral::io::atomic::write_atomic(&path, b"{}").unwrap_err();
+        assert!(e.to_string().contains(&path.display().to_string()), "{e}");
+    }
+}
+
+/// A strict RFC 4180 reader for the test: quoted fields, doubled quotes,
+/// line breaks inside quotes.
+fn parse_csv(text: &str) -> Vec<Vec<String>> {
+    let (mut rows, mut row, mut field) = (Vec::new(), Vec::new(), String::new());
+    let mut chars = text.chars().peekable();
+    let mut quoted = false;
+    while let Some(c) = chars.next() {
+        match (quoted, c) {
+            (true, '"') if chars.peek() == Some(&'"') => {
+                field.push('"');
+                let _ = chars.next();
+            }
+            (true, '"') => quoted = false,
+            (true, c) => field.push(c),
+            (false, '"') if field.is_empty() => quoted = true,
+            (false, ',') => row.push(std::mem::take(&mut field)),
+            (false, '\n') => {
+                row.push(std::mem::take(&mut field));
+                rows.push(std::mem::take(&mut row));
+            }
+            (false, c) => field.push(c),
+        }
+    }
+    assert!(
+        !quoted && field.is_empty() && row.is_empty(),
+        "file ends mid-row"
+    );
+    rows
+}
+
+#[test]
+fn csv_round_trips_through_an_rfc4180_reader() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("entrances.csv");
+    let cols = [
+        CsvColumn::new("id"),
+        CsvColumn::new("street"),
+        CsvColumn::fixed("lon", 8),
+        CsvColumn::fixed("lat", 8),
+        CsvColumn::fixed("step_height_m", 3),
+        CsvColumn::new("verdict"),
+        CsvColumn::new("reason"),
+    ];
+    let t = ToWgs84::from_epsg(25829).unwrap();
+    let (lon, lat) = t.lonlat(537_121.0, 4_747_305.5).unwrap();
+    let reasons = [
+        "single 45 mm step, profile \"uk\": max 15 mm",
+        "ramp 9.5 %\nlonger than 10 m",
+        "",
+    ];
+    let mut w = CsvWriter::create(&path, &cols).unwrap();
+    for (i, reason) in reasons.iter().enumerate() {
+        let height = if i == 2 { None } else { Some(0.045) };
+        w.write_row(&[
+            (i as u64 + 1).into(),
+            "Rúa do Franco, 12".into(),
+            lon.into(),
+            lat.into(),
+            height.into(),
+            "inaccessible".into(),
+            (*reason).into(),
+        ])
+        .unwrap();
+    }
+    assert_eq!(w.finish().unwrap(), 3);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let rows = parse_csv(&text);
+    assert_eq!(rows.len(), 4);
+    assert_eq!(
+        rows[0],
+        cols.iter().map(|c| c.name.clone()).collect::<Vec<_>>()
+    );
+    for (row, reason) in rows[1..].iter().zip(reasons) {
+        assert_eq!(row.len(), cols.len());
+        assert_eq!(row[1], "Rúa do Franco, 12");
+        assert_eq!(row[6], reason);
+        assert_eq!(row[2].split('.').nth(1).unwrap().len(), 8);
+        assert!((row[2].parse::<f64>().unwrap() - lon).abs() < 5e-9);
+    }
+    assert_eq!(rows[1][4], "0.045");
+    assert_eq!(rows[3][4], "");
 }

@@ -395,6 +395,36 @@ mod tests {
     }
 
     #[test]
+    fn exact_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.geojson");
+        let mut w =
+            GeoJsonWriter::create(&path, &GeoJsonOptions::source("steps", Some(25829))).unwrap();
+        let line = Geometry::LineString(vec![
+            Position::xy(537120.4121, 4747305.0),
+            Position::xyz(537121.5, 4747305.9, 261.0456),
+        ]);
+        w.write_feature(&Feature::new(line).with("b", 1).with("a", "x\"y"))
+            .unwrap();
+        w.write_feature(&Feature::new(Geometry::Point(Position::xy(-0.0, 1.0))))
+            .unwrap();
+        w.finish().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let want = concat!(
+            "{\"type\":\"FeatureCollection\",\"name\":\"steps\",\n",
+            "\"crs\":{\"type\":\"name\",\"properties\":{\"name\":\"urn:ogc:def:crs:EPSG::25829\"}},\n",
+            "\"features\":[\n",
+            "{\"type\":\"Feature\",\"geometry\":{\"type\":\"LineString\",\"coordinates\":",
+            "[[537120.412,4747305],[537121.5,4747305.9,261.046]]},",
+            "\"properties\":{\"b\":1,\"a\":\"x\\\"y\"}},\n",
+            "{\"type\":\"Feature\",\"geometry\":{\"type\":\"Point\",\"coordinates\":[0,1]},",
+            "\"properties\":{}}\n",
+            "]}\n"
+        );
+        assert_eq!(text, want);
+    }
+
+    #[test]
     fn empty_collection_is_valid() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("e.geojson");
