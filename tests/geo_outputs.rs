@@ -484,6 +484,23 @@ fn web_mercator_closed_form() {
 }
 
 #[test]
+fn geographic_non_wgs84_source() {
+    // ED50 geographic (EPSG:4230): a three-parameter shift, ~100 m in Spain.
+    let t = ToWgs84::from_epsg(4230).unwrap();
+    let intl = (6_378_388.0, 1.0 / 297.0);
+    let (lat, lon) = (42.88, -8.54);
+    let (wlat, wlon) = datum_to_wgs84(intl, lat, lon, [-87.0, -98.0, -121.0, 0.0, 0.0, 0.0, 0.0]);
+    let got = t.lonlat(lon, lat).unwrap();
+    assert!(
+        metres_apart(got, (wlon, wlat)) < 2e-3,
+        "{got:?} vs ({wlon}, {wlat})"
+    );
+    assert!(metres_apart(got, (lon, lat)) > 50.0);
+    let e = t.lonlat(537_000.0, 4_747_000.0).unwrap_err().to_string();
+    assert!(e.contains("geographic"), "{e}");
+}
+
+#[test]
 fn proj_string_override_matches_epsg() {
     let a = ToWgs84::from_epsg(25829).unwrap();
     let b = ToWgs84::from_user("+proj=utm +zone=29 +ellps=GRS80 +units=m +no_defs").unwrap();
@@ -523,6 +540,78 @@ fn coverage_of_campaign_crss() {
             "EPSG:{code}: {back:?}"
         );
     }
+}
+
+// ---------------------------------------------------------------------------
+// Where the CRS comes from
+// ---------------------------------------------------------------------------
+
+use std::path::Path;
+use umbral::io::geo::epsg_from_wkt;
+use umbral::io::{Crs, CrsSource};
+
+fn crs(epsg: Option<u32>, wkt: Option<&str>, source: CrsSource) -> Crs {
+    Crs {
+        epsg,
+        wkt: wkt.map(str::to_string),
+        source,
+    }
+}
+
+#[test]
+fn wkt1_projected_and_compound() {
+    let wkt = r#"PROJCS["ETRS89 / UTM zone 29N",GEOGCS["ETRS89",DATUM["European_Terrestrial_Reference_System_1989",SPHEROID["GRS 1980",6378137,298.257222101,AUTHORITY["EPSG","7019"]],AUTHORITY["EPSG","6258"]],PRIMEM["Greenwich",0,AUTHORITY["EPSG","8901"]],UNIT["degree",0.0174532925199433,AUTHORITY["EPSG","9122"]],AUTHORITY["EPSG","4258"]],PROJECTION["Transverse_Mercator"],PARAMETER["central_meridian",-9],UNIT["metre",1,AUTHORITY["EPSG","9001"]],AXIS["Easting",EAST],AXIS["Northing",NORTH],AUTHORITY["EPSG","25829"]]"#;
+    assert_eq!(epsg_from_wkt(wkt), Some(25829));
+    let compound = format!(
+        r#"COMPD_CS["ETRS89 / UTM 29N + EGM08",{wkt},VERT_CS["EGM2008 height",VERT_DATUM["EGM2008",2005],AUTHORITY["EPSG","3855"]],AUTHORITY["EPSG","99999"]]"#
+    );
+    assert_eq!(epsg_from_wkt(&compound), Some(25829));
+}
+
+#[test]
+fn wkt2_with_id_and_quotes() {
+    let wkt = r#"PROJCRS["RGF93 v1 / ""Lambert-93""",
+        BASEGEOGCRS["RGF93 v1", DATUM["Reseau Geodesique Francais 1993 v1",
+          ELLIPSOID["GRS 1980",6378137,298.257222101]], ID["EPSG",4171]],
+        CONVERSION["Lambert-93", METHOD["Lambert Conic Conformal (2SP)", ID["EPSG",9802]]],
+        CS[Cartesian,2], AXIS["easting (X)",east], ID["EPSG",2154]]"#;
+    assert_eq!(epsg_from_wkt(wkt), Some(2154));
+    // ESRI WKT: no authority.
+    let esri = r#"PROJCS["ETRS_1989_UTM_Zone_29N",GEOGCS["GCS_ETRS_1989",DATUM["D_ETRS_1989",SPHEROID["GRS_1980",6378137.0,298.257222101]],PRIMEM["Greenwich",0.0],UNIT["Degree",0.0174532925199433]],PROJECTION["Transverse_Mercator"],UNIT["Meter",1.0]]"#;
+    assert_eq!(epsg_from_wkt(esri), None);
+    assert_eq!(epsg_from_wkt("PROJCS[\"broken\","), None);
+    assert_eq!(epsg_from_wkt(""), None);
+}
+
+#[test]
+fn crs_from_wkt_when_epsg_missing() {
+    let wkt = r#"PROJCS["WGS 84 / UTM zone 30N",AUTHORITY["EPSG","32630"]]"#;
+    let t = ToWgs84::new(&crs(None, Some(wkt), CrsSource::Wkt)).unwrap();
+    assert_eq!(t.epsg(), Some(32630));
+}
+
+#[test]
+fn no_crs_error_says_how_to_fix() {
+    let e = ToWgs84::for_file(&Crs::unknown(), Path::new("street.laz")).unwrap_err();
+    let m = e.to_string();
+    assert!(m.starts_with("street.laz: "), "{m}");
+    assert!(m.contains("no CRS") && m.contains("--crs EPSG:"), "{m}");
+    assert_eq!(e.exit_code(), 2);
+    let e = ToWgs84::new(&Crs::unknown()).unwrap_err();
+    assert!(e.to_string().starts_with("(cloud): "), "{e}");
+
+    let esri = r#"PROJCS["ETRS_1989_UTM_Zone_29N",UNIT["Meter",1.0]]"#;
+    let m = ToWgs84::new(&crs(None, Some(esri), CrsSource::Wkt))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        m.contains("\"ETRS_1989_UTM_Zone_29N\" (from its WKT VLR) has no EPSG"),
+        "{m}"
+    );
+    let m = ToWgs84::new(&crs(None, None, CrsSource::GeoTiff))
+        .unwrap_err()
+        .to_string();
+    assert!(m.contains("GeoTIFF keys") && m.contains("--crs"), "{m}");
 }
 
 // ---------------------------------------------------------------------------
