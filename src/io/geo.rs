@@ -585,7 +585,7 @@ mod tests {
         assert_eq!(t.to_source(-8.5457, 42.8805).unwrap(), (-8.5457, 42.8805));
         // Projected metres given as if they were degrees.
         let m = t.lonlat(537_000.0, 4_747_000.0).unwrap_err().to_string();
-        assert!(m.contains("not a longitude/latitude"), "{m}");
+        assert!(m.contains("geographic but this is no lon/lat"), "{m}");
         assert!(t.lonlat(f64::NAN, 1.0).is_err());
         // ETRS89 geographic (GRS80, zero shift) is WGS84 for our purposes.
         let t = ToWgs84::from_epsg(4258).unwrap();
