@@ -235,7 +235,11 @@ impl ToWgs84 {
             return Err(self.point_error(x, y, "coordinates are not finite"));
         }
         if self.geographic && (x.abs() > 180.0 || y.abs() > 90.0) {
-            return Err(self.point_error(x, y, "the CRS is geographic but this is no lon/lat"));
+            return Err(self.point_error(
+                x,
+                y,
+                "the CRS is geographic, but these are not longitude/latitude degrees",
+            ));
         }
         let Some(src) = &self.src else {
             return self.checked_lonlat(x, y, (x, y));
@@ -585,7 +589,10 @@ mod tests {
         assert_eq!(t.to_source(-8.5457, 42.8805).unwrap(), (-8.5457, 42.8805));
         // Projected metres given as if they were degrees.
         let m = t.lonlat(537_000.0, 4_747_000.0).unwrap_err().to_string();
-        assert!(m.contains("geographic but this is no lon/lat"), "{m}");
+        assert!(
+            m.contains("geographic, but these are not longitude/latitude"),
+            "{m}"
+        );
         assert!(t.lonlat(f64::NAN, 1.0).is_err());
         // ETRS89 geographic (GRS80, zero shift) is WGS84 for our purposes.
         let t = ToWgs84::from_epsg(4258).unwrap();
