@@ -319,7 +319,7 @@ fn path_without_time() {
     let e = err(dir.path(), "axis.txt", text);
     assert!(e.contains("line 1 has 3 columns, read as x y z"), "{e}");
     assert!(
-        e.contains("allow_no_time") && e.contains("--traj-columns"),
+        e.contains("--traj-no-time") && e.contains("--traj-columns"),
         "{e}"
     );
     let opts = TrajectoryOptions {

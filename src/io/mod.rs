@@ -5,7 +5,11 @@
 //! loaded whole: [`open_cloud`] picks the reader from the file's magic bytes
 //! and extension.
 
+pub mod atomic;
 mod crs;
+pub mod csv_out;
+pub mod geo;
+pub mod geojson;
 mod guard;
 pub mod las;
 mod las_decode;
