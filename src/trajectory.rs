@@ -487,7 +487,7 @@ fn smooth(path: &[PathSample], d: f64) -> Vec<[f64; 3]> {
     let mut verts: Vec<[f64; 3]> = Vec::with_capacity(means.len() + 2);
     let mut push = |p: [f64; 3]| {
         // Coincident vertices would only make zero-length polyline segments.
-        if verts.last().map_or(true, |q| hdist(*q, p) > 0.0) {
+        if verts.last().is_none_or(|q| hdist(*q, p) > 0.0) {
             verts.push(p);
         }
     };

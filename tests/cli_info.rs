@@ -105,3 +105,109 @@ fn broken_laz_is_refused_cleanly() {
     }
     assert!(seen > 0, "no broken_*.laz in {}", dir.display());
 }
+
+#[test]
+fn info_on_a_simulated_street_with_its_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("street");
+    let (code, _, err) = umbral(&[
+        "simulate",
+        "--out",
+        out.to_str().unwrap(),
+        "--length",
+        "20",
+        "--seed",
+        "7",
+        "--density-scale",
+        "0.25",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let cloud = out.join("cloud.laz");
+    let traj = out.join("trajectory.csv");
+    let v = json(&[
+        "info",
+        "--json",
+        cloud.to_str().unwrap(),
+        "--trajectory",
+        traj.to_str().unwrap(),
+    ]);
+    let c = &v["clouds"][0];
+    assert_eq!(c["header"]["format"], "laz");
+    assert_eq!(c["header"]["point_format"], 6);
+    assert_eq!(c["header"]["crs"]["epsg"], 25829);
+    assert_eq!(c["header"]["gps_time_type"], "adjusted_standard");
+    assert_eq!(c["scan"]["points_read"], c["header"]["point_count"]);
+    let fields: Vec<&str> = c["header"]["extra_fields"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap())
+        .collect();
+    assert_eq!(fields, ["umbral_truth", "umbral_entrance"]);
+    // Points are in acquisition order: no decreasing time step at all.
+    assert_eq!(c["scan"]["time_decreasing_steps"], 0);
+    let t = &v["trajectory"];
+    assert_eq!(t["time_base"], "adjusted_standard");
+    let cov = &t["clouds"][0];
+    assert_eq!(
+        cov["bounds_distance_m"], 0.0,
+        "the path runs through the cloud"
+    );
+    assert!(cov["time_covered_fraction"].as_f64().unwrap() > 0.999);
+    assert!(cov["time_base_note"].as_str().unwrap().contains("both use"));
+    assert!((t["length_m"].as_f64().unwrap() - 20.0).abs() < 1.0);
+    let far = cov["farthest_corner_m"].as_f64().unwrap();
+    assert!((5.0..40.0).contains(&far), "{far}");
+}
+
+#[test]
+fn info_explains_a_week_seconds_trajectory_against_an_adjusted_cloud() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("street");
+    let (code, _, err) = umbral(&[
+        "simulate",
+        "--out",
+        out.to_str().unwrap(),
+        "--length",
+        "10",
+        "--seed",
+        "2",
+        "--density-scale",
+        "0.1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    // Rewrite the trajectory in GPS week seconds, as some navigation
+    // software exports it.
+    let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let mut week = String::new();
+    for (i, line) in text.lines().enumerate() {
+        if i == 0 {
+            week.push_str(line);
+        } else {
+            let (t, rest) = line.split_once(',').unwrap();
+            let t: f64 = t.parse().unwrap();
+            let ws = (t + 1e9).rem_euclid(604_800.0);
+            week.push_str(&format!("{ws:.6},{rest}"));
+        }
+        week.push('\n');
+    }
+    let wt = out.join("traj_week.csv");
+    std::fs::write(&wt, week).unwrap();
+    let v = json(&[
+        "info",
+        "--json",
+        out.join("cloud.laz").to_str().unwrap(),
+        "--trajectory",
+        wt.to_str().unwrap(),
+    ]);
+    let cov = &v["trajectory"]["clouds"][0];
+    let note = cov["time_base_note"].as_str().unwrap();
+    assert!(
+        note.contains("week seconds") && note.contains("converted"),
+        "{note}"
+    );
+    assert!(
+        cov["time_covered_fraction"].as_f64().unwrap() > 0.999,
+        "{cov}"
+    );
+}

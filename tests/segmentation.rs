@@ -94,7 +94,7 @@ fn brute(seg: &Segmentation, x: f64, y: f64) -> (Option<usize>, usize) {
         let across = ((x - f.origin[0]) * f.w[0] + (y - f.origin[1]) * f.w[1]).abs();
         if inside && across <= max {
             accepting += 1;
-            if best.map_or(true, |(_, d)| across < d) {
+            if best.is_none_or(|(_, d)| across < d) {
                 best = Some((i, across));
             }
         }

@@ -381,9 +381,9 @@ impl<'a> ProjParams<'a> {
     /// Longitude/latitude on WGS84 (or a GRS80 datum taken as WGS84), with no
     /// prime meridian or axis change: the coordinates are already the answer.
     fn is_wgs84_lonlat(&self) -> bool {
-        let zero_shift = self.get("towgs84").map_or(true, |t| {
-            t.split(',').all(|v| v.trim().parse::<f64>() == Ok(0.0))
-        });
+        let zero_shift = self
+            .get("towgs84")
+            .is_none_or(|t| t.split(',').all(|v| v.trim().parse::<f64>() == Ok(0.0)));
         let datum_ok = match self.get("datum") {
             Some(d) => d.eq_ignore_ascii_case("WGS84"),
             None => self.wgs84_sized() && zero_shift && self.get("nadgrids").is_none(),

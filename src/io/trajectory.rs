@@ -583,7 +583,7 @@ pub fn read_trajectory(path: &Path, opts: &TrajectoryOptions) -> Result<Trajecto
         (n, all)
     };
     let (n0, all0) = numbers(&ahead[0].1);
-    let is_header = n0 < all0 && ahead.get(1).map_or(true, |(_, l)| numbers(l).0 > n0);
+    let is_header = n0 < all0 && ahead.get(1).is_none_or(|(_, l)| numbers(l).0 > n0);
     let header_line = if is_header {
         Some(ahead.remove(0))
     } else {

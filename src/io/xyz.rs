@@ -141,7 +141,7 @@ impl XyzSource {
             first_fields.retain(|_| {
                 i += 1;
                 cols.get(i - 1)
-                    .map_or(true, |c| !matches!(c.trim(), "_" | "-"))
+                    .is_none_or(|c| !matches!(c.trim(), "_" | "-"))
             });
         }
         let header = if all_numeric(&first_fields) {

@@ -234,7 +234,11 @@ impl Prim {
                     return None;
                 }
                 let ax = axes[face / 2];
-                let n = if face % 2 == 0 { scale(ax, -1.0) } else { ax };
+                let n = if face.is_multiple_of(2) {
+                    scale(ax, -1.0)
+                } else {
+                    ax
+                };
                 Some((t0, n, self.tag.class[face]))
             }
             Shape::Cylinder { c, r, z } => {
@@ -268,7 +272,7 @@ impl Prim {
                     };
                     if nz != 0.0 {
                         let t = (zc - o[2]) / d[2];
-                        if t > 1e-9 && t < tmax && best.map_or(true, |(bt, _)| t < bt) {
+                        if t > 1e-9 && t < tmax && best.is_none_or(|(bt, _)| t < bt) {
                             let px = ox + t * d[0];
                             let py = oy + t * d[1];
                             if px * px + py * py <= r * r {

@@ -210,7 +210,7 @@ impl StretchIndex {
                 }
                 if best
                     .as_ref()
-                    .map_or(true, |(_, b)| hit.across.abs() < b.across.abs())
+                    .is_none_or(|(_, b)| hit.across.abs() < b.across.abs())
                 {
                     best = Some((i, hit));
                 }
