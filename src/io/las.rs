@@ -117,6 +117,58 @@ pub struct LasSource {
     backend: Backend,
     /// Set after a decoding error: the reader cannot go on.
     failure: Option<String>,
+    /// The whole file (for the raw layout: VLR payloads).
+    map: SharedMap,
+    /// The parsed header.
+    header: LasHeader,
+}
+
+/// One VLR or EVLR of a LAS/LAZ file, copied out of it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawVlr {
+    /// User id.
+    pub user_id: String,
+    /// Record id.
+    pub record_id: u16,
+    /// Description.
+    pub description: String,
+    /// Payload.
+    pub data: Vec<u8>,
+    /// True for an EVLR.
+    pub extended: bool,
+}
+
+/// What a writer needs to write a file's raw point records unchanged:
+/// record layout, coordinate transform, header flags and VLRs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawLayout {
+    /// LAS version (major, minor).
+    pub version: (u8, u8),
+    /// Point data record format 0–10.
+    pub point_format: u8,
+    /// Bytes per record (standard fields plus extra bytes).
+    pub record_len: usize,
+    /// Bytes of the standard fields of the format.
+    pub base_len: usize,
+    /// Coordinate scale factors.
+    pub scale: [f64; 3],
+    /// Coordinate offsets.
+    pub offset: [f64; 3],
+    /// Header global encoding bits.
+    pub global_encoding: u16,
+    /// Every VLR and EVLR except the LASzip and COPC records, in file order
+    /// (the Extra Bytes VLR included).
+    pub vlrs: Vec<RawVlr>,
+}
+
+impl RawLayout {
+    /// The Extra Bytes VLR payload (`LASF_Spec` 4), if the file has one.
+    pub fn extra_bytes_vlr(&self) -> Option<&[u8]> {
+        self.vlrs
+            .iter()
+            .find(|v| v.user_id == "LASF_Spec" && v.record_id == 4)
+            .map(|v| v.data.as_slice())
+    }
 }
 
 fn bad(path: &Path, what: impl Into<String>) -> Error {
@@ -224,6 +276,8 @@ impl LasSource {
             next: 0,
             backend,
             failure: None,
+            map,
+            header,
         })
     }
 
@@ -231,54 +285,131 @@ impl LasSource {
         &self.info.path
     }
 
+    /// The raw record layout, header flags and VLRs of the file, for a
+    /// writer that copies its records (see [`LasSource::read_raw_chunk`]).
+    pub fn raw_layout(&self) -> RawLayout {
+        let bytes: &[u8] = self.map.as_ref();
+        let vlrs = self
+            .header
+            .vlrs
+            .iter()
+            .filter(|v| {
+                !(v.user_id == "laszip encoded" && v.record_id == 22204) && v.user_id != "copc"
+            })
+            .map(|v| RawVlr {
+                user_id: v.user_id.clone(),
+                record_id: v.record_id,
+                description: v.description(bytes),
+                data: bytes.get(v.data.clone()).unwrap_or_default().to_vec(),
+                extended: v.extended,
+            })
+            .collect();
+        RawLayout {
+            version: self.header.version,
+            point_format: self.header.format.id,
+            record_len: self.header.record_length,
+            base_len: self.header.format.base_len,
+            scale: self.header.scale,
+            offset: self.header.offset,
+            global_encoding: self.header.global_encoding,
+            vlrs,
+        }
+    }
+
+    /// Clears `out` and appends the raw bytes of up to `max` next point
+    /// records (`raw_layout().record_len` bytes each, exactly as stored,
+    /// decompressed for LAZ); returns how many. 0 means the end of the data.
+    /// Shares its position with [`PointSource::read_chunk`].
+    pub fn read_raw_chunk(&mut self, max: usize, out: &mut Vec<u8>) -> Result<usize> {
+        out.clear();
+        if let Some(f) = &self.failure {
+            return Err(bad(self.path(), f.clone()));
+        }
+        let want = (max as u64).min(self.count - self.next) as usize;
+        if want == 0 {
+            return Ok(0);
+        }
+        let len = self.decoder.record_len;
+        let r = read_records(&mut self.backend, len, self.next, self.count, want, |rec, _| {
+            out.extend_from_slice(rec);
+            Ok(())
+        });
+        match r {
+            Ok(()) => {
+                self.next += want as u64;
+                Ok(want)
+            }
+            Err(what) => {
+                out.clear();
+                self.failure = Some(what.clone());
+                Err(bad(self.path(), what))
+            }
+        }
+    }
+
     /// Reads the next `want` points (all of which exist per the header).
     fn read_points(&mut self, want: usize, out: &mut PointColumns) -> Result<(), String> {
-        let first = self.next;
         let decoder = &self.decoder;
-        let len = decoder.record_len;
-        match &mut self.backend {
-            Backend::Empty => Ok(()),
-            Backend::Las { map, data_start } => {
-                let start = usize::try_from(first)
-                    .ok()
-                    .and_then(|f| f.checked_mul(len))
-                    .and_then(|b| b.checked_add(*data_start));
-                let records = start
-                    .and_then(|s| Some(s..s.checked_add(want.checked_mul(len)?)?))
-                    .and_then(|r| map.as_ref().get(r));
-                let records = records.ok_or_else(|| {
-                    format!("points {first} and on lie outside the file, which was checked when it was opened; was it changed since?")
-                })?;
-                guarded(|| decoder.decode(records, first, out)).map_err(|p| {
-                    format!(
-                        "decoding points {first} to {} failed unexpectedly ({p})",
-                        first + want as u64 - 1
-                    )
+        read_records(
+            &mut self.backend,
+            decoder.record_len,
+            self.next,
+            self.count,
+            want,
+            |records, at| {
+                guarded(|| decoder.decode(records, at, out)).map_err(|p| {
+                    format!("decoding points from {at} failed unexpectedly ({p})")
                 })
-            }
-            Backend::Laz(laz) => {
-                let remaining = self.count - first;
-                let mut done = 0usize;
-                while done < want {
-                    if laz.pos >= laz.buf.len() {
-                        // The buffer never grows beyond one batch, however
-                        // many points are asked for.
-                        let n = (laz.batch as u64).min(remaining - done as u64) as usize;
-                        laz.refill(n, len, first + done as u64, self.count)?;
-                    }
-                    let avail = (laz.buf.len() - laz.pos) / len.max(1);
-                    let take = avail.min(want - done);
-                    let end = laz.pos + take * len;
-                    let records = laz.buf.get(laz.pos..end).unwrap_or_default();
-                    let at = first + done as u64;
-                    guarded(|| decoder.decode(records, at, out)).map_err(|p| {
-                        format!("decoding points from {at} failed unexpectedly ({p})")
-                    })?;
-                    laz.pos = end;
-                    done += take;
+            },
+        )
+    }
+}
+
+/// Hands the raw records of points `first .. first + want` (all of which
+/// exist per the header) to `emit`, in one or more runs, each with the index
+/// of its first point.
+fn read_records(
+    backend: &mut Backend,
+    len: usize,
+    first: u64,
+    count: u64,
+    want: usize,
+    mut emit: impl FnMut(&[u8], u64) -> Result<(), String>,
+) -> Result<(), String> {
+    match backend {
+        Backend::Empty => Ok(()),
+        Backend::Las { map, data_start } => {
+            let start = usize::try_from(first)
+                .ok()
+                .and_then(|f| f.checked_mul(len))
+                .and_then(|b| b.checked_add(*data_start));
+            let records = start
+                .and_then(|s| Some(s..s.checked_add(want.checked_mul(len)?)?))
+                .and_then(|r| map.as_ref().get(r));
+            let records = records.ok_or_else(|| {
+                format!("points {first} and on lie outside the file, which was checked when it was opened; was it changed since?")
+            })?;
+            emit(records, first)
+        }
+        Backend::Laz(laz) => {
+            let remaining = count - first;
+            let mut done = 0usize;
+            while done < want {
+                if laz.pos >= laz.buf.len() {
+                    // The buffer never grows beyond one batch, however
+                    // many points are asked for.
+                    let n = (laz.batch as u64).min(remaining - done as u64) as usize;
+                    laz.refill(n, len, first + done as u64, count)?;
                 }
-                Ok(())
+                let avail = (laz.buf.len() - laz.pos) / len.max(1);
+                let take = avail.min(want - done);
+                let end = laz.pos + take * len;
+                let records = laz.buf.get(laz.pos..end).unwrap_or_default();
+                emit(records, first + done as u64)?;
+                laz.pos = end;
+                done += take;
             }
+            Ok(())
         }
     }
 }

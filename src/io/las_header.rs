@@ -90,6 +90,21 @@ pub(crate) struct VlrRef {
     pub record_id: u16,
     /// Byte range of the payload in the file.
     pub data: Range<usize>,
+    /// True for an EVLR (60-byte header after the point data).
+    pub extended: bool,
+}
+
+impl VlrRef {
+    /// The record's description (NUL-trimmed), read from its header in
+    /// `bytes` (the whole file).
+    pub fn description(&self, bytes: &[u8]) -> String {
+        let (header, at) = if self.extended { (60, 28) } else { (54, 22) };
+        let start = self.data.start.saturating_sub(header) + at;
+        bytes
+            .get(start..start + 32)
+            .map(las_string)
+            .unwrap_or_default()
+    }
 }
 
 /// The public header block plus the (E)VLR directory of a LAS/LAZ file.
@@ -272,6 +287,7 @@ impl LasHeader {
                 user_id,
                 record_id,
                 data: start as usize..end as usize,
+                extended: false,
             });
             pos = end;
         }
@@ -309,6 +325,7 @@ impl LasHeader {
                     user_id,
                     record_id,
                     data: start as usize..end as usize,
+                    extended: true,
                 });
                 pos = end;
             }
