@@ -15,6 +15,7 @@ pub mod las;
 mod las_decode;
 mod las_extra;
 mod las_header;
+pub mod las_labelled;
 pub mod las_writer;
 pub mod ply;
 pub mod trajectory;
