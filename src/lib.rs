@@ -12,6 +12,7 @@ pub mod inspect_text;
 pub mod io;
 pub mod model;
 pub mod sim;
+pub mod stream;
 pub mod timebase;
 pub mod trajectory;
 
