@@ -32,6 +32,77 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Simulate a street and run on it, into ./umbral-demo/.
     Demo(DemoArgs),
+    /// Diagnose entrances: find barrier steps at the foot of the façades and
+    /// write labelled points, steps (GeoJSON, CSV) and a summary.
+    Diagnose(DiagnoseArgs),
+    /// Score a diagnosis against reference labels (paper Table 3) and,
+    /// with the simulator's truth.json, against the true entrances.
+    Evaluate(EvaluateArgs),
+}
+
+/// `umbral diagnose`.
+#[derive(Debug, Args, Clone)]
+pub struct DiagnoseArgs {
+    /// Point clouds: LAS, LAZ, PLY, XYZ/TXT, in one projected CRS.
+    #[arg(required = true, value_name = "CLOUD")]
+    pub clouds: Vec<PathBuf>,
+    /// MLS trajectory (CSV/TXT: time, x, y, z [, roll, pitch, heading]).
+    #[arg(long, short = 't', value_name = "T")]
+    pub trajectory: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long, short = 'o', value_name = "DIR")]
+    pub out: PathBuf,
+    /// Step detector: umbral's own, or the paper's for comparison.
+    #[arg(long, default_value = "umbral", value_parser = parse_method)]
+    pub method: crate::detect::Method,
+    /// Regulation profile: a shipped name or a TOML file.
+    #[arg(long, default_value = "paper", value_name = "NAME|FILE")]
+    pub profile: String,
+    /// Pipeline configuration (TOML) laid over the defaults.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Which points go to points.laz.
+    #[arg(long, value_enum, default_value = "roi")]
+    pub points: crate::diagnose::PointsChoice,
+    /// Trajectory column mapping (as for `info`).
+    #[arg(long, value_name = "SPEC")]
+    pub traj_columns: Option<String>,
+    /// Accept a trajectory without time (a street axis): x y z only.
+    #[arg(long)]
+    pub traj_no_time: bool,
+    /// CRS of the clouds when they carry none (or to override it):
+    /// EPSG:NNNN or a PROJ string.
+    #[arg(long, value_name = "CRS")]
+    pub crs: Option<String>,
+}
+
+fn parse_method(s: &str) -> std::result::Result<crate::detect::Method, String> {
+    s.parse()
+}
+
+/// `umbral evaluate`.
+#[derive(Debug, Args, Clone)]
+pub struct EvaluateArgs {
+    /// A `diagnose` output directory (its points.laz is read).
+    #[arg(long, value_name = "DIR")]
+    pub prediction: PathBuf,
+    /// The reference cloud with per-point labels.
+    #[arg(long, value_name = "FILE")]
+    pub reference: PathBuf,
+    /// Label field of the reference.
+    #[arg(long, default_value = "umbral_truth", value_name = "NAME")]
+    pub label_field: String,
+    /// Reference codes that are positive, comma separated.
+    #[arg(long, default_value = "5", value_name = "CODES")]
+    pub positive: String,
+    /// Simulator truth (default: truth.json beside the reference, when it
+    /// exists): restricts reference positives to barrier entrances and adds
+    /// entrance-level scores.
+    #[arg(long, value_name = "FILE")]
+    pub truth: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `umbral info`.
@@ -116,5 +187,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Info(a) => crate::inspect::run_info(&a),
         Command::Simulate(a) => crate::commands::simulate(&a, progress),
         Command::Demo(a) => crate::commands::demo(&a, progress),
+        Command::Diagnose(a) => crate::diagnose::run(&a, false).map(|_| ()),
+        Command::Evaluate(a) => crate::eval::run(&a),
     }
 }
