@@ -1,5 +1,423 @@
-//! `umbral evaluate` (stub).
+//! `umbral evaluate`: per-point precision, recall and F1 of barrier step
+//! points (paper eq. 3–5, Table 3), and entrance-level scores against the
+//! simulator's `truth.json`.
+//!
+//! **Matching points.** A diagnosis writes only some points (the ROI by
+//! default) and not necessarily in input order, so points are matched by
+//! key: GPS time (exact bits) and x, y, z rounded to the millimetre (both
+//! files store coordinates at 1 mm or finer). A reference point with no
+//! match in the prediction is predicted negative. Predicted positives are
+//! the prediction's points with `umbral_label` = 5; reference positives are
+//! the points whose `--label-field` value is one of `--positive` (default:
+//! `umbral_truth` = 5, riser) and, when a `truth.json` is used, whose
+//! `umbral_entrance` names an entrance with `paper_barrier` true (risers of
+//! level, too-low or too-narrow entrances are not barrier points).
+//! TP = predicted positives matched to a reference positive; FP = the other
+//! predicted positives (also those matching no reference point); FN =
+//! reference positives not predicted.
+//!
+//! **Entrances.** A barrier step of `steps.csv` matches a true barrier
+//! entrance when the plan distance from its edge segment to the entrance's
+//! centre is at most half the entrance's width plus 0.5 m. Entrance TP:
+//! barrier entrances matched by some step; FN: the others; FP: steps that
+//! match no barrier entrance. The height error of a matched entrance is the
+//! step's median height minus the true first riser (the mean of its
+//! smallest and largest height along the width).
+
 use crate::cli::EvaluateArgs;
-use crate::error::Result;
-/// Runs the evaluation.
-pub fn run(_a: &EvaluateArgs) -> Result<()> { Ok(()) }
+use crate::error::{Error, Result};
+use crate::io::las_labelled::LABEL_FIELD;
+use crate::io::open_cloud;
+use crate::model::{label, PointColumns};
+use serde::Serialize;
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+
+/// Extra margin around an entrance's span for a step to match it, metres.
+pub const ENTRANCE_MATCH_M: f64 = 0.5;
+
+/// Per-point scores.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct PointScores {
+    /// True positives.
+    pub tp: u64,
+    /// False positives.
+    pub fp: u64,
+    /// False negatives.
+    pub fn_: u64,
+    /// TP / (TP + FP).
+    pub precision: f64,
+    /// TP / (TP + FN).
+    pub recall: f64,
+    /// Harmonic mean of precision and recall.
+    pub f1: f64,
+    /// Reference points read.
+    pub reference_points: u64,
+    /// Prediction points read.
+    pub prediction_points: u64,
+    /// Predicted positives that match no reference point.
+    pub unmatched_predicted_positives: u64,
+}
+
+impl PointScores {
+    fn finish(mut self) -> Self {
+        let (tp, fp, fn_) = (self.tp as f64, self.fp as f64, self.fn_ as f64);
+        self.precision = if tp + fp > 0.0 { tp / (tp + fp) } else { 0.0 };
+        self.recall = if tp + fn_ > 0.0 { tp / (tp + fn_) } else { 0.0 };
+        let (p, r) = (self.precision, self.recall);
+        self.f1 = if p + r > 0.0 { 2.0 * p * r / (p + r) } else { 0.0 };
+        self
+    }
+}
+
+/// One matched barrier entrance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EntranceMatch {
+    /// Entrance id.
+    pub id: u64,
+    /// True first riser height, metres.
+    pub true_height_m: f64,
+    /// Median height of the matching step, metres.
+    pub detected_height_m: f64,
+    /// Detected − true, metres.
+    pub error_m: f64,
+}
+
+/// Entrance-level scores.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct EntranceScores {
+    /// Barrier entrances found.
+    pub tp: u64,
+    /// Steps matching no barrier entrance.
+    pub fp: u64,
+    /// Barrier entrances missed.
+    pub fn_: u64,
+    /// Entrances in truth.json.
+    pub entrances: u64,
+    /// Of them, barriers under the paper's rule.
+    pub barrier_entrances: u64,
+    /// Mean absolute height error over matched entrances, metres.
+    pub mean_abs_height_error_m: Option<f64>,
+    /// Each matched entrance.
+    pub matches: Vec<EntranceMatch>,
+}
+
+/// The full evaluation.
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    /// Per-point scores.
+    pub points: PointScores,
+    /// Entrance scores (with a truth file).
+    pub entrances: Option<EntranceScores>,
+    /// Truth file used.
+    pub truth: Option<PathBuf>,
+}
+
+type Key = (u64, i64, i64, i64);
+
+fn key(c: &PointColumns, i: usize) -> Key {
+    let mm = |v: f64| (v * 1000.0).round() as i64;
+    (c.gps_time[i].to_bits(), mm(c.x[i]), mm(c.y[i]), mm(c.z[i]))
+}
+
+/// The point files of a prediction directory.
+fn prediction_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let one = dir.join("points.laz");
+    if one.exists() {
+        return Ok(vec![one]);
+    }
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("points-") && n.ends_with(".laz"))
+        })
+        .collect();
+    v.sort();
+    if v.is_empty() {
+        return Err(Error::bad_input(
+            dir,
+            "no points.laz in the prediction directory (was diagnose run with --points none?)",
+        ));
+    }
+    Ok(v)
+}
+
+/// Predicted positives by key (count per key), and points read.
+fn predicted_positives(dir: &Path) -> Result<(HashMap<Key, u32>, u64)> {
+    let mut pos = HashMap::new();
+    let mut n = 0u64;
+    let mut cols = PointColumns::default();
+    for f in prediction_files(dir)? {
+        let mut src = open_cloud(&f)?;
+        if !src.info().extra_fields.iter().any(|e| e == LABEL_FIELD) {
+            return Err(Error::bad_input(
+                &f,
+                format!("has no {LABEL_FIELD} field: not an umbral diagnose output"),
+            ));
+        }
+        while src.read_chunk(65_536, &mut cols)? > 0 {
+            n += cols.len() as u64;
+            let labels = cols.extra(LABEL_FIELD).unwrap_or_default().to_vec();
+            for (i, l) in labels.iter().enumerate() {
+                if *l == f64::from(label::BARRIER_STEP) {
+                    *pos.entry(key(&cols, i)).or_insert(0) += 1;
+                }
+            }
+        }
+    }
+    Ok((pos, n))
+}
+
+fn parse_codes(s: &str) -> Result<Vec<f64>> {
+    s.split(',')
+        .map(|c| {
+            c.trim()
+                .parse::<u32>()
+                .map(f64::from)
+                .map_err(|_| Error::Usage(format!("--positive {s:?}: expected codes like 5 or 5,6")))
+        })
+        .collect()
+}
+
+fn read_truth(path: &Path) -> Result<serde_json::Value> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_str(&text).map_err(|e| Error::bad_input(path, format!("not valid JSON: {e}")))
+}
+
+/// Per-point scores of prediction directory `dir` against `reference`.
+/// `barrier_ids`: when given, reference positives must also carry one of
+/// these ids in `umbral_entrance`.
+pub fn score_points(
+    dir: &Path,
+    reference: &Path,
+    label_field: &str,
+    positive: &[f64],
+    barrier_ids: Option<&HashSet<u64>>,
+) -> Result<PointScores> {
+    let (mut pred, pred_n) = predicted_positives(dir)?;
+    let pred_total: u64 = pred.values().map(|c| u64::from(*c)).sum();
+    let mut s = PointScores {
+        prediction_points: pred_n,
+        ..PointScores::default()
+    };
+    let mut src = open_cloud(reference)?;
+    if !src.info().extra_fields.iter().any(|e| e == label_field) {
+        return Err(Error::bad_input(
+            reference,
+            format!(
+                "has no field {label_field:?} (fields: {}); choose one with --label-field",
+                src.info().extra_fields.join(", ")
+            ),
+        ));
+    }
+    let mut cols = PointColumns::default();
+    let mut matched = 0u64;
+    while src.read_chunk(65_536, &mut cols)? > 0 {
+        s.reference_points += cols.len() as u64;
+        let labels = cols.extra(label_field).unwrap_or_default();
+        let entrances = cols.extra(crate::sim::ENTRANCE_FIELD);
+        for i in 0..cols.len() {
+            let mut truth = positive.contains(&labels[i]);
+            if let (true, Some(ids)) = (truth, barrier_ids) {
+                let e = entrances.map_or(0.0, |e| e[i]);
+                truth = ids.contains(&(e as u64));
+            }
+            let k = key(&cols, i);
+            let predicted = match pred.get_mut(&k) {
+                Some(c) if *c > 0 => {
+                    *c -= 1;
+                    matched += 1;
+                    true
+                }
+                _ => false,
+            };
+            match (predicted, truth) {
+                (true, true) => s.tp += 1,
+                (true, false) => s.fp += 1,
+                (false, true) => s.fn_ += 1,
+                (false, false) => {}
+            }
+        }
+    }
+    s.unmatched_predicted_positives = pred_total - matched;
+    s.fp += s.unmatched_predicted_positives;
+    Ok(s.finish())
+}
+
+/// Barrier steps of `dir/steps.csv`: (edge endpoints in plan, median height).
+fn read_steps(dir: &Path) -> Result<Vec<([[f64; 3]; 2], f64)>> {
+    let p = dir.join("steps.csv");
+    let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |n: &str| {
+        head.iter()
+            .position(|h| *h == n)
+            .ok_or_else(|| Error::bad_input(&p, format!("no column {n}")))
+    };
+    let (x0, y0, x1, y1, h) = (
+        col("x0")?,
+        col("y0")?,
+        col("x1")?,
+        col("y1")?,
+        col("height_median_m")?,
+    );
+    let mut out = Vec::new();
+    for (k, l) in lines.enumerate() {
+        let f: Vec<&str> = l.split(',').collect();
+        let num = |i: usize| -> Result<f64> {
+            f.get(i)
+                .and_then(|v| v.parse().ok())
+                .ok_or_else(|| Error::bad_input(&p, format!("line {}: bad number", k + 2)))
+        };
+        out.push((
+            [[num(x0)?, num(y0)?, 0.0], [num(x1)?, num(y1)?, 0.0]],
+            num(h)?,
+        ));
+    }
+    Ok(out)
+}
+
+/// Entrance-level scores of `dir`'s steps against `truth`.
+pub fn score_entrances(dir: &Path, truth: &serde_json::Value, truth_path: &Path) -> Result<EntranceScores> {
+    let steps = read_steps(dir)?;
+    let list = truth
+        .get("entrances")
+        .and_then(|e| e.as_array())
+        .ok_or_else(|| Error::bad_input(truth_path, "has no \"entrances\" list"))?;
+    let num = |e: &serde_json::Value, k: &str| e.get(k).and_then(|v| v.as_f64());
+    let mut s = EntranceScores {
+        entrances: list.len() as u64,
+        ..EntranceScores::default()
+    };
+    let mut step_used = vec![false; steps.len()];
+    for e in list {
+        if e.get("paper_barrier").and_then(|b| b.as_bool()) != Some(true) {
+            continue;
+        }
+        s.barrier_entrances += 1;
+        let (Some(x), Some(y)) = (num(e, "x"), num(e, "y")) else {
+            return Err(Error::bad_input(truth_path, "an entrance lacks x or y"));
+        };
+        let reach = num(e, "width").unwrap_or(0.0) / 2.0 + ENTRANCE_MATCH_M;
+        let c = [x, y, 0.0];
+        let best = steps
+            .iter()
+            .enumerate()
+            .map(|(k, (edge, _))| (k, crate::stream::merge::segment_distance(*edge, [c, c])))
+            .filter(|(_, d)| *d <= reach)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        match best {
+            Some((k, _)) => {
+                s.tp += 1;
+                let truth_h = (num(e, "riser_min").unwrap_or(0.0) + num(e, "riser_max").unwrap_or(0.0)) / 2.0;
+                s.matches.push(EntranceMatch {
+                    id: e.get("id").and_then(|v| v.as_u64()).unwrap_or(0),
+                    true_height_m: truth_h,
+                    detected_height_m: steps[k].1,
+                    error_m: steps[k].1 - truth_h,
+                });
+                // Every step within reach of this entrance is accounted for.
+                for (j, (edge, _)) in steps.iter().enumerate() {
+                    if crate::stream::merge::segment_distance(*edge, [c, c]) <= reach {
+                        step_used[j] = true;
+                    }
+                }
+            }
+            None => s.fn_ += 1,
+        }
+    }
+    s.fp = step_used.iter().filter(|u| !**u).count() as u64;
+    if !s.matches.is_empty() {
+        s.mean_abs_height_error_m =
+            Some(s.matches.iter().map(|m| m.error_m.abs()).sum::<f64>() / s.matches.len() as f64);
+    }
+    Ok(s)
+}
+
+/// Evaluates as the arguments say.
+pub fn evaluate(a: &EvaluateArgs) -> Result<Evaluation> {
+    let positive = parse_codes(&a.positive)?;
+    let truth_path = match &a.truth {
+        Some(t) => {
+            if !t.exists() {
+                return Err(Error::bad_input(t, "truth file not found"));
+            }
+            Some(t.clone())
+        }
+        None => a
+            .reference
+            .parent()
+            .map(|d| d.join("truth.json"))
+            .filter(|p| p.exists()),
+    };
+    let truth = truth_path.as_deref().map(read_truth).transpose()?;
+    let barrier_ids: Option<HashSet<u64>> = truth.as_ref().map(|t| {
+        t.get("entrances")
+            .and_then(|e| e.as_array())
+            .map(|l| {
+                l.iter()
+                    .filter(|e| e.get("paper_barrier").and_then(|b| b.as_bool()) == Some(true))
+                    .filter_map(|e| e.get("id").and_then(|v| v.as_u64()))
+                    .collect()
+            })
+            .unwrap_or_default()
+    });
+    // Only the simulator's own label field is tied to its entrances.
+    let restrict = barrier_ids.as_ref().filter(|_| a.label_field == crate::sim::TRUTH_FIELD);
+    let points = score_points(&a.prediction, &a.reference, &a.label_field, &positive, restrict)?;
+    let entrances = match (&truth, &truth_path) {
+        (Some(t), Some(p)) => Some(score_entrances(&a.prediction, t, p)?),
+        _ => None,
+    };
+    Ok(Evaluation {
+        points,
+        entrances,
+        truth: truth_path,
+    })
+}
+
+/// The whole `umbral evaluate` command.
+pub fn run(a: &EvaluateArgs) -> Result<()> {
+    let e = evaluate(a)?;
+    if a.json {
+        let s = serde_json::to_string_pretty(&e)
+            .map_err(|err| Error::Internal(format!("cannot write JSON: {err}")))?;
+        println!("{s}");
+        return Ok(());
+    }
+    print!("{}", text(&e));
+    Ok(())
+}
+
+/// The evaluation as text (paper Table 3 columns).
+pub fn text(e: &Evaluation) -> String {
+    let p = &e.points;
+    let mut s = format!(
+        "points: TP {}  FP {}  FN {}  precision {:.2} %  recall {:.2} %  F1 {:.2} %\n",
+        p.tp,
+        p.fp,
+        p.fn_,
+        100.0 * p.precision,
+        100.0 * p.recall,
+        100.0 * p.f1
+    );
+    s.push_str(&format!(
+        "  {} reference points, {} prediction points, {} predicted positives matching no reference point\n",
+        p.reference_points, p.prediction_points, p.unmatched_predicted_positives
+    ));
+    if let Some(en) = &e.entrances {
+        s.push_str(&format!(
+            "entrances: TP {}  FP {}  FN {}  ({} barrier entrances of {})",
+            en.tp, en.fp, en.fn_, en.barrier_entrances, en.entrances
+        ));
+        if let Some(h) = en.mean_abs_height_error_m {
+            s.push_str(&format!("  mean |height error| {:.1} mm", h * 1000.0));
+        }
+        s.push('\n');
+    }
+    s
+}
