@@ -1,7 +1,7 @@
 //! The `simulate` and `demo` commands: thin glue between the CLI and
 //! [`crate::sim`] / [`crate::inspect`].
 
-use crate::cli::{DemoArgs, InfoArgs, SimulateArgs};
+use crate::cli::{DemoArgs, DiagnoseArgs, EvaluateArgs, InfoArgs, SimulateArgs};
 use crate::error::{Error, Result};
 use crate::inspect_text::thousands;
 use crate::sim::{self, SimConfig, SimSummary, StreetKind};
@@ -70,7 +70,8 @@ pub fn simulate(a: &SimulateArgs, progress: bool) -> Result<()> {
 }
 
 /// `umbral demo`: simulates a street into `OUT/street/` and inspects it
-/// against its trajectory. (The diagnosis joins here when it exists.)
+/// against its trajectory, diagnoses it into `OUT/diagnosis/` and scores
+/// the diagnosis against the simulated truth.
 pub fn demo(a: &DemoArgs, progress: bool) -> Result<()> {
     let street = a.out.join("street");
     let args = SimulateArgs {
@@ -97,6 +98,30 @@ pub fn demo(a: &DemoArgs, progress: bool) -> Result<()> {
         traj_columns: None,
         traj_no_time: false,
         header_only: false,
+        json: false,
+    })?;
+    println!();
+    let out = a.out.join("diagnosis");
+    let d = DiagnoseArgs {
+        clouds: vec![street.join("cloud.laz")],
+        trajectory: street.join("trajectory.csv"),
+        out: out.clone(),
+        method: crate::detect::Method::Umbral,
+        profile: "paper".into(),
+        config: None,
+        points: crate::diagnose::PointsChoice::Roi,
+        traj_columns: None,
+        traj_no_time: false,
+        crs: None,
+    };
+    let _ = crate::diagnose::run(&d, false)?;
+    println!();
+    crate::eval::run(&EvaluateArgs {
+        prediction: out,
+        reference: street.join("cloud.laz"),
+        label_field: crate::sim::TRUTH_FIELD.into(),
+        positive: "5".into(),
+        truth: Some(street.join("truth.json")),
         json: false,
     })
 }
