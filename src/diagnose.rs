@@ -249,7 +249,10 @@ struct Labels {
 impl Labels {
     fn new(passes: &[CloudPass]) -> Self {
         Labels {
-            files: passes.iter().map(|p| vec![0u8; p.points as usize]).collect(),
+            files: passes
+                .iter()
+                .map(|p| vec![0u8; p.points as usize])
+                .collect(),
         }
     }
     fn get(&self, id: u64) -> Option<u8> {
@@ -373,7 +376,11 @@ fn write_columns(cloud: &Path, dest: &Path, labels: &[u8], choice: PointsChoice)
         .filter(|n| n.as_str() != LABEL_FIELD)
         .map(|n| ExtraFieldDef::new(n, ExtraDataType::F64, ""))
         .collect();
-    fields.push(ExtraFieldDef::new(LABEL_FIELD, ExtraDataType::U8, "umbral label"));
+    fields.push(ExtraFieldDef::new(
+        LABEL_FIELD,
+        ExtraDataType::U8,
+        "umbral label",
+    ));
     let offset = info
         .bounds
         .filter(|b| !b.is_empty())
@@ -419,7 +426,8 @@ fn write_columns(cloud: &Path, dest: &Path, labels: &[u8], choice: PointsChoice)
             sel.intensity.push(cols.intensity[i]);
             sel.classification.push(cols.classification[i]);
             sel.return_number.push(cols.return_number[i].min(15));
-            sel.number_of_returns.push(cols.number_of_returns[i].min(15));
+            sel.number_of_returns
+                .push(cols.number_of_returns[i].min(15));
             sel.point_source_id.push(cols.point_source_id[i]);
             let last = sel.extra.len() - 1;
             for e in &mut sel.extra[..last] {
@@ -475,7 +483,10 @@ fn write_steps(steps: &[&Step], geo: &ToWgs84, profile: &str, out: &Path) -> Res
             Position::xyz(lon1, lat1, b[2]),
         ]))
         .with("id", k as u64)
-        .with("height_m", serde_json::json!({"max": r4(s.height_max_m), "median": r4(s.height_median_m)}))
+        .with(
+            "height_m",
+            serde_json::json!({"max": r4(s.height_max_m), "median": r4(s.height_median_m)}),
+        )
         .with("width_m", r3(s.width_m))
         .with("side", side_name(s.side))
         .with("stretch", s.stretch as u64)
@@ -651,7 +662,10 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         serde_json::to_value(method).unwrap_or_default().as_str().unwrap_or("?"),
         profile.name
     );
-    crate::io::atomic::write_atomic(a.out.join("config.toml"), format!("{header}{config_toml}").as_bytes())?;
+    crate::io::atomic::write_atomic(
+        a.out.join("config.toml"),
+        format!("{header}{config_toml}").as_bytes(),
+    )?;
     crate::io::atomic::write_atomic(a.out.join("profile.toml"), profile_toml.as_bytes())?;
     files.push(a.out.join("config.toml"));
     files.push(a.out.join("profile.toml"));

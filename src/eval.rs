@@ -65,7 +65,11 @@ impl PointScores {
         self.precision = if tp + fp > 0.0 { tp / (tp + fp) } else { 0.0 };
         self.recall = if tp + fn_ > 0.0 { tp / (tp + fn_) } else { 0.0 };
         let (p, r) = (self.precision, self.recall);
-        self.f1 = if p + r > 0.0 { 2.0 * p * r / (p + r) } else { 0.0 };
+        self.f1 = if p + r > 0.0 {
+            2.0 * p * r / (p + r)
+        } else {
+            0.0
+        };
         self
     }
 }
@@ -174,10 +178,9 @@ fn predicted_positives(dir: &Path) -> Result<(HashMap<Key, u32>, u64)> {
 fn parse_codes(s: &str) -> Result<Vec<f64>> {
     s.split(',')
         .map(|c| {
-            c.trim()
-                .parse::<u32>()
-                .map(f64::from)
-                .map_err(|_| Error::Usage(format!("--positive {s:?}: expected codes like 5 or 5,6")))
+            c.trim().parse::<u32>().map(f64::from).map_err(|_| {
+                Error::Usage(format!("--positive {s:?}: expected codes like 5 or 5,6"))
+            })
         })
         .collect()
 }
@@ -282,7 +285,11 @@ fn read_steps(dir: &Path) -> Result<Vec<([[f64; 3]; 2], f64)>> {
 }
 
 /// Entrance-level scores of `dir`'s steps against `truth`.
-pub fn score_entrances(dir: &Path, truth: &serde_json::Value, truth_path: &Path) -> Result<EntranceScores> {
+pub fn score_entrances(
+    dir: &Path,
+    truth: &serde_json::Value,
+    truth_path: &Path,
+) -> Result<EntranceScores> {
     let steps = read_steps(dir)?;
     let list = truth
         .get("entrances")
@@ -313,7 +320,8 @@ pub fn score_entrances(dir: &Path, truth: &serde_json::Value, truth_path: &Path)
         match best {
             Some((k, _)) => {
                 s.tp += 1;
-                let truth_h = (num(e, "riser_min").unwrap_or(0.0) + num(e, "riser_max").unwrap_or(0.0)) / 2.0;
+                let truth_h =
+                    (num(e, "riser_min").unwrap_or(0.0) + num(e, "riser_max").unwrap_or(0.0)) / 2.0;
                 s.matches.push(EntranceMatch {
                     id: e.get("id").and_then(|v| v.as_u64()).unwrap_or(0),
                     true_height_m: truth_h,
@@ -367,8 +375,16 @@ pub fn evaluate(a: &EvaluateArgs) -> Result<Evaluation> {
             .unwrap_or_default()
     });
     // Only the simulator's own label field is tied to its entrances.
-    let restrict = barrier_ids.as_ref().filter(|_| a.label_field == crate::sim::TRUTH_FIELD);
-    let points = score_points(&a.prediction, &a.reference, &a.label_field, &positive, restrict)?;
+    let restrict = barrier_ids
+        .as_ref()
+        .filter(|_| a.label_field == crate::sim::TRUTH_FIELD);
+    let points = score_points(
+        &a.prediction,
+        &a.reference,
+        &a.label_field,
+        &positive,
+        restrict,
+    )?;
     let entrances = match (&truth, &truth_path) {
         (Some(t), Some(p)) => Some(score_entrances(&a.prediction, t, p)?),
         _ => None,

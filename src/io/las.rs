@@ -330,10 +330,17 @@ impl LasSource {
             return Ok(0);
         }
         let len = self.decoder.record_len;
-        let r = read_records(&mut self.backend, len, self.next, self.count, want, |rec, _| {
-            out.extend_from_slice(rec);
-            Ok(())
-        });
+        let r = read_records(
+            &mut self.backend,
+            len,
+            self.next,
+            self.count,
+            want,
+            |rec, _| {
+                out.extend_from_slice(rec);
+                Ok(())
+            },
+        );
         match r {
             Ok(()) => {
                 self.next += want as u64;
@@ -357,9 +364,8 @@ impl LasSource {
             self.count,
             want,
             |records, at| {
-                guarded(|| decoder.decode(records, at, out)).map_err(|p| {
-                    format!("decoding points from {at} failed unexpectedly ({p})")
-                })
+                guarded(|| decoder.decode(records, at, out))
+                    .map_err(|p| format!("decoding points from {at} failed unexpectedly ({p})"))
             },
         )
     }

@@ -152,7 +152,10 @@ pub fn merge_steps(
 
 /// One step from several pieces (module docs).
 fn join(parts: &[&Step], profile: &Profile, label_of: &impl Fn(u64) -> Option<u8>) -> Step {
-    let mut ids: Vec<u64> = parts.iter().flat_map(|s| s.point_ids.iter().copied()).collect();
+    let mut ids: Vec<u64> = parts
+        .iter()
+        .flat_map(|s| s.point_ids.iter().copied())
+        .collect();
     ids.sort_unstable();
     ids.dedup();
     let ends: Vec<[f64; 3]> = parts.iter().flat_map(|s| s.edge).collect();
@@ -202,15 +205,17 @@ fn join(parts: &[&Step], profile: &Profile, label_of: &impl Fn(u64) -> Option<u8
         .unwrap_or(parts[0].stretch);
     let height_ok = parts.iter().any(|s| {
         s.barrier
-            || s
-                .point_ids
+            || s.point_ids
                 .iter()
                 .any(|id| label_of(*id) == Some(label::NARROW_STEP))
     });
     Step {
         stretch: owner,
         side: parts[0].side,
-        height_max_m: parts.iter().map(|s| s.height_max_m).fold(f64::MIN, f64::max),
+        height_max_m: parts
+            .iter()
+            .map(|s| s.height_max_m)
+            .fold(f64::MIN, f64::max),
         height_median_m: median,
         width_m: width,
         edge: [p, q],
@@ -270,7 +275,13 @@ mod tests {
         let profile = Profile::load("paper").unwrap();
         let r = vec![
             result(0, vec![step(0, 3.0, 5.5, 0..30, true)]),
-            result(1, vec![step(1, 4.2, 6.0, 20..40, true), step(1, 8.0, 9.0, 50..60, true)]),
+            result(
+                1,
+                vec![
+                    step(1, 4.2, 6.0, 20..40, true),
+                    step(1, 8.0, 9.0, 50..60, true),
+                ],
+            ),
             result(3, vec![step(3, 16.0, 17.0, 70..80, true)]),
         ];
         let m = merge_steps(&r, &profile, LINK_M, |_| Some(label::BARRIER_STEP));

@@ -1,7 +1,7 @@
 //! Point → stretch routing: owned buffers, overlap copies, drop counts.
 
-use crate::model::{point_id, Stretch, StretchFrame, StretchPoints};
 use crate::model::PointColumns;
+use crate::model::{point_id, Stretch, StretchFrame, StretchPoints};
 use crate::trajectory::{Outside, StretchIndex};
 use serde::Serialize;
 
