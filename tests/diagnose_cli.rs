@@ -20,8 +20,10 @@ fn street() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap().keep();
-        let mut cfg = umbral::sim::SimConfig::default();
-        cfg.seed = 11;
+        let mut cfg = umbral::sim::SimConfig {
+            seed: 11,
+            ..Default::default()
+        };
         cfg.street.length = 30.0;
         cfg.scanner.density_scale = 0.25;
         let _ = umbral::sim::run(&cfg, &dir, false).unwrap();

@@ -115,10 +115,11 @@ fn plan_extra_bytes(layout: &RawLayout) -> (Vec<u8>, LabelSlot) {
         let at = documented;
         documented = documented.zip(descriptor_size(d)).map(|(a, b)| a + b);
         if let (Some(at), Some(_)) = (at, documented) {
-            if d[2] == ExtraDataType::U8.code() && descriptor_name(d) == LABEL_FIELD {
-                if at < extra_len {
-                    return (old.to_vec(), LabelSlot::InPlace(layout.base_len + at));
-                }
+            if d[2] == ExtraDataType::U8.code()
+                && descriptor_name(d) == LABEL_FIELD
+                && at < extra_len
+            {
+                return (old.to_vec(), LabelSlot::InPlace(layout.base_len + at));
             }
         }
     }
