@@ -334,7 +334,9 @@ fn write_points(
             };
             let len = layout.record_len;
             let mut at = 0usize;
-            loop {
+            // Nothing of this file is kept: no need to decode it again.
+            let any = file_labels.iter().any(|l| choice.keeps(*l));
+            while any {
                 let n = src.read_raw_chunk(stream::producer::CHUNK, &mut records)?;
                 if n == 0 {
                     break;
