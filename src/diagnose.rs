@@ -336,7 +336,10 @@ fn write_points(
             let mut at = 0usize;
             // Nothing of this file is kept: no need to decode it again.
             let any = file_labels.iter().any(|l| choice.keeps(*l));
-            while any {
+            loop {
+                if !any {
+                    break;
+                }
                 let n = src.read_raw_chunk(stream::producer::CHUNK, &mut records)?;
                 if n == 0 {
                     break;
