@@ -6,12 +6,15 @@ pub mod cli;
 pub mod commands;
 pub mod config;
 pub mod detect;
+pub mod diagnose;
 pub mod error;
+pub mod eval;
 pub mod inspect;
 pub mod inspect_text;
 pub mod io;
 pub mod model;
 pub mod sim;
+pub mod stream;
 pub mod timebase;
 pub mod trajectory;
 
