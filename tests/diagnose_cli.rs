@@ -283,7 +283,7 @@ fn roi_points_with_the_written_config_and_profile() {
     assert_eq!(pts.len() as u64, s["counts"]["in_roi"].as_u64().unwrap());
     assert!(pts
         .extra("umbral_label")
-        .map_or(true, |l| l.iter().all(|v| *v != 0.0)));
+        .is_none_or(|l| l.iter().all(|v| *v != 0.0)));
     // And the evaluation of it prints Table 3's columns.
     let e = Command::new(BIN)
         .args(["evaluate", "--prediction"])
