@@ -4,6 +4,13 @@
 use clap::Parser;
 
 fn main() {
+    // A closed stdout (`umbral info ... | head`) should end the process like
+    // any Unix tool, not panic inside println!.
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any thread exists.
+    unsafe {
+        let _ = libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = umbral::cli::Cli::parse();
     match umbral::cli::run(cli) {
         Ok(()) => {}
