@@ -10,139 +10,23 @@
 //! The file is written as `NAME.tmp` beside the destination and renamed on
 //! [`LasWriter::finish`], so a reader never sees a half-written file under the
 //! final name; a writer dropped before `finish` removes its temporary file.
+//!
+//! The extra-bytes types and their VLR live in `extra_bytes.rs` (re-exported
+//! here) and the packing of points into records in `record.rs`; this file
+//! holds the writer's configuration, header and file lifecycle.
+
+mod extra_bytes;
+mod record;
+
+pub use extra_bytes::{extra_bytes_vlr_data, ExtraDataType, ExtraFieldDef};
 
 use crate::error::{Error, Result};
 use crate::io::GpsTimeType;
 use crate::model::PointColumns;
+use record::RecordLayout;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-
-/// The numeric type of an extra-bytes field (LAS 1.4 R15 table 24 codes).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ExtraDataType {
-    /// unsigned char (code 1).
-    U8,
-    /// char (code 2).
-    I8,
-    /// unsigned short (code 3).
-    U16,
-    /// short (code 4).
-    I16,
-    /// unsigned long (code 5).
-    U32,
-    /// long (code 6).
-    I32,
-    /// unsigned long long (code 7).
-    U64,
-    /// long long (code 8).
-    I64,
-    /// float (code 9).
-    F32,
-    /// double (code 10).
-    F64,
-}
-
-impl ExtraDataType {
-    /// The LAS data type code.
-    pub fn code(self) -> u8 {
-        match self {
-            ExtraDataType::U8 => 1,
-            ExtraDataType::I8 => 2,
-            ExtraDataType::U16 => 3,
-            ExtraDataType::I16 => 4,
-            ExtraDataType::U32 => 5,
-            ExtraDataType::I32 => 6,
-            ExtraDataType::U64 => 7,
-            ExtraDataType::I64 => 8,
-            ExtraDataType::F32 => 9,
-            ExtraDataType::F64 => 10,
-        }
-    }
-
-    /// Size of one value in bytes.
-    pub fn size(self) -> usize {
-        match self {
-            ExtraDataType::U8 | ExtraDataType::I8 => 1,
-            ExtraDataType::U16 | ExtraDataType::I16 => 2,
-            ExtraDataType::U32 | ExtraDataType::I32 | ExtraDataType::F32 => 4,
-            ExtraDataType::U64 | ExtraDataType::I64 | ExtraDataType::F64 => 8,
-        }
-    }
-
-    /// The type for a LAS data type code (1–10), if it is a plain scalar.
-    pub fn from_code(code: u8) -> Option<Self> {
-        Some(match code {
-            1 => ExtraDataType::U8,
-            2 => ExtraDataType::I8,
-            3 => ExtraDataType::U16,
-            4 => ExtraDataType::I16,
-            5 => ExtraDataType::U32,
-            6 => ExtraDataType::I32,
-            7 => ExtraDataType::U64,
-            8 => ExtraDataType::I64,
-            9 => ExtraDataType::F32,
-            10 => ExtraDataType::F64,
-            _ => return None,
-        })
-    }
-
-    /// The inclusive range of values an integer type holds (None for floats).
-    fn int_range(self) -> Option<(f64, f64)> {
-        Some(match self {
-            ExtraDataType::U8 => (0.0, u8::MAX as f64),
-            ExtraDataType::I8 => (i8::MIN as f64, i8::MAX as f64),
-            ExtraDataType::U16 => (0.0, u16::MAX as f64),
-            ExtraDataType::I16 => (i16::MIN as f64, i16::MAX as f64),
-            ExtraDataType::U32 => (0.0, u32::MAX as f64),
-            ExtraDataType::I32 => (i32::MIN as f64, i32::MAX as f64),
-            // f64 cannot hold every 64-bit integer; the usable range is ±2^53.
-            ExtraDataType::U64 => (0.0, 9_007_199_254_740_992.0),
-            ExtraDataType::I64 => (-9_007_199_254_740_992.0, 9_007_199_254_740_992.0),
-            ExtraDataType::F32 | ExtraDataType::F64 => return None,
-        })
-    }
-
-    /// Appends `v` in little-endian order; integer values are rounded.
-    fn push(self, v: f64, out: &mut Vec<u8>) {
-        let r = v.round();
-        match self {
-            ExtraDataType::U8 => out.push(r as u8),
-            ExtraDataType::I8 => out.push(r as i8 as u8),
-            ExtraDataType::U16 => out.extend_from_slice(&(r as u16).to_le_bytes()),
-            ExtraDataType::I16 => out.extend_from_slice(&(r as i16).to_le_bytes()),
-            ExtraDataType::U32 => out.extend_from_slice(&(r as u32).to_le_bytes()),
-            ExtraDataType::I32 => out.extend_from_slice(&(r as i32).to_le_bytes()),
-            ExtraDataType::U64 => out.extend_from_slice(&(r as u64).to_le_bytes()),
-            ExtraDataType::I64 => out.extend_from_slice(&(r as i64).to_le_bytes()),
-            ExtraDataType::F32 => out.extend_from_slice(&(v as f32).to_le_bytes()),
-            ExtraDataType::F64 => out.extend_from_slice(&v.to_le_bytes()),
-        }
-    }
-}
-
-/// One extra-bytes field of the point records.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ExtraFieldDef {
-    /// Field name (at most 32 bytes), matched against [`crate::model::ExtraColumn::name`].
-    pub name: String,
-    /// Numeric type stored.
-    pub data_type: ExtraDataType,
-    /// Human description (at most 32 bytes).
-    pub description: String,
-}
-
-impl ExtraFieldDef {
-    /// A field definition.
-    pub fn new(name: &str, data_type: ExtraDataType, description: &str) -> Self {
-        ExtraFieldDef {
-            name: name.to_string(),
-            data_type,
-            description: description.to_string(),
-        }
-    }
-}
 
 /// Everything that fixes the layout and header of a written LAS/LAZ file.
 #[derive(Debug, Clone, PartialEq)]
@@ -187,60 +71,6 @@ impl Default for LasWriterConfig {
     }
 }
 
-/// Builds the LAS 1.4 Extra Bytes VLR payload: one 192-byte descriptor per
-/// field (LAS 1.4 R15, section 2.5.2.4).
-pub fn extra_bytes_vlr_data(fields: &[ExtraFieldDef]) -> Vec<u8> {
-    let mut data = Vec::with_capacity(192 * fields.len());
-    for f in fields {
-        let mut d = [0u8; 192];
-        // [0..2] reserved, [2] data type, [3] options (no no_data/min/max/scale/offset).
-        d[2] = f.data_type.code();
-        let name = f.name.as_bytes();
-        d[4..4 + name.len().min(32)].copy_from_slice(&name[..name.len().min(32)]);
-        // [36..40] unused, then no_data, min, max, scale, offset with their
-        // deprecated padding (all zero), then the description at 160.
-        let desc = f.description.as_bytes();
-        d[160..160 + desc.len().min(32)].copy_from_slice(&desc[..desc.len().min(32)]);
-        data.extend_from_slice(&d);
-    }
-    data
-}
-
-/// Byte layout of one standard record (without extra bytes).
-#[derive(Debug, Clone, Copy)]
-struct RecordLayout {
-    extended: bool,
-    gps: bool,
-    color: bool,
-    nir: bool,
-    waveform: bool,
-}
-
-impl RecordLayout {
-    fn for_format(n: u8) -> Self {
-        let (extended, gps, color, nir, waveform) = match n {
-            0 => (false, false, false, false, false),
-            1 => (false, true, false, false, false),
-            2 => (false, false, true, false, false),
-            3 => (false, true, true, false, false),
-            4 => (false, true, false, false, true),
-            5 => (false, true, true, false, true),
-            6 => (true, true, false, false, false),
-            7 => (true, true, true, false, false),
-            8 => (true, true, true, true, false),
-            9 => (true, true, false, false, true),
-            _ => (true, true, true, true, true),
-        };
-        RecordLayout {
-            extended,
-            gps,
-            color,
-            nir,
-            waveform,
-        }
-    }
-}
-
 /// A streaming, atomic LAS/LAZ writer taking [`PointColumns`] chunks.
 pub struct LasWriter {
     writer: Option<las::Writer<BufWriter<File>>>,
@@ -263,6 +93,7 @@ impl std::fmt::Debug for LasWriter {
     }
 }
 
+/// Refuses a header or VLR string longer than LAS allows.
 fn check_len(path: &Path, what: &str, s: &str) -> Result<()> {
     if s.len() > 32 {
         return Err(Error::bad_input(
@@ -434,93 +265,16 @@ impl LasWriter {
             }
             extras.push((col, f.data_type));
         }
-        let l = self.layout;
-        let t = self.transforms;
-        let max_ret = if l.extended { 15 } else { 7 };
         let mut bytes = Vec::with_capacity(n * self.record_len);
-        for i in 0..n {
-            let bad =
-                |what: String| Error::bad_input(&path, format!("point {i} of the chunk: {what}"));
-            for (v, tr, axis) in [
-                (pts.x[i], t.x, "x"),
-                (pts.y[i], t.y, "y"),
-                (pts.z[i], t.z, "z"),
-            ] {
-                let raw = ((v - tr.offset) / tr.scale).round();
-                if !(raw >= i32::MIN as f64 && raw <= i32::MAX as f64) {
-                    return Err(bad(format!(
-                        "{axis} = {v} does not fit the scale/offset of the file"
-                    )));
-                }
-                bytes.extend_from_slice(&(raw as i32).to_le_bytes());
-            }
-            let get = |c: &[u8], d: u8| if c.is_empty() { d } else { c[i] };
-            let intensity = if pts.intensity.is_empty() {
-                0
-            } else {
-                pts.intensity[i]
-            };
-            bytes.extend_from_slice(&intensity.to_le_bytes());
-            let rn = get(&pts.return_number, 0);
-            let nr = get(&pts.number_of_returns, 0);
-            if rn > max_ret || nr > max_ret {
-                return Err(bad(format!(
-                    "return number {rn} / number of returns {nr} exceed {max_ret}"
-                )));
-            }
-            let class = get(&pts.classification, 0);
-            let psid = if pts.point_source_id.is_empty() {
-                0
-            } else {
-                pts.point_source_id[i]
-            };
-            if l.extended {
-                bytes.push(rn | (nr << 4));
-                bytes.push(0); // classification flags, channel, scan direction, edge
-                bytes.push(class);
-                bytes.push(0); // user data
-                bytes.extend_from_slice(&0i16.to_le_bytes()); // scan angle
-            } else {
-                if class > 31 {
-                    return Err(bad(format!(
-                        "classification {class} does not fit the 5 bits of point format {}",
-                        self.cfg.point_format
-                    )));
-                }
-                bytes.push(rn | (nr << 3));
-                bytes.push(class);
-                bytes.push(0); // scan angle rank
-                bytes.push(0); // user data
-            }
-            bytes.extend_from_slice(&psid.to_le_bytes());
-            if l.gps {
-                let g = if pts.gps_time.is_empty() {
-                    0.0
-                } else {
-                    pts.gps_time[i]
-                };
-                let g = if g.is_nan() { 0.0 } else { g };
-                bytes.extend_from_slice(&g.to_le_bytes());
-            }
-            if l.color {
-                bytes.extend_from_slice(&[0u8; 6]);
-            }
-            if l.nir {
-                bytes.extend_from_slice(&[0u8; 2]);
-            }
-            if l.waveform {
-                bytes.extend_from_slice(&[0u8; 29]);
-            }
-            for (col, ty) in &extras {
-                let v = col[i];
-                if let Some((lo, hi)) = ty.int_range() {
-                    if !(v.round() >= lo && v.round() <= hi) {
-                        return Err(bad(format!("extra value {v} does not fit {ty:?}")));
-                    }
-                }
-                ty.push(v, &mut bytes);
-            }
-        }
+        record::pack(
+            &path,
+            pts,
+            &extras,
+            self.layout,
+            self.transforms,
+            self.cfg.point_format,
+            &mut bytes,
+        )?;
         debug_assert_eq!(bytes.len(), n * self.record_len);
         let data = las::PointDataBuilder::new()
             .with_format(self.format)
@@ -570,6 +324,7 @@ impl Drop for LasWriter {
     }
 }
 
+/// An error of the `las` crate, naming the file.
 fn las_err(path: &Path, e: las::Error) -> Error {
     match e {
         las::Error::Io(io) => Error::io(path, io),
