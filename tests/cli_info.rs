@@ -134,6 +134,8 @@ fn info_on_a_simulated_street_with_its_trajectory() {
     let c = &v["clouds"][0];
     assert_eq!(c["header"]["format"], "laz");
     assert_eq!(c["header"]["point_format"], 6);
+    // LAS 1.4 R15: legacy counts are zero for point formats 6-10.
+    assert_eq!(c["header"]["legacy_point_count"], 0);
     assert_eq!(c["header"]["crs"]["epsg"], 25829);
     assert_eq!(c["header"]["gps_time_type"], "adjusted_standard");
     assert_eq!(c["scan"]["points_read"], c["header"]["point_count"]);

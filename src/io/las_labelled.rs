@@ -29,7 +29,7 @@
 
 use crate::error::{Error, Result};
 use crate::io::las::RawLayout;
-use crate::io::las_writer::{extra_bytes_vlr_data, ExtraDataType, ExtraFieldDef};
+use crate::io::las_writer::{extra_bytes_vlr_data, finish_file, ExtraDataType, ExtraFieldDef};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -207,7 +207,15 @@ impl LabelledLasWriter {
         let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
         tmp_name.push(".tmp");
         let tmp = path.with_file_name(tmp_name);
-        let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        // Read and write: the header is patched after the las writer closes
+        // (see `finish_file`).
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&tmp)
+            .map_err(|e| Error::io(&tmp, e))?;
         let writer = match las::Writer::new(BufWriter::with_capacity(1 << 20, file), header) {
             Ok(w) => w,
             Err(e) => {
@@ -286,13 +294,7 @@ impl LabelledLasWriter {
             .writer
             .take()
             .ok_or_else(|| Error::Internal("finish called twice".into()))?;
-        let buf = w.into_inner().map_err(|e| las_err(&self.tmp, e))?;
-        let file = buf
-            .into_inner()
-            .map_err(|e| Error::io(&self.tmp, e.into_error()))?;
-        file.sync_all().map_err(|e| Error::io(&self.tmp, e))?;
-        drop(file);
-        std::fs::rename(&self.tmp, &self.dest).map_err(|e| Error::io(&self.dest, e))?;
+        finish_file(w, &self.tmp, &self.dest)?;
         Ok(self.written)
     }
 }

@@ -192,7 +192,15 @@ impl LasWriter {
         let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
         tmp_name.push(".tmp");
         let tmp = path.with_file_name(tmp_name);
-        let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        // Read and write: the header is patched after the las writer closes
+        // (see `finish_file`).
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&tmp)
+            .map_err(|e| Error::io(&tmp, e))?;
         let writer = las::Writer::new(BufWriter::with_capacity(1 << 20, file), header)
             .map_err(|e| las_err(&tmp, e));
         let writer = match writer {
@@ -297,15 +305,39 @@ impl LasWriter {
             .writer
             .take()
             .ok_or_else(|| Error::Internal("finish called twice".into()))?;
-        let buf = w.into_inner().map_err(|e| las_err(&self.tmp, e))?;
-        let file = buf
-            .into_inner()
-            .map_err(|e| Error::io(&self.tmp, e.into_error()))?;
-        file.sync_all().map_err(|e| Error::io(&self.tmp, e))?;
-        drop(file);
-        std::fs::rename(&self.tmp, &self.dest).map_err(|e| Error::io(&self.dest, e))?;
+        finish_file(w, &self.tmp, &self.dest)?;
         Ok(self.written)
     }
+}
+
+/// Closes a `las::Writer` over a temporary file, makes its header conform
+/// to LAS 1.4 R15, syncs it and renames it to `dest`.
+///
+/// The `las` crate fills the legacy 32-bit point counts whenever the count
+/// fits, but R15 requires them to be zero for point formats 6–10 (which
+/// cannot be read by legacy readers anyway); strict readers and validators
+/// (lasinfo, PDAL's writers.las conformance) flag a non-zero value.
+pub(crate) fn finish_file(w: las::Writer<BufWriter<File>>, tmp: &Path, dest: &Path) -> Result<()> {
+    use std::io::{Read, Seek, SeekFrom, Write};
+    let buf = w.into_inner().map_err(|e| las_err(tmp, e))?;
+    let mut file = buf
+        .into_inner()
+        .map_err(|e| Error::io(tmp, e.into_error()))?;
+    let mut head = [0u8; 105];
+    file.seek(SeekFrom::Start(0))
+        .and_then(|_| file.read_exact(&mut head))
+        .map_err(|e| Error::io(tmp, e))?;
+    let (major, minor, format) = (head[24], head[25], head[104] & 0x3f);
+    if major == 1 && minor >= 4 && format >= 6 {
+        // Legacy point count (offset 107) and the five legacy counts by
+        // return (111..131).
+        file.seek(SeekFrom::Start(107))
+            .and_then(|_| file.write_all(&[0u8; 24]))
+            .map_err(|e| Error::io(tmp, e))?;
+    }
+    file.sync_all().map_err(|e| Error::io(tmp, e))?;
+    drop(file);
+    std::fs::rename(tmp, dest).map_err(|e| Error::io(dest, e))
 }
 
 impl Drop for LasWriter {
