@@ -163,6 +163,113 @@ mod tests {
 pub struct PipelineConfig {
     /// Trajectory segmentation (`[segmentation]`).
     pub segmentation: crate::trajectory::SegmentParams,
+    /// ROI isolation (`[roi]`).
+    pub roi: RoiParams,
+    /// The paper's step detector (`[steps]`).
+    pub steps: PaperStepParams,
+    /// umbral's own step detector (`[umbral]`).
+    pub umbral: UmbralParams,
+}
+
+/// ROI isolation parameters (`[roi]`); each key is explained in
+/// `config/default.toml`. Lengths in metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoiParams {
+    /// Along-street bin of the façade and ground estimates.
+    pub bin_m: f64,
+    /// Nearest plan distance from the trajectory searched for a façade.
+    pub min_distance_m: f64,
+    /// Across-street cell of the façade search.
+    pub facade_cell_m: f64,
+    /// Bottom of the façade support band, above the rough ground.
+    pub facade_band_low_m: f64,
+    /// Top of the façade support band, above the rough ground.
+    pub facade_band_high_m: f64,
+    /// Height cell of the support count.
+    pub facade_height_cell_m: f64,
+    /// Share of the band's height cells a façade cell must cover.
+    pub facade_min_coverage: f64,
+    /// Half-window (bins) of the median filter of façade positions.
+    pub facade_median_bins: usize,
+    /// Share of bins that must find a façade for the side to have one.
+    pub facade_min_bin_share: f64,
+    /// ROI depth in front of the façade.
+    pub front_m: f64,
+    /// ROI depth behind the façade.
+    pub behind_m: f64,
+    /// ROI extent below the local ground.
+    pub below_ground_m: f64,
+    /// ROI extent above the local ground.
+    pub above_ground_m: f64,
+    /// Depth in front of the façade where the local ground is estimated.
+    pub ground_band_m: f64,
+    /// Percentile (0–100) of the ground band's heights seeding the ground.
+    pub ground_seed_percentile: f64,
+    /// Height tolerance of ROI ground points around the local ground.
+    pub ground_tolerance_m: f64,
+    /// Percentile (0–100) of the ROI ground heights reported as ground z.
+    pub ground_percentile: f64,
+}
+
+/// The paper's detector parameters (`[steps]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperStepParams {
+    /// Neighbours of the PCA normal.
+    pub knn: usize,
+    /// Vertical points have |n_z| below this.
+    pub vertical_nz_max: f64,
+    /// Raster pixel, metres.
+    pub pixel_m: f64,
+    /// Connected-component linking distance, metres.
+    pub link_m: f64,
+    /// Narrow groups this close to the owned extent's ends are reported.
+    pub border_margin_m: f64,
+}
+
+/// umbral's detector parameters (`[umbral]`); see `src/steps_umbral.rs`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UmbralParams {
+    /// Along-façade bin of one cross-section.
+    pub bin_m: f64,
+    /// Spacing of the candidate edges across the façade.
+    pub scan_step_m: f64,
+    /// Depth of each surface window.
+    pub window_m: f64,
+    /// Gap between the edge and each window.
+    pub gap_m: f64,
+    /// Points a window needs.
+    pub min_window_points: usize,
+    /// Inlier distance from a window's median height.
+    pub level_tolerance_m: f64,
+    /// Share of inliers a window needs.
+    pub min_inlier_share: f64,
+    /// Spread across the façade a window's inliers need.
+    pub min_surface_extent_m: f64,
+    /// Depth of the upper surface before a vertical face rises again.
+    pub min_tread_m: f64,
+    /// Smallest level offset that is a level change.
+    pub detect_min_m: f64,
+    /// Across-façade tolerance of linking edges along the façade.
+    pub link_across_m: f64,
+    /// Upper-level tolerance of linking edges along the façade.
+    pub link_level_m: f64,
+    /// Longest gap along the façade inside one step.
+    pub max_gap_m: f64,
+    /// Bins with an edge a chain needs.
+    pub min_bins: usize,
+    /// Run of bins whose median gives the step height.
+    pub height_run_bins: usize,
+    /// Riser point distance from the edge across the façade.
+    pub riser_halfwidth_m: f64,
+    /// Riser point height margin beyond the two levels.
+    pub riser_level_margin_m: f64,
+    /// Stair linking tolerance between a riser's lower and the next's upper level.
+    pub stair_link_m: f64,
+    /// Narrow chains this close to the owned extent's ends are reported.
+    pub border_margin_m: f64,
 }
 
 impl PipelineConfig {

@@ -27,18 +27,41 @@ impl std::str::FromStr for Method {
 
 /// Runs the stages on one stretch. Pure: no files, no threads of its own.
 ///
-/// PLACEHOLDER until the ROI and step stages land: labels every owned point
-/// as outside and finds nothing.
+/// ROI isolation ([`crate::roi::isolate`]) on both sides, then the chosen
+/// detector on each side's ROI ([`crate::steps::detect`] for `paper`,
+/// [`crate::steps_umbral::detect`] for `umbral`). Labels are given for the
+/// owned points; steps carry the ids of all their points (owned and
+/// overlap) and are reported only when they hold at least one owned point.
 pub fn detect_stretch(
     stretch: &Stretch,
-    _cfg: &PipelineConfig,
-    _profile: &Profile,
-    _method: Method,
+    cfg: &PipelineConfig,
+    profile: &Profile,
+    method: Method,
 ) -> StretchResult {
+    let mut labels = vec![label::OUTSIDE; stretch.owned];
+    let mut steps = Vec::new();
+    let mut sides = Vec::new();
+    for roi in crate::roi::isolate(stretch, &cfg.roi) {
+        let det = match method {
+            Method::Paper => crate::steps::detect(stretch, &roi, &cfg.steps, &profile.step),
+            Method::Umbral => {
+                crate::steps_umbral::detect(stretch, &roi, &cfg.umbral, &profile.step)
+            }
+        };
+        for (k, &i) in roi.idx.iter().enumerate() {
+            if let Some(l) = labels.get_mut(i as usize) {
+                *l = det.labels[k];
+            }
+        }
+        steps.extend(det.steps);
+        let mut report = roi.report;
+        report.vertical_points = det.vertical_points;
+        sides.push(report);
+    }
     StretchResult {
         stretch: stretch.frame.index,
-        labels: vec![label::OUTSIDE; stretch.owned],
-        steps: Vec::new(),
-        sides: Vec::new(),
+        labels,
+        steps,
+        sides,
     }
 }

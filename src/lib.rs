@@ -11,7 +11,10 @@ pub mod inspect;
 pub mod inspect_text;
 pub mod io;
 pub mod model;
+pub mod roi;
 pub mod sim;
+pub mod steps;
+pub mod steps_umbral;
 pub mod timebase;
 pub mod trajectory;
 

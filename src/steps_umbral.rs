@@ -1,0 +1,443 @@
+//! umbral's own step detector (method `umbral`, the default).
+//!
+//! The paper's detector decides per point, from a 25-point neighbourhood,
+//! whether the surface is vertical; at ordinary MLS density (500–3,000
+//! points/m² on the façade foot, 8 mm noise) that neighbourhood is wider than
+//! a 15–65 mm riser is tall, so small risers are not vertical, partly seen
+//! risers fragment into groups narrower than a door, and one ground height
+//! per 5 m fails on a grade. This detector measures instead what a step *is*:
+//! a level offset between two walkable surfaces.
+//!
+//! # Method
+//! 1. **Cross-sections.** The side's ROI points are cut into bins of
+//!    `umbral.bin_m` (0.1 m) along the façade; in each bin a point is
+//!    `(d, hg)`: distance in front of the local façade and height above the
+//!    local ground model of the ROI (so a grade is followed bin by bin).
+//! 2. **Level offset across a candidate edge.** Every `scan_step_m` across the
+//!    façade, the surface behind (towards the building) and in front of the
+//!    candidate edge is measured in a window `window_m` deep, leaving
+//!    `gap_m` out around the edge (the riser and its noise): the median height
+//!    of the window, refined as the mean of its inliers (within
+//!    `level_tolerance_m`). Averaging tens of points beats both the point
+//!    spacing and the 8 mm noise, so a 15 mm offset stands out where no
+//!    normal would see it. A window is a *surface* only when its inliers are
+//!    the majority (`min_inlier_share`) and spread across the façade by at
+//!    least `min_surface_extent_m`: the points of a wall or of a plinth face
+//!    seen edge-on do not.
+//! 3. **Edges** are the local maxima of the offset ≥ `detect_min_m`. An edge
+//!    is dropped when a vertical face rises again less than `min_tread_m`
+//!    behind it (plinths and baseboards, 5–30 mm proud of the wall, have no
+//!    walkable top), and when the offset keeps growing as the windows are
+//!    moved apart (a ramp, not a step).
+//! 4. **Chains along the façade.** Edges of successive bins are linked when
+//!    their position across the façade (`link_across_m`) and their upper
+//!    level (`link_level_m`) agree, tolerating `max_gap_m` without an edge (a
+//!    pedestrian, a bollard in front). A chain is a riser.
+//! 5. **Measures.** Height: the largest running median of `height_run_bins`
+//!    offsets (max) and the median offset; width: the along-façade extent of
+//!    its riser points; riser points: within `riser_halfwidth_m` of the edge
+//!    and between the two levels (± `riser_level_margin_m`).
+//! 6. **Verdict** under the profile: a riser whose bottom is within
+//!    `ground_proximity_m` of the local ground, or which sits on the tread of
+//!    such a riser (a stair: `stair_link_m`), with height in
+//!    `[min_height_m, max_height_m]` and width ≥ `min_width_m` is a barrier
+//!    (label 5); lower than the minimum: a level change (4); narrower: 7;
+//!    higher than the maximum (a shop-window base, a wall) or away from the
+//!    ground: not a step (its points keep label 3, vertical).
+
+use crate::config::{StepRules, UmbralParams};
+use crate::model::{label, Step, Stretch};
+use crate::roi::{percentile, LocalFrame, SideRoi};
+use crate::steps::{base_labels, touches_border, SideDetection};
+
+/// One edge found in one cross-section.
+#[derive(Debug, Clone, Copy)]
+struct Edge {
+    bin: usize,
+    d: f64,
+    lower: f64,
+    upper: f64,
+}
+
+impl Edge {
+    fn delta(&self) -> f64 {
+        self.upper - self.lower
+    }
+}
+
+/// Level of the surface in `pts` (sorted by d) within `[d0, d1)`:
+/// `Some(level)` when it is a walkable surface.
+fn surface(
+    pts: &[(f64, f64, u32)],
+    d0: f64,
+    d1: f64,
+    up: &UmbralParams,
+    hs: &mut Vec<f64>,
+) -> Option<f64> {
+    let i0 = pts.partition_point(|p| p.0 < d0);
+    let i1 = pts.partition_point(|p| p.0 < d1);
+    let w = &pts[i0..i1];
+    if w.len() < up.min_window_points {
+        return None;
+    }
+    hs.clear();
+    hs.extend(w.iter().map(|p| p.1));
+    let med = percentile(hs, 50.0);
+    let (mut n, mut sum, mut dmin, mut dmax) = (0usize, 0.0, f64::INFINITY, f64::NEG_INFINITY);
+    for p in w {
+        if (p.1 - med).abs() <= up.level_tolerance_m {
+            n += 1;
+            sum += p.1;
+            dmin = dmin.min(p.0);
+            dmax = dmax.max(p.0);
+        }
+    }
+    if n < up.min_window_points
+        || (n as f64) < up.min_inlier_share * w.len() as f64
+        || dmax - dmin < up.min_surface_extent_m
+    {
+        return None;
+    }
+    Some(sum / n as f64)
+}
+
+/// Edges of one cross-section (points sorted by d).
+fn section_edges(
+    bin: usize,
+    pts: &[(f64, f64, u32)],
+    up: &UmbralParams,
+    hs: &mut Vec<f64>,
+    out: &mut Vec<Edge>,
+) {
+    if pts.len() < 2 * up.min_window_points {
+        return;
+    }
+    let reach = up.gap_m + up.window_m;
+    let (dlo, dhi) = (pts[0].0 + reach, pts[pts.len() - 1].0 - reach);
+    if dhi <= dlo {
+        return;
+    }
+    let ns = ((dhi - dlo) / up.scan_step_m) as usize + 1;
+    let mut cand: Vec<Edge> = Vec::new();
+    for s in 0..ns {
+        let d = dlo + s as f64 * up.scan_step_m;
+        let Some(upper) = surface(pts, d - reach, d - up.gap_m, up, hs) else {
+            continue;
+        };
+        let Some(lower) = surface(pts, d + up.gap_m, d + reach, up, hs) else {
+            continue;
+        };
+        if upper - lower >= up.detect_min_m {
+            cand.push(Edge {
+                bin,
+                d,
+                lower,
+                upper,
+            });
+        }
+    }
+    // Non-maximum suppression across the façade.
+    cand.sort_by(|a, b| b.delta().total_cmp(&a.delta()));
+    let first = out.len();
+    for e in cand {
+        if out[first..].iter().any(|k| (k.d - e.d).abs() < reach) {
+            continue;
+        }
+        // Plinth test: a vertical face rising again right behind the edge.
+        let i0 = pts.partition_point(|p| p.0 < e.d - up.min_tread_m);
+        let i1 = pts.partition_point(|p| p.0 < e.d - up.gap_m);
+        let above = pts[i0..i1]
+            .iter()
+            .filter(|p| p.1 > e.upper + up.level_tolerance_m)
+            .count();
+        let on = pts[i0..i1]
+            .iter()
+            .filter(|p| (p.1 - e.upper).abs() <= up.level_tolerance_m)
+            .count();
+        if above >= up.min_window_points && above > on {
+            continue;
+        }
+        // Ramp test: moving the windows apart must not raise the offset.
+        let far = up.gap_m + up.window_m;
+        if let (Some(u2), Some(l2)) = (
+            surface(pts, e.d - far - up.window_m, e.d - far, up, hs),
+            surface(pts, e.d + far, e.d + far + up.window_m, up, hs),
+        ) {
+            let grow = (u2 - l2) - e.delta();
+            if grow > up.detect_min_m.max(0.5 * e.delta()) {
+                continue;
+            }
+        }
+        out.push(e);
+    }
+}
+
+/// A chain of edges along the façade: one riser.
+struct Chain {
+    edges: Vec<Edge>,
+}
+
+/// Runs umbral's detector on one side's ROI.
+pub fn detect(
+    stretch: &Stretch,
+    roi: &SideRoi,
+    up: &UmbralParams,
+    rules: &StepRules,
+) -> SideDetection {
+    let mut labels = base_labels(roi);
+    let n = roi.len();
+    let Some(model) = &roi.model else {
+        return SideDetection {
+            labels,
+            ..Default::default()
+        };
+    };
+    if n == 0 {
+        return SideDetection {
+            labels,
+            ..Default::default()
+        };
+    }
+    let a0 = roi.a.iter().copied().fold(f64::INFINITY, f64::min);
+    let a1 = roi.a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let nb = ((a1 - a0) / up.bin_m) as usize + 1;
+    let bin_of = |a: f64| (((a - a0) / up.bin_m) as usize).min(nb - 1);
+    // Points by bin, each bin sorted by d.
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order.sort_unstable_by(|&i, &j| {
+        let (i, j) = (i as usize, j as usize);
+        bin_of(roi.a[i])
+            .cmp(&bin_of(roi.a[j]))
+            .then(roi.d[i].total_cmp(&roi.d[j]))
+    });
+    let sec: Vec<(f64, f64, u32)> = order
+        .iter()
+        .map(|&k| (roi.d[k as usize], roi.hg[k as usize], k))
+        .collect();
+    let mut start = vec![0usize; nb + 1];
+    for &k in &order {
+        start[bin_of(roi.a[k as usize]) + 1] += 1;
+    }
+    for b in 0..nb {
+        start[b + 1] += start[b];
+    }
+    let mut hs = Vec::new();
+    let mut edges = Vec::new();
+    for b in 0..nb {
+        section_edges(b, &sec[start[b]..start[b + 1]], up, &mut hs, &mut edges);
+    }
+    // Chains along the façade.
+    let gap_bins = (up.max_gap_m / up.bin_m).round() as usize;
+    let mut chains: Vec<Chain> = Vec::new();
+    let mut e_i = 0;
+    while e_i < edges.len() {
+        let b = edges[e_i].bin;
+        let mut e_j = e_i;
+        while e_j < edges.len() && edges[e_j].bin == b {
+            e_j += 1;
+        }
+        let mut taken: Vec<usize> = Vec::new();
+        for e in &edges[e_i..e_j] {
+            let best = chains
+                .iter()
+                .enumerate()
+                .filter(|(ci, c)| {
+                    let l = c.edges.last().expect("non-empty chain");
+                    !taken.contains(ci)
+                        && l.bin < b
+                        && b - l.bin <= gap_bins + 1
+                        && (l.d - e.d).abs() <= up.link_across_m
+                        && (l.upper - e.upper).abs() <= up.link_level_m
+                })
+                .min_by(|x, y| {
+                    let dx = (x.1.edges.last().map_or(0.0, |l| l.d) - e.d).abs();
+                    let dy = (y.1.edges.last().map_or(0.0, |l| l.d) - e.d).abs();
+                    dx.total_cmp(&dy)
+                })
+                .map(|(ci, _)| ci);
+            match best {
+                Some(ci) => {
+                    chains[ci].edges.push(*e);
+                    taken.push(ci);
+                }
+                None => {
+                    taken.push(chains.len());
+                    chains.push(Chain { edges: vec![*e] });
+                }
+            }
+        }
+        e_i = e_j;
+    }
+    chains.retain(|c| c.edges.len() >= up.min_bins);
+
+    // Measures and riser points of each chain.
+    struct Riser {
+        points: Vec<usize>,
+        hmax: f64,
+        hmed: f64,
+        lower: f64,
+        upper: f64,
+        d: f64,
+        amin: f64,
+        amax: f64,
+        near: bool,
+    }
+    let mut risers: Vec<Riser> = Vec::new();
+    for c in &chains {
+        let deltas: Vec<f64> = c.edges.iter().map(|e| e.delta()).collect();
+        let r = up.height_run_bins.clamp(1, deltas.len());
+        let mut hmax = f64::NEG_INFINITY;
+        let mut tmp = Vec::new();
+        for w in deltas.windows(r) {
+            tmp.clear();
+            tmp.extend_from_slice(w);
+            hmax = hmax.max(percentile(&mut tmp, 50.0));
+        }
+        tmp.clear();
+        tmp.extend_from_slice(&deltas);
+        let hmed = percentile(&mut tmp, 50.0);
+        tmp.clear();
+        tmp.extend(c.edges.iter().map(|e| e.lower));
+        let lower = percentile(&mut tmp, 50.0);
+        tmp.clear();
+        tmp.extend(c.edges.iter().map(|e| e.upper));
+        let upper = percentile(&mut tmp, 50.0);
+        tmp.clear();
+        tmp.extend(c.edges.iter().map(|e| e.d));
+        let dmed = percentile(&mut tmp, 50.0);
+        // Riser points, bin by bin; inside gaps the edge is interpolated.
+        let mut points = Vec::new();
+        for w in 0..c.edges.len() {
+            let e = c.edges[w];
+            let next = c.edges.get(w + 1).copied();
+            let last_bin = next.map_or(e.bin, |x| x.bin - 1);
+            for b in e.bin..=last_bin {
+                let t = match next {
+                    Some(x) => (b - e.bin) as f64 / (x.bin - e.bin) as f64,
+                    None => 0.0,
+                };
+                let lerp = |p: f64, q: f64| p + (q - p) * t;
+                let nx = next.unwrap_or(e);
+                let (d, lo, hi) = (
+                    lerp(e.d, nx.d),
+                    lerp(e.lower, nx.lower),
+                    lerp(e.upper, nx.upper),
+                );
+                for p in &sec[start[b]..start[b + 1]] {
+                    if (p.0 - d).abs() <= up.riser_halfwidth_m
+                        && p.1 >= lo - up.riser_level_margin_m
+                        && p.1 <= hi + up.riser_level_margin_m
+                    {
+                        points.push(p.2 as usize);
+                    }
+                }
+            }
+        }
+        if points.is_empty() {
+            continue;
+        }
+        let (amin, amax) = points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |acc, &k| {
+                (acc.0.min(roi.a[k]), acc.1.max(roi.a[k]))
+            });
+        risers.push(Riser {
+            points,
+            hmax,
+            hmed,
+            lower,
+            upper,
+            d: dmed,
+            amin,
+            amax,
+            near: lower <= rules.ground_proximity_m,
+        });
+    }
+    // Stairs: a riser standing on the tread of a near-ground riser in front
+    // of it is part of the same entrance.
+    let mut by_lower: Vec<usize> = (0..risers.len()).collect();
+    by_lower.sort_by(|&i, &j| risers[i].lower.total_cmp(&risers[j].lower));
+    for (pos, &j) in by_lower.iter().enumerate() {
+        if risers[j].near {
+            continue;
+        }
+        let linked = by_lower[..pos].iter().any(|&i| {
+            let (ri, rj) = (&risers[i], &risers[j]);
+            ri.near
+                && ri.hmax >= rules.min_height_m
+                && (rj.lower - ri.upper).abs() <= up.stair_link_m
+                && rj.d < ri.d
+                && rj.amin < ri.amax
+                && ri.amin < rj.amax
+        });
+        if linked {
+            risers[j].near = true;
+        }
+    }
+
+    let fr = LocalFrame::of(stretch);
+    let pts = &stretch.points;
+    let mut steps = Vec::new();
+    let mut vertical = 0usize;
+    for r in &risers {
+        vertical += r.points.len();
+        let width = r.amax - r.amin;
+        let code = if r.hmax > rules.max_height_m || !r.near {
+            label::ROI_VERTICAL
+        } else if r.hmax < rules.min_height_m {
+            label::LEVEL_CHANGE
+        } else if width < rules.min_width_m {
+            label::NARROW_STEP
+        } else {
+            label::BARRIER_STEP
+        };
+        for &k in &r.points {
+            labels[k] = code;
+        }
+        let barrier = code == label::BARRIER_STEP;
+        let report = barrier
+            || (code == label::NARROW_STEP
+                && touches_border(r.amin, r.amax, roi.owned_a, up.border_margin_m));
+        let owns = r
+            .points
+            .iter()
+            .any(|&k| (roi.idx[k] as usize) < stretch.owned);
+        if !report || !owns {
+            continue;
+        }
+        let sign = if roi.report.side == crate::model::Side::Left {
+            1.0
+        } else {
+            -1.0
+        };
+        let amid = 0.5 * (r.amin + r.amax);
+        let gz = model.ground_at(amid) + fr.origin[2];
+        let end = |a: f64| {
+            let x = model.facade_at(a) - r.d;
+            let mut p = fr.world(a, sign * x, 0.0);
+            p[2] = model.ground_at(a) + fr.origin[2] + r.lower;
+            p
+        };
+        steps.push(Step {
+            stretch: stretch.frame.index,
+            side: roi.report.side,
+            height_max_m: r.hmax,
+            height_median_m: r.hmed,
+            width_m: width,
+            edge: [end(r.amin), end(r.amax)],
+            ground_z: gz,
+            point_ids: r
+                .points
+                .iter()
+                .map(|&k| pts.id[roi.idx[k] as usize])
+                .collect(),
+            barrier,
+        });
+        let _ = r.upper;
+    }
+    SideDetection {
+        labels,
+        steps,
+        vertical_points: vertical,
+    }
+}
