@@ -204,6 +204,8 @@ pub struct RoiParams {
     pub above_ground_m: f64,
     /// Depth in front of the façade where the local ground is estimated.
     pub ground_band_m: f64,
+    /// The ground estimate skips points this close to the façade (its foot).
+    pub ground_clearance_m: f64,
     /// Percentile (0–100) of the ground band's heights seeding the ground.
     pub ground_seed_percentile: f64,
     /// Height tolerance of ROI ground points around the local ground.
@@ -262,6 +264,8 @@ pub struct UmbralParams {
     pub min_bins: usize,
     /// Run of bins whose median gives the step height.
     pub height_run_bins: usize,
+    /// Measurement allowance above the profile's maximum step height.
+    pub height_tolerance_m: f64,
     /// Riser point distance from the edge across the façade.
     pub riser_halfwidth_m: f64,
     /// Riser point height margin beyond the two levels.

@@ -350,7 +350,10 @@ fn isolate_side(
         hs.clear();
         for &i in ids {
             let d = facade_x[b] - sign * lc[i as usize];
-            if (0.0..=p.ground_band_m).contains(&d) {
+            let h = lh[i as usize];
+            if (p.ground_clearance_m..=p.ground_band_m).contains(&d)
+                && h <= rough[b] + p.facade_band_low_m
+            {
                 hs.push(lh[i as usize]);
             }
         }
@@ -372,6 +375,7 @@ fn isolate_side(
         }
         gh[b] = Some(g);
     }
+    robust_ground_line(&mut gh, p.ground_tolerance_m);
     if gh.iter().all(|g| g.is_none()) {
         for b in 0..nb {
             gh[b] = Some(rough[b]);
@@ -501,5 +505,56 @@ fn fill_linear(v: &mut [Option<f64>]) {
             (None, None) => 0.0,
         };
         v[i] = Some(val);
+    }
+}
+
+/// Bins whose ground is off the robust line through all bins by more than
+/// `tol` (a stair tread seen where a parked car hides the sidewalk) take the
+/// line's value: along 5-7 m a street's grade is a line.
+fn robust_ground_line(g: &mut [Option<f64>], tol: f64) {
+    let pts: Vec<(f64, f64)> = g
+        .iter()
+        .enumerate()
+        .filter_map(|(i, v)| v.map(|v| (i as f64, v)))
+        .collect();
+    if pts.len() < 3 {
+        return;
+    }
+    let mut keep = vec![true; pts.len()];
+    let mut line = (0.0, 0.0);
+    for _ in 0..4 {
+        let (mut n, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (k, &(x, y)) in pts.iter().enumerate() {
+            if keep[k] {
+                n += 1.0;
+                sx += x;
+                sy += y;
+                sxx += x * x;
+                sxy += x * y;
+            }
+        }
+        if n < 2.0 {
+            break;
+        }
+        let den = n * sxx - sx * sx;
+        let slope = if den.abs() > 1e-12 { (n * sxy - sx * sy) / den } else { 0.0 };
+        line = ((sy - slope * sx) / n, slope);
+        let mut res: Vec<f64> = pts
+            .iter()
+            .map(|&(x, y)| y - line.0 - line.1 * x)
+            .collect();
+        // One-sided: what lies wrongly in a ground band is above the ground
+        // (treads, people), never below it.
+        for (k, r) in res.iter_mut().enumerate() {
+            keep[k] = *r <= tol;
+        }
+    }
+    for (i, v) in g.iter_mut().enumerate() {
+        if let Some(y) = v {
+            let fit = line.0 + line.1 * i as f64;
+            if (*y - fit).abs() > tol {
+                *v = Some(fit);
+            }
+        }
     }
 }

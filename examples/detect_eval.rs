@@ -1,0 +1,112 @@
+//! Development harness: simulate (or reuse) a street, run both detectors on
+//! every stretch, print per-point scores of label 5 against barrier risers.
+//! `cargo run --release --example detect_eval -- DIR KIND LENGTH SEED [DENSITY]`
+
+#[path = "../tests/support/sim_eval.rs"]
+mod sim_eval;
+
+use std::path::PathBuf;
+use umbral::config::{PipelineConfig, Profile};
+use umbral::detect::Method;
+
+fn main() {
+    let a: Vec<String> = std::env::args().skip(1).collect();
+    let dir = PathBuf::from(&a[0]);
+    let kind = a.get(1).map_or("straight", |s| s.as_str());
+    let length: f64 = a.get(2).map_or(50.0, |s| s.parse().unwrap());
+    let seed: u64 = a.get(3).map_or(1, |s| s.parse().unwrap());
+    let dens: f64 = a.get(4).map_or(1.0, |s| s.parse().unwrap());
+    sim_eval::simulate(&dir, kind, length, seed, dens);
+    let cfg = PipelineConfig::load(None).unwrap();
+    let profile = Profile::load("paper").unwrap();
+    let street = sim_eval::load(&dir, &cfg);
+    if std::env::var("DEBUG").is_ok() {
+        debug3(&street, &cfg, &profile);
+    }
+    for m in [Method::Umbral, Method::Paper] {
+        let mut fpc = [0usize; 16];
+        let s = sim_eval::score(&street, &cfg, &profile, m, &mut fpc);
+        println!(
+            "{kind} seed {seed} dens {dens} {m:?}: TP {} FP {} FN {} P {:.3} R {:.3} F1 {:.3}  {:.2} s total, max {:.3} s/stretch, {} pts  FP classes {:?}",
+            s.tp, s.fp, s.fn_, s.precision(), s.recall(), s.f1(), s.seconds, s.max_stretch_s, s.points,
+            fpc.iter().enumerate().filter(|(_, &c)| c > 0).collect::<Vec<_>>()
+        );
+    }
+}
+
+#[allow(dead_code)]
+fn debug(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile) {
+    for (i, st) in street.stretches.iter().enumerate().take(4) {
+        let r = umbral::detect::detect_stretch(st, cfg, profile, Method::Umbral);
+        let mut hist = [0usize; 8];
+        for &l in &r.labels {
+            hist[l as usize] += 1;
+        }
+        println!("stretch {i}: labels {hist:?} steps {}", r.steps.len());
+        for s in &r.sides {
+            println!("   {s:?}");
+        }
+        // truth histogram of ROI points
+        let mut th = [[0usize; 8]; 16];
+        for (k, &l) in r.labels.iter().enumerate() {
+            th[street.truth[i][k] as usize][l as usize] += 1;
+        }
+        for (c, row) in th.iter().enumerate() {
+            if row.iter().sum::<usize>() > 0 {
+                println!("   truth {c}: {row:?}");
+            }
+        }
+    }
+}
+
+#[allow(dead_code)]
+fn debug2(street: &sim_eval::Street, cfg: &PipelineConfig, si: usize) {
+    let st = &street.stretches[si];
+    let rois = umbral::roi::isolate(st, &cfg.roi);
+    let fr = umbral::roi::LocalFrame::of(st);
+    for roi in &rois {
+        if let Some(m) = &roi.model {
+            println!("side {:?} a0 {:.2}", roi.report.side, m.a0);
+            for b in 0..m.facade_x.len() {
+                print!("[{:.2} {:.3}] ", m.facade_x[b], m.ground_h[b]);
+            }
+            println!();
+            let sign = if roi.report.side == umbral::model::Side::Left { 1.0 } else { -1.0 };
+            // truth-5 points: local coords
+            for k in 0..st.owned {
+                if street.truth[si][k] == 5 && k % 7 == 0 {
+                    let (a, c, h) = fr.local(st.points.x[k], st.points.y[k], st.points.z[k]);
+                    if sign * c > 0.0 {
+                        let d = m.facade_at(a) - sign * c;
+                        print!("({a:.2} d{d:.2} hg{:.3}) ", h - m.ground_at(a));
+                    }
+                }
+            }
+            println!();
+        }
+    }
+}
+
+#[allow(dead_code)]
+fn debug3(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile) {
+    let mut per: std::collections::BTreeMap<u16, [usize; 3]> = Default::default();
+    for m in [Method::Umbral] {
+        for (i, st) in street.stretches.iter().enumerate() {
+            let r = umbral::detect::detect_stretch(st, cfg, profile, m);
+            for (k, &l) in r.labels.iter().enumerate() {
+                let e = street.entrance[i][k];
+                if street.positive[i][k] {
+                    per.entry(e).or_default()[if l == 5 { 0 } else { 1 }] += 1;
+                } else if l == 5 {
+                    per.entry(e).or_default()[2] += 1;
+                }
+            }
+            for s in &r.steps {
+                println!("  stretch {i} step {:?} h {:.3}/{:.3} w {:.2} barrier {} at {:.1},{:.1}", s.side, s.height_max_m, s.height_median_m, s.width_m, s.barrier, s.edge[0][0], s.edge[0][1]);
+            }
+        }
+    }
+    for (e, v) in per {
+        println!("entrance {e}: TP {} FN {} FP {}", v[0], v[1], v[2]);
+    }
+}
