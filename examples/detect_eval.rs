@@ -71,7 +71,11 @@ fn debug2(street: &sim_eval::Street, cfg: &PipelineConfig, si: usize) {
                 print!("[{:.2} {:.3}] ", m.facade_x[b], m.ground_h[b]);
             }
             println!();
-            let sign = if roi.report.side == umbral::model::Side::Left { 1.0 } else { -1.0 };
+            let sign = if roi.report.side == umbral::model::Side::Left {
+                1.0
+            } else {
+                -1.0
+            };
             // truth-5 points: local coords
             for k in 0..st.owned {
                 if street.truth[si][k] == 5 && k % 7 == 0 {
@@ -102,7 +106,16 @@ fn debug3(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile) {
                 }
             }
             for s in &r.steps {
-                println!("  stretch {i} step {:?} h {:.3}/{:.3} w {:.2} barrier {} at {:.1},{:.1}", s.side, s.height_max_m, s.height_median_m, s.width_m, s.barrier, s.edge[0][0], s.edge[0][1]);
+                println!(
+                    "  stretch {i} step {:?} h {:.3}/{:.3} w {:.2} barrier {} at {:.1},{:.1}",
+                    s.side,
+                    s.height_max_m,
+                    s.height_median_m,
+                    s.width_m,
+                    s.barrier,
+                    s.edge[0][0],
+                    s.edge[0][1]
+                );
             }
         }
     }

@@ -537,12 +537,13 @@ fn robust_ground_line(g: &mut [Option<f64>], tol: f64) {
             break;
         }
         let den = n * sxx - sx * sx;
-        let slope = if den.abs() > 1e-12 { (n * sxy - sx * sy) / den } else { 0.0 };
+        let slope = if den.abs() > 1e-12 {
+            (n * sxy - sx * sy) / den
+        } else {
+            0.0
+        };
         line = ((sy - slope * sx) / n, slope);
-        let mut res: Vec<f64> = pts
-            .iter()
-            .map(|&(x, y)| y - line.0 - line.1 * x)
-            .collect();
+        let mut res: Vec<f64> = pts.iter().map(|&(x, y)| y - line.0 - line.1 * x).collect();
         // One-sided: what lies wrongly in a ground band is above the ground
         // (treads, people), never below it.
         for (k, r) in res.iter_mut().enumerate() {

@@ -299,7 +299,27 @@ pub fn detect(
         let mut keys: Vec<(i64, i64)> = m.iter().map(|&k| key(&rot(&rel[k]))).collect();
         keys.sort_unstable();
         keys.dedup();
-        let mut jumps: Vec<f64> = keys.iter().map(|q| pix[q].1 - pix[q].0).collect();
+        // Reported height: the jump of all ROI points of the group's pixels
+        // (the vertical points alone miss the riser's top and foot, whose
+        // neighbourhoods reach the tread and the ground). Detection above
+        // used the vertical points only, as the paper does.
+        // Robust extremes (5th and 95th percentiles) so that the noise on
+        // the two extreme points does not add to the height.
+        let mut full: HashMap<(i64, i64), Vec<f64>> =
+            keys.iter().map(|&q| (q, Vec::new())).collect();
+        for p in &rel {
+            let q = rot(p);
+            if let Some(e) = full.get_mut(&key(&q)) {
+                e.push(q[2]);
+            }
+        }
+        let mut jumps: Vec<f64> = keys
+            .iter()
+            .map(|q| {
+                let v = full.get_mut(q).expect("pixel of the group");
+                crate::roi::percentile(v, 95.0) - crate::roi::percentile(v, 5.0)
+            })
+            .collect();
         let hmax = jumps.iter().copied().fold(0.0, f64::max);
         let hmed = crate::roi::percentile(&mut jumps, 50.0);
         // Edge: the group's extent along the façade direction.

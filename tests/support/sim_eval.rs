@@ -32,11 +32,9 @@ pub fn load(dir: &Path, cfg: &PipelineConfig) -> Street {
         .filter(|e| e["paper_barrier"].as_bool().unwrap_or(false))
         .map(|e| e["id"].as_u64().unwrap())
         .collect();
-    let traj = umbral::io::trajectory::read_trajectory(
-        &dir.join("trajectory.csv"),
-        &Default::default(),
-    )
-    .unwrap();
+    let traj =
+        umbral::io::trajectory::read_trajectory(&dir.join("trajectory.csv"), &Default::default())
+            .unwrap();
     let path: Vec<PathSample> = traj
         .points
         .iter()

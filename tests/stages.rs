@@ -1,0 +1,366 @@
+//! Stage tests: synthetic shapes whose answer is known, then simulated
+//! streets scored per point against the simulator's truth.
+
+#[path = "support/sim_eval.rs"]
+mod sim_eval;
+
+use umbral::config::{PipelineConfig, Profile};
+use umbral::detect::{detect_stretch, Method};
+use umbral::model::{label, Side, Stretch, StretchFrame, StretchPoints};
+
+/// Small deterministic noise generator (xorshift), uniform in [-a, a].
+struct Noise(u64);
+impl Noise {
+    fn next(&mut self, a: f64) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * a
+    }
+}
+
+/// A synthetic scene along +x: scanner at (0, 0, 2.4), left façade at
+/// y = `facade_y`, ground z = `grade` · x.
+struct Scene {
+    pts: Vec<[f64; 3]>,
+    noise: Noise,
+    spacing: f64,
+    grade: f64,
+}
+
+impl Scene {
+    fn new(grade: f64) -> Scene {
+        Scene {
+            pts: Vec::new(),
+            noise: Noise(0x9e37_79b9_7f4a_7c15),
+            spacing: 0.015,
+            grade,
+        }
+    }
+    fn push(&mut self, x: f64, y: f64, z: f64) {
+        let n = 0.003;
+        let p = [
+            x + self.noise.next(n),
+            y + self.noise.next(n),
+            z + self.noise.next(n),
+        ];
+        self.pts.push(p);
+    }
+    /// Points on a rectangle spanned from `o` by `e1`, `e2`, unless `skip`.
+    fn rect(
+        &mut self,
+        o: [f64; 3],
+        e1: [f64; 3],
+        e2: [f64; 3],
+        skip: &dyn Fn(f64, f64, f64) -> bool,
+    ) {
+        let l1 = (e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]).sqrt();
+        let l2 = (e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2]).sqrt();
+        let (n1, n2) = ((l1 / self.spacing) as usize, (l2 / self.spacing) as usize);
+        for i in 0..=n1 {
+            for j in 0..=n2 {
+                let (s, t) = (i as f64 / n1.max(1) as f64, j as f64 / n2.max(1) as f64);
+                let p = [
+                    o[0] + s * e1[0] + t * e2[0],
+                    o[1] + s * e1[1] + t * e2[1],
+                    o[2] + s * e1[2] + t * e2[2],
+                ];
+                if !skip(p[0], p[1], p[2]) {
+                    self.push(p[0], p[1], p[2]);
+                }
+            }
+        }
+    }
+    /// Ground from y0 to y1 (x from -1 to 6), following the grade.
+    fn ground(&mut self, y0: f64, y1: f64, dz: f64, skip: &dyn Fn(f64, f64) -> bool) {
+        let g = self.grade;
+        let nx = (7.0 / self.spacing) as usize;
+        let ny = ((y1 - y0) / self.spacing) as usize;
+        for i in 0..=nx {
+            for j in 0..=ny {
+                let x = -1.0 + i as f64 * self.spacing;
+                let y = y0 + j as f64 * self.spacing;
+                if !skip(x, y) {
+                    self.push(x, y, g * x + dz);
+                }
+            }
+        }
+    }
+    /// A vertical wall at y from x -1 to 6, z from the ground to 3.5 m.
+    fn wall(&mut self, y: f64) {
+        let g = self.grade;
+        let nx = (7.0 / self.spacing) as usize;
+        let nz = (3.5 / self.spacing) as usize;
+        for i in 0..=nx {
+            for j in 0..=nz {
+                let x = -1.0 + i as f64 * self.spacing;
+                let z = g * x + j as f64 * self.spacing;
+                self.push(x, y, z);
+            }
+        }
+    }
+    /// A box step against the façade at `facade_y`: x in [x0, x1], depth
+    /// `depth` in front, from the ground (at z0 + grade·x) up to `h` above it.
+    fn step(&mut self, facade_y: f64, x0: f64, x1: f64, depth: f64, z0: f64, h: f64) {
+        let g = self.grade;
+        let y = facade_y - depth;
+        let s = self.spacing;
+        let nx = ((x1 - x0) / s) as usize;
+        let nz = (h / s).ceil() as usize + 1;
+        let nd = (depth / s) as usize;
+        for i in 0..=nx {
+            let x = x0 + i as f64 * (x1 - x0) / nx as f64;
+            let base = g * x + z0;
+            for j in 0..=nz {
+                self.push(x, y, base + h * j as f64 / nz as f64);
+            }
+            for k in 0..=nd {
+                self.push(x, y + k as f64 * depth / nd as f64, base + h);
+            }
+        }
+        for x in [x0, x1] {
+            let base = g * x + z0;
+            for j in 0..=nz {
+                for k in 0..=nd {
+                    self.push(
+                        x,
+                        y + k as f64 * depth / nd as f64,
+                        base + h * j as f64 / nz as f64,
+                    );
+                }
+            }
+        }
+    }
+    fn stretch(&self) -> Stretch {
+        let g = self.grade;
+        let n = (1.0 + g * g).sqrt();
+        let mut points = StretchPoints::default();
+        for (i, p) in self.pts.iter().enumerate() {
+            points.push(p[0], p[1], p[2], i as f64, i as u64);
+        }
+        let owned = points.len();
+        Stretch {
+            frame: StretchFrame {
+                index: 0,
+                origin: [0.0, 0.0, 2.4],
+                end: [5.0, 0.0, 2.4 + 5.0 * g],
+                v: [1.0 / n, 0.0, g / n],
+                w: [0.0, 1.0, 0.0],
+                u: [-g / n, 0.0, 1.0 / n],
+                station_start: 0.0,
+                station_end: 5.0,
+                t_enter: None,
+                t_exit: None,
+            },
+            points,
+            owned,
+        }
+    }
+}
+
+fn cfg() -> (PipelineConfig, Profile) {
+    (
+        PipelineConfig::load(None).unwrap(),
+        Profile::load("paper").unwrap(),
+    )
+}
+
+/// A street scene with a façade at y = 6 and a sidewalk in front of it.
+fn facade_scene(grade: f64, step: Option<(f64, f64, f64, f64)>) -> Scene {
+    let mut s = Scene::new(grade);
+    let (x0, x1, depth, h) = step.unwrap_or((0.0, 0.0, 0.0, 0.0));
+    let under = move |x: f64, y: f64| step.is_some() && x > x0 && x < x1 && y > 6.0 - depth;
+    s.ground(2.0, 6.0, 0.0, &under);
+    s.wall(6.0);
+    if step.is_some() {
+        s.step(6.0, x0, x1, depth, 0.0, h);
+    }
+    s
+}
+
+fn count(labels: &[u8], code: u8) -> usize {
+    labels.iter().filter(|&&l| l == code).count()
+}
+
+#[test]
+fn normals_of_a_plane_are_vertical_and_of_a_wall_horizontal() {
+    let mut plane = Vec::new();
+    let mut wall = Vec::new();
+    let mut n = Noise(7);
+    for i in 0..40 {
+        for j in 0..40 {
+            plane.push([i as f64 * 0.02, j as f64 * 0.02, n.next(0.002)]);
+            wall.push([i as f64 * 0.02, n.next(0.002), j as f64 * 0.02]);
+        }
+    }
+    let nz = umbral::steps::normal_nz(&plane, 25);
+    assert!(nz.iter().all(|&v| v > 0.95), "plane normals not vertical");
+    let nz = umbral::steps::normal_nz(&wall, 25);
+    assert!(nz.iter().all(|&v| v < 0.05), "wall normals not horizontal");
+}
+
+#[test]
+fn box_step_is_one_group_of_the_right_size_for_both_methods() {
+    let (cfg, prof) = cfg();
+    let st = facade_scene(0.0, Some((2.0, 3.0, 0.3, 0.05))).stretch();
+    for m in [Method::Umbral, Method::Paper] {
+        let r = detect_stretch(&st, &cfg, &prof, m);
+        let barriers: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
+        println!(
+            "{m:?}: {:?}",
+            barriers
+                .iter()
+                .map(|s| (s.width_m, s.height_max_m, s.height_median_m))
+                .collect::<Vec<_>>()
+        );
+        assert_eq!(barriers.len(), 1, "{m:?}: {:?}", r.steps);
+        let s = barriers[0];
+        assert_eq!(s.side, Side::Left);
+        assert!((s.width_m - 1.0).abs() <= 0.05, "{m:?} width {}", s.width_m);
+        assert!(
+            (s.height_max_m - 0.05).abs() <= 0.005,
+            "{m:?} height {}",
+            s.height_max_m
+        );
+        assert!(count(&r.labels, label::BARRIER_STEP) > 0);
+        let left = r.sides.iter().find(|s| s.side == Side::Left).unwrap();
+        assert!(left.has_roi);
+        assert!((left.facade_offset_m.unwrap() - 6.0).abs() < 0.02);
+    }
+}
+
+#[test]
+fn narrow_step_is_dropped_by_the_width_test() {
+    let (cfg, prof) = cfg();
+    let st = facade_scene(0.0, Some((1.5, 2.1, 0.3, 0.05))).stretch();
+    for m in [Method::Umbral, Method::Paper] {
+        let r = detect_stretch(&st, &cfg, &prof, m);
+        assert_eq!(count(&r.labels, label::BARRIER_STEP), 0, "{m:?}");
+        assert!(count(&r.labels, label::NARROW_STEP) > 0, "{m:?}");
+        assert!(r.steps.iter().all(|s| !s.barrier));
+    }
+}
+
+#[test]
+fn curb_three_metres_in_front_of_the_facade_is_outside_the_roi() {
+    let (cfg, prof) = cfg();
+    let mut s = Scene::new(0.0);
+    s.ground(1.0, 3.0, -0.12, &|_, _| false); // road
+    s.rect(
+        [-1.0, 3.0, -0.12],
+        [7.0, 0.0, 0.0],
+        [0.0, 0.0, 0.12],
+        &|_, _, _| false,
+    ); // curb riser
+    s.ground(3.0, 6.0, 0.0, &|_, _| false); // sidewalk
+    s.wall(6.0);
+    let st = s.stretch();
+    for m in [Method::Umbral, Method::Paper] {
+        let r = detect_stretch(&st, &cfg, &prof, m);
+        for (k, &l) in r.labels.iter().enumerate() {
+            if st.points.y[k] < 3.5 {
+                assert_eq!(
+                    l,
+                    label::OUTSIDE,
+                    "{m:?}: point at y {} in the ROI",
+                    st.points.y[k]
+                );
+            }
+        }
+        assert!(r.steps.is_empty(), "{m:?}");
+    }
+}
+
+#[test]
+fn step_high_above_the_ground_is_not_a_barrier() {
+    let (cfg, prof) = cfg();
+    let mut s = Scene::new(0.0);
+    // A 0.35 m terrace (a wall, higher than any step) with a 50 mm step on it.
+    s.ground(2.0, 6.0, 0.0, &|x, y| x > 1.0 && x < 4.0 && y > 5.0);
+    s.wall(6.0);
+    s.step(6.0, 1.0, 4.0, 1.0, 0.0, 0.35);
+    s.step(6.0, 2.0, 3.0, 0.5, 0.35, 0.05);
+    let st = s.stretch();
+    for m in [Method::Umbral, Method::Paper] {
+        let r = detect_stretch(&st, &cfg, &prof, m);
+        assert_eq!(count(&r.labels, label::BARRIER_STEP), 0, "{m:?}");
+        assert!(r.steps.iter().all(|s| !s.barrier), "{m:?}");
+    }
+}
+
+#[test]
+fn side_without_facade_has_no_roi_and_says_why() {
+    let (cfg, prof) = cfg();
+    let mut s = facade_scene(0.0, None);
+    // Right side: an open square with one tree trunk.
+    s.ground(-8.0, -1.5, 0.0, &|_, _| false);
+    s.rect(
+        [2.0, -5.0, 0.0],
+        [0.3, 0.0, 0.0],
+        [0.0, 0.0, 3.0],
+        &|_, _, _| false,
+    );
+    let st = s.stretch();
+    let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+    let right = r.sides.iter().find(|s| s.side == Side::Right).unwrap();
+    assert!(!right.has_roi);
+    assert!(
+        right.note.as_deref().unwrap_or("").contains("no façade"),
+        "{:?}",
+        right.note
+    );
+    let left = r.sides.iter().find(|s| s.side == Side::Left).unwrap();
+    assert!(left.has_roi);
+}
+
+#[test]
+fn small_step_on_a_sloped_street_is_found_by_umbral() {
+    let (cfg, prof) = cfg();
+    let st = facade_scene(0.06, Some((2.0, 3.2, 0.3, 0.03))).stretch();
+    let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+    let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
+    assert_eq!(b.len(), 1, "{:?}", r.steps);
+    assert!(
+        (b[0].height_max_m - 0.03).abs() <= 0.006,
+        "{}",
+        b[0].height_max_m
+    );
+    assert!((b[0].width_m - 1.2).abs() <= 0.06, "{}", b[0].width_m);
+}
+
+/// Simulated streets (seeds not used while developing: 2, 3, and sloped 2).
+#[test]
+fn simulated_streets_umbral_beats_paper() {
+    let (cfg, prof) = cfg();
+    let base = tempfile::tempdir().unwrap();
+    let mut results = Vec::new();
+    for (kind, seed) in [("straight", 2), ("straight", 3), ("sloped", 2)] {
+        let dir = base.path().join(format!("{kind}_{seed}"));
+        sim_eval::simulate(&dir, kind, 40.0, seed, 1.0);
+        let street = sim_eval::load(&dir, &cfg);
+        let mut fpc = [0usize; 16];
+        let u = sim_eval::score(&street, &cfg, &prof, Method::Umbral, &mut fpc);
+        let p = sim_eval::score(&street, &cfg, &prof, Method::Paper, &mut fpc);
+        println!(
+            "{kind} seed {seed}: umbral P {:.3} R {:.3} F1 {:.3} | paper P {:.3} R {:.3} F1 {:.3}",
+            u.precision(),
+            u.recall(),
+            u.f1(),
+            p.precision(),
+            p.recall(),
+            p.f1()
+        );
+        results.push((kind, seed, u.f1(), p.f1()));
+    }
+    for (kind, seed, u, p) in results {
+        assert!(u >= UMBRAL_MIN_F1, "{kind} seed {seed}: umbral F1 {u:.3}");
+        assert!(
+            u >= p + 0.2,
+            "{kind} seed {seed}: umbral {u:.3} vs paper {p:.3}"
+        );
+    }
+}
+
+/// What umbral honestly reaches on unseen seeds at default density (see the
+/// report); the target is 0.95.
+const UMBRAL_MIN_F1: f64 = 0.6;
