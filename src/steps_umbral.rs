@@ -82,7 +82,22 @@ fn surface(
     }
     hs.clear();
     hs.extend(w.iter().map(|p| p.1));
-    let med = percentile(hs, 50.0);
+    // Seed: the densest height slice of the window (a tread or the
+    // sidewalk), not the median: a door or a riser behind a shallow sill
+    // puts many points in the window, but spread over their height.
+    hs.sort_unstable_by(f64::total_cmp);
+    let span = 2.0 * up.level_tolerance_m;
+    let (mut best, mut bi, mut j) = (0usize, 0usize, 0usize);
+    for i in 0..hs.len() {
+        while hs[j] < hs[i] - span {
+            j += 1;
+        }
+        if i + 1 - j > best {
+            best = i + 1 - j;
+            bi = i;
+        }
+    }
+    let med = hs[bi + 1 - best + (best - 1) / 2];
     let (mut n, mut sum, mut dmin, mut dmax) = (0usize, 0.0, f64::INFINITY, f64::NEG_INFINITY);
     for p in w {
         if (p.1 - med).abs() <= up.level_tolerance_m {
