@@ -270,6 +270,8 @@ pub struct UmbralParams {
     pub riser_halfwidth_m: f64,
     /// Riser point height margin beyond the two levels.
     pub riser_level_margin_m: f64,
+    /// Half-thickness (along the façade) of a step's end faces.
+    pub end_face_m: f64,
     /// Stair linking tolerance between a riser's lower and the next's upper level.
     pub stair_link_m: f64,
     /// Narrow chains this close to the owned extent's ends are reported.

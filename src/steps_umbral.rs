@@ -193,6 +193,22 @@ fn section_edges(
                 continue;
             }
         }
+        // Refine the edge on the riser's own points (strictly between the
+        // two levels), when the riser is tall enough to have them.
+        let m = up.riser_level_margin_m;
+        let i0 = pts.partition_point(|p| p.0 < e.d - reach);
+        let i1 = pts.partition_point(|p| p.0 < e.d + reach);
+        hs.clear();
+        hs.extend(
+            pts[i0..i1]
+                .iter()
+                .filter(|p| p.1 > e.lower + m && p.1 < e.upper - m)
+                .map(|p| p.0),
+        );
+        let mut e = e;
+        if hs.len() >= up.min_window_points {
+            e.d = percentile(hs, 50.0);
+        }
         out.push(e);
     }
 }
@@ -424,6 +440,34 @@ pub fn detect(
         if linked {
             risers[j].near = true;
         }
+    }
+
+    // End faces: the vertical sides of a protruding step or stair, at the
+    // ends of its risers, between the façade and the riser, from the ground
+    // to the riser's top.
+    for r in risers.iter_mut() {
+        if !r.near || r.upper - r.lower < 2.0 * up.riser_level_margin_m {
+            continue;
+        }
+        let mut extra = Vec::new();
+        for a_end in [r.amin, r.amax] {
+            let b0 = bin_of(a_end - up.end_face_m);
+            let b1 = bin_of(a_end + up.end_face_m);
+            for p in &sec[start[b0]..start[b1 + 1]] {
+                let k = p.2 as usize;
+                if (roi.a[k] - a_end).abs() <= up.end_face_m
+                    && p.0 >= 0.0
+                    && p.0 < r.d - up.riser_halfwidth_m
+                    && p.1 > up.riser_level_margin_m
+                    && p.1 < r.upper - up.riser_level_margin_m
+                {
+                    extra.push(k);
+                }
+            }
+        }
+        r.points.extend(extra);
+        r.points.sort_unstable();
+        r.points.dedup();
     }
 
     let fr = LocalFrame::of(stretch);
