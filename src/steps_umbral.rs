@@ -140,18 +140,8 @@ fn section_edges(
             surface(pts, d - reach, d - up.gap_m, up, hs),
             surface(pts, d + up.gap_m, d + reach, up, hs),
         ) else {
-            if std::env::var("UDBG2").map_or(false, |v| v == bin.to_string()) && s % 3 == 0 {
-                eprintln!(
-                    "  d {d:.2} up {:?} lo {:?}",
-                    surface(pts, d - reach, d - up.gap_m, up, hs),
-                    surface(pts, d + up.gap_m, d + reach, up, hs)
-                );
-            }
             continue;
         };
-        if std::env::var("UDBG2").map_or(false, |v| v == bin.to_string()) && s % 3 == 0 {
-            eprintln!("  d {d:.2} up {upper:.3} lo {lower:.3}");
-        }
         if upper - lower >= up.detect_min_m {
             cand.push(Edge {
                 bin,
@@ -308,32 +298,6 @@ pub fn detect(
             }
         }
         e_i = e_j;
-    }
-    if std::env::var("UDBG").map_or(false, |v| {
-        v == format!("{}{:?}", stretch.frame.index, roi.report.side)
-    }) {
-        eprintln!("model ground {:?}", model.ground_h);
-        eprintln!("model facade {:?}", model.facade_x);
-        for e in &edges {
-            eprintln!(
-                "edge bin {} a {:.2} d {:.3} lo {:.3} up {:.3}",
-                e.bin,
-                a0 + e.bin as f64 * up.bin_m,
-                e.d,
-                e.lower,
-                e.upper
-            );
-        }
-        for c in &chains {
-            eprintln!(
-                "chain bins {}..{} n {} d {:.3} dl {:.3}",
-                c.edges[0].bin,
-                c.edges.last().unwrap().bin,
-                c.edges.len(),
-                c.edges[0].d,
-                c.edges[0].delta()
-            );
-        }
     }
     chains.retain(|c| c.edges.len() >= up.min_bins);
 

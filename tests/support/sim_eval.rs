@@ -168,8 +168,10 @@ pub fn simulate(dir: &Path, kind: &str, length: f64, seed: u64, density_scale: f
     if dir.join("truth.json").exists() {
         return;
     }
-    let mut cfg = umbral::sim::SimConfig::default();
-    cfg.seed = seed;
+    let mut cfg = umbral::sim::SimConfig {
+        seed,
+        ..Default::default()
+    };
     cfg.street.length = length;
     cfg.street.kind = kind.parse().unwrap();
     cfg.scanner.density_scale = density_scale;
