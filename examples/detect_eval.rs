@@ -21,7 +21,7 @@ fn main() {
     let profile = Profile::load("paper").unwrap();
     let street = sim_eval::load(&dir, &cfg);
     if std::env::var("DEBUG").is_ok() {
-        debug3(&street, &cfg, &profile);
+        debug4(&street, &cfg, &profile, 1);
     }
     for m in [Method::Umbral, Method::Paper] {
         let mut fpc = [0usize; 16];
@@ -121,5 +121,23 @@ fn debug3(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile) {
     }
     for (e, v) in per {
         println!("entrance {e}: TP {} FN {} FP {}", v[0], v[1], v[2]);
+    }
+}
+
+#[allow(dead_code)]
+fn debug4(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile, si: usize) {
+    let st = &street.stretches[si];
+    let rois = umbral::roi::isolate(st, &cfg.roi);
+    for roi in &rois {
+        let det = umbral::steps_umbral::detect(st, roi, &cfg.umbral, &profile.step);
+        let mut hist = std::collections::BTreeMap::<(i64, i64, u8), usize>::new();
+        for (k, &l) in det.labels.iter().enumerate() {
+            if l == 5 {
+                let i = roi.idx[k] as usize;
+                let t = if i < st.owned { street.truth[si][i] } else { 99 };
+                *hist.entry(((roi.d[k] * 20.0).floor() as i64, (roi.hg[k] * 100.0).floor() as i64, t)).or_default() += 1;
+            }
+        }
+        println!("{:?} {:?}", roi.report.side, hist);
     }
 }

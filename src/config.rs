@@ -250,6 +250,8 @@ pub struct UmbralParams {
     pub min_inlier_share: f64,
     /// Spread across the façade a window's inliers need.
     pub min_surface_extent_m: f64,
+    /// Largest across-façade slope of a window's inliers (a surface).
+    pub max_surface_slope: f64,
     /// Depth of the upper surface before a vertical face rises again.
     pub min_tread_m: f64,
     /// Smallest level offset that is a level change.

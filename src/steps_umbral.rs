@@ -40,7 +40,8 @@
 //! 6. **Verdict** under the profile: a riser whose bottom is within
 //!    `ground_proximity_m` of the local ground, or which sits on the tread of
 //!    such a riser (a stair: `stair_link_m`), with height in
-//!    `[min_height_m, max_height_m]` and width ≥ `min_width_m` is a barrier
+//!    `[min_height_m, max_height_m]` (some part of it: on a grade a level
+//!    tread makes the riser's height change along its width) and width ≥ `min_width_m` is a barrier
 //!    (label 5); lower than the minimum: a level change (4); narrower: 7;
 //!    higher than the maximum (a shop-window base, a wall) or away from the
 //!    ground: not a step (its points keep label 3, vertical).
@@ -99,18 +100,29 @@ fn surface(
     }
     let med = hs[bi + 1 - best + (best - 1) / 2];
     let (mut n, mut sum, mut dmin, mut dmax) = (0usize, 0.0, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut sd, mut sdd, mut sdh) = (0.0, 0.0, 0.0);
     for p in w {
         if (p.1 - med).abs() <= up.level_tolerance_m {
             n += 1;
             sum += p.1;
             dmin = dmin.min(p.0);
             dmax = dmax.max(p.0);
+            sd += p.0;
+            sdd += p.0 * p.0;
+            sdh += p.0 * p.1;
         }
     }
     if n < up.min_window_points
         || (n as f64) < up.min_inlier_share * w.len() as f64
         || dmax - dmin < up.min_surface_extent_m
     {
+        return None;
+    }
+    // A walkable surface is nearly level across the façade; the foot of a
+    // wall mixed with the ground in front of it is not.
+    let nf = n as f64;
+    let den = nf * sdd - sd * sd;
+    if den > 0.0 && ((nf * sdh - sd * sum) / den).abs() > up.max_surface_slope {
         return None;
     }
     Some(sum / n as f64)
@@ -160,7 +172,7 @@ fn section_edges(
         }
         // Plinth test: a vertical face rising again right behind the edge.
         let i0 = pts.partition_point(|p| p.0 < e.d - up.min_tread_m);
-        let i1 = pts.partition_point(|p| p.0 < e.d - up.gap_m);
+        let i1 = pts.partition_point(|p| p.0 < e.d + up.gap_m);
         let above = pts[i0..i1]
             .iter()
             .filter(|p| p.1 > e.upper + up.level_tolerance_m)
@@ -305,6 +317,7 @@ pub fn detect(
     struct Riser {
         points: Vec<usize>,
         hmax: f64,
+        hlow: f64,
         hmed: f64,
         lower: f64,
         upper: f64,
@@ -317,12 +330,14 @@ pub fn detect(
     for c in &chains {
         let deltas: Vec<f64> = c.edges.iter().map(|e| e.delta()).collect();
         let r = up.height_run_bins.clamp(1, deltas.len());
-        let mut hmax = f64::NEG_INFINITY;
+        let (mut hmax, mut hlow) = (f64::NEG_INFINITY, f64::INFINITY);
         let mut tmp = Vec::new();
         for w in deltas.windows(r) {
             tmp.clear();
             tmp.extend_from_slice(w);
-            hmax = hmax.max(percentile(&mut tmp, 50.0));
+            let m = percentile(&mut tmp, 50.0);
+            hmax = hmax.max(m);
+            hlow = hlow.min(m);
         }
         tmp.clear();
         tmp.extend_from_slice(&deltas);
@@ -375,6 +390,7 @@ pub fn detect(
         risers.push(Riser {
             points,
             hmax,
+            hlow,
             hmed,
             lower,
             upper,
@@ -441,7 +457,7 @@ pub fn detect(
     for r in &risers {
         vertical += r.points.len();
         let width = r.amax - r.amin;
-        let code = if r.hmax > rules.max_height_m + up.height_tolerance_m || !r.near {
+        let code = if r.hlow > rules.max_height_m + up.height_tolerance_m || !r.near {
             label::ROI_VERTICAL
         } else if r.hmax < rules.min_height_m {
             label::LEVEL_CHANGE
