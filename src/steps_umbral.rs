@@ -370,9 +370,14 @@ pub fn detect(
                     lerp(e.upper, nx.upper),
                 );
                 for p in &sec[start[b]..start[b + 1]] {
+                    // Behind the edge the tread, in front of it the ground,
+                    // continue at their own level: only the margin on the
+                    // far side of each level is kept.
+                    let m = up.riser_level_margin_m;
+                    let (lo_m, hi_m) = if p.0 < d { (m, 0.0) } else { (0.0, m) };
                     if (p.0 - d).abs() <= up.riser_halfwidth_m
-                        && p.1 >= lo - up.riser_level_margin_m
-                        && p.1 <= hi + up.riser_level_margin_m
+                        && p.1 >= lo - lo_m
+                        && p.1 <= hi + hi_m
                     {
                         points.push(p.2 as usize);
                     }
