@@ -134,8 +134,18 @@ fn debug4(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile, si
         for (k, &l) in det.labels.iter().enumerate() {
             if l == 5 {
                 let i = roi.idx[k] as usize;
-                let t = if i < st.owned { street.truth[si][i] } else { 99 };
-                *hist.entry(((roi.d[k] * 20.0).floor() as i64, (roi.hg[k] * 100.0).floor() as i64, t)).or_default() += 1;
+                let t = if i < st.owned {
+                    street.truth[si][i]
+                } else {
+                    99
+                };
+                *hist
+                    .entry((
+                        (roi.d[k] * 20.0).floor() as i64,
+                        (roi.hg[k] * 100.0).floor() as i64,
+                        t,
+                    ))
+                    .or_default() += 1;
             }
         }
         println!("{:?} {:?}", roi.report.side, hist);

@@ -16,14 +16,17 @@
 //! 2. **Level offset across a candidate edge.** Every `scan_step_m` across the
 //!    façade, the surface behind (towards the building) and in front of the
 //!    candidate edge is measured in a window `window_m` deep, leaving
-//!    `gap_m` out around the edge (the riser and its noise): the median height
-//!    of the window, refined as the mean of its inliers (within
-//!    `level_tolerance_m`). Averaging tens of points beats both the point
-//!    spacing and the 8 mm noise, so a 15 mm offset stands out where no
+//!    `gap_m` out around the edge (the riser and its noise): the level is
+//!    seeded by the window's densest height slice (a tread or the sidewalk;
+//!    a door behind a shallow sill puts many points in the window, spread
+//!    over their height) and is the mean of the points within
+//!    `level_tolerance_m` of it. Averaging tens of points beats both the
+//!    point spacing and the 8 mm noise, so a 15 mm offset stands out where no
 //!    normal would see it. A window is a *surface* only when its inliers are
-//!    the majority (`min_inlier_share`) and spread across the façade by at
-//!    least `min_surface_extent_m`: the points of a wall or of a plinth face
-//!    seen edge-on do not.
+//!    a fair share (`min_inlier_share`), spread across the façade by at least
+//!    `min_surface_extent_m` (the points of a wall or of a plinth face seen
+//!    edge-on do not) and are nearly level (`max_surface_slope`: the foot of
+//!    a wall mixed with the ground in front of it is not).
 //! 3. **Edges** are the local maxima of the offset ≥ `detect_min_m`. An edge
 //!    is dropped when a vertical face rises again less than `min_tread_m`
 //!    behind it (plinths and baseboards, 5–30 mm proud of the wall, have no
@@ -36,11 +39,14 @@
 //! 5. **Measures.** Height: the largest running median of `height_run_bins`
 //!    offsets (max) and the median offset; width: the along-façade extent of
 //!    its riser points; riser points: within `riser_halfwidth_m` of the edge
-//!    and between the two levels (± `riser_level_margin_m`).
+//!    and between the two levels, widened by `riser_level_margin_m` only on
+//!    the side where the other level does not continue (below the lower
+//!    level behind the edge, above the upper level in front of it), plus the
+//!    end faces of protruding steps (`end_face_m`).
 //! 6. **Verdict** under the profile: a riser whose bottom is within
 //!    `ground_proximity_m` of the local ground, or which sits on the tread of
 //!    such a riser (a stair: `stair_link_m`), with height in
-//!    `[min_height_m, max_height_m]` (some part of it: on a grade a level
+//!    `[min_height_m, max_height_m + height_tolerance_m]` (some part of it: on a grade a level
 //!    tread makes the riser's height change along its width) and width ≥ `min_width_m` is a barrier
 //!    (label 5); lower than the minimum: a level change (4); narrower: 7;
 //!    higher than the maximum (a shop-window base, a wall) or away from the

@@ -363,4 +363,4 @@ fn simulated_streets_umbral_beats_paper() {
 
 /// What umbral honestly reaches on unseen seeds at default density (see the
 /// report); the target is 0.95.
-const UMBRAL_MIN_F1: f64 = 0.6;
+const UMBRAL_MIN_F1: f64 = 0.7;
