@@ -17,17 +17,28 @@ fn main() {
     let seed: u64 = a.get(3).map_or(1, |s| s.parse().unwrap());
     let dens: f64 = a.get(4).map_or(1.0, |s| s.parse().unwrap());
     sim_eval::simulate(&dir, kind, length, seed, dens);
-    let cfg = PipelineConfig::load(None).unwrap();
+    let user = std::env::var("UCFG").ok().map(PathBuf::from);
+    let cfg = PipelineConfig::load(user.as_deref()).unwrap();
     let profile = Profile::load("paper").unwrap();
     let street = sim_eval::load(&dir, &cfg);
     if std::env::var("DEBUG").is_ok() {
-        debug4(&street, &cfg, &profile, 1);
+        debug5(
+            &street,
+            &cfg,
+            &profile,
+            std::env::var("ENT").unwrap().parse().unwrap(),
+        );
     }
-    for m in [Method::Umbral, Method::Paper] {
+    for (m, merge) in [
+        (Method::Umbral, false),
+        (Method::Umbral, true),
+        (Method::Paper, false),
+        (Method::Paper, true),
+    ] {
         let mut fpc = [0usize; 16];
-        let s = sim_eval::score(&street, &cfg, &profile, m, &mut fpc);
+        let s = sim_eval::score(&street, &cfg, &profile, m, merge, &mut fpc);
         println!(
-            "{kind} seed {seed} dens {dens} {m:?}: TP {} FP {} FN {} P {:.3} R {:.3} F1 {:.3}  {:.2} s total, max {:.3} s/stretch, {} pts  FP classes {:?}",
+            "{kind} seed {seed} dens {dens} {m:?} merge {merge}: TP {} FP {} FN {} P {:.3} R {:.3} F1 {:.3}  {:.2} s total, max {:.3} s/stretch, {} pts  FP classes {:?}",
             s.tp, s.fp, s.fn_, s.precision(), s.recall(), s.f1(), s.seconds, s.max_stretch_s, s.points,
             fpc.iter().enumerate().filter(|(_, &c)| c > 0).collect::<Vec<_>>()
         );
@@ -149,5 +160,38 @@ fn debug4(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile, si
             }
         }
         println!("{:?} {:?}", roi.report.side, hist);
+    }
+}
+
+#[allow(dead_code)]
+fn debug5(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile, ent: u16) {
+    for (si, st) in street.stretches.iter().enumerate() {
+        let rois = umbral::roi::isolate(st, &cfg.roi);
+        for roi in &rois {
+            let det = umbral::steps_umbral::detect(st, roi, &cfg.umbral, &profile.step);
+            let mut hist = std::collections::BTreeMap::<(i64, i64, u8), usize>::new();
+            let mut inroi = 0;
+            for (k, &l) in det.labels.iter().enumerate() {
+                let i = roi.idx[k] as usize;
+                if i < st.owned && street.entrance[si][i] == ent && street.positive[si][i] {
+                    inroi += 1;
+                    if l != 5 {
+                        *hist
+                            .entry((
+                                (roi.d[k] * 20.0).floor() as i64,
+                                (roi.hg[k] * 20.0).floor() as i64,
+                                l,
+                            ))
+                            .or_default() += 1;
+                    }
+                }
+            }
+            let total = (0..st.owned)
+                .filter(|&i| street.entrance[si][i] == ent && street.positive[si][i])
+                .count();
+            if inroi > 0 || total > 0 {
+                println!("stretch {si} {:?}: positives {total}, in roi {inroi}, FN by (d/5cm, hg/5cm, label) {:?}", roi.report.side, hist);
+            }
+        }
     }
 }

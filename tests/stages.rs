@@ -339,8 +339,8 @@ fn simulated_streets_umbral_beats_paper() {
         sim_eval::simulate(&dir, kind, 40.0, seed, 1.0);
         let street = sim_eval::load(&dir, &cfg);
         let mut fpc = [0usize; 16];
-        let u = sim_eval::score(&street, &cfg, &prof, Method::Umbral, &mut fpc);
-        let p = sim_eval::score(&street, &cfg, &prof, Method::Paper, &mut fpc);
+        let u = sim_eval::score(&street, &cfg, &prof, Method::Umbral, true, &mut fpc);
+        let p = sim_eval::score(&street, &cfg, &prof, Method::Paper, true, &mut fpc);
         println!(
             "{kind} seed {seed}: umbral P {:.3} R {:.3} F1 {:.3} | paper P {:.3} R {:.3} F1 {:.3}",
             u.precision(),

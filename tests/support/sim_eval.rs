@@ -136,16 +136,24 @@ pub fn score(
     cfg: &PipelineConfig,
     profile: &Profile,
     method: Method,
+    merge: bool,
     fp_classes: &mut [usize; 16],
 ) -> Score {
     let mut s = Score::default();
-    for (i, st) in street.stretches.iter().enumerate() {
+    let mut results = Vec::new();
+    for st in &street.stretches {
         let t0 = std::time::Instant::now();
         let r = detect_stretch(st, cfg, profile, method);
         let dt = t0.elapsed().as_secs_f64();
         s.seconds += dt;
         s.max_stretch_s = s.max_stretch_s.max(dt);
         s.points += st.points.len();
+        results.push(r);
+    }
+    if merge {
+        merge_border_steps(street, profile, &mut results);
+    }
+    for (i, r) in results.iter().enumerate() {
         for (k, &l) in r.labels.iter().enumerate() {
             let pos = street.positive[i][k];
             let pred = l == label::BARRIER_STEP;
@@ -176,4 +184,75 @@ pub fn simulate(dir: &Path, kind: &str, length: f64, seed: u64, density_scale: f
     cfg.street.kind = kind.parse().unwrap();
     cfg.scanner.density_scale = density_scale;
     umbral::sim::run(&cfg, dir, false).unwrap();
+}
+
+/// What the engine does with steps cut by a stretch border (a stand-in for
+/// the test): steps sharing points are one step; a merged step at least the
+/// profile's minimum width turns its narrow (7) owned points into 5.
+pub fn merge_border_steps(
+    street: &Street,
+    profile: &Profile,
+    results: &mut [umbral::model::StretchResult],
+) {
+    use std::collections::HashMap;
+    let steps: Vec<&umbral::model::Step> = results.iter().flat_map(|r| r.steps.iter()).collect();
+    let mut parent: Vec<usize> = (0..steps.len()).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    let mut owner: HashMap<u64, usize> = HashMap::new();
+    for (si, st) in steps.iter().enumerate() {
+        for &id in &st.point_ids {
+            if let Some(&o) = owner.get(&id) {
+                let (a, b) = (root(&mut parent, o), root(&mut parent, si));
+                parent[a] = b;
+            } else {
+                let _ = owner.insert(id, si);
+            }
+        }
+    }
+    let mut groups: HashMap<usize, Vec<usize>> = HashMap::new();
+    for i in 0..steps.len() {
+        groups.entry(root(&mut parent, i)).or_default().push(i);
+    }
+    let mut promote: HashSet<u64> = HashSet::new();
+    let mut xy: HashMap<u64, [f64; 2]> = HashMap::new();
+    for st in &street.stretches {
+        for k in 0..st.points.len() {
+            if owner.contains_key(&st.points.id[k]) {
+                let _ = xy.insert(st.points.id[k], [st.points.x[k], st.points.y[k]]);
+            }
+        }
+    }
+    for members in groups.values() {
+        if members.len() < 2 {
+            continue;
+        }
+        let pts: Vec<[f64; 2]> = members
+            .iter()
+            .flat_map(|&m| {
+                steps[m]
+                    .point_ids
+                    .iter()
+                    .filter_map(|id| xy.get(id).copied())
+            })
+            .collect();
+        if umbral::steps::plan_diameter(&pts) >= profile.step.min_width_m {
+            for &m in members {
+                promote.extend(steps[m].point_ids.iter().copied());
+            }
+        }
+    }
+    for (i, r) in results.iter_mut().enumerate() {
+        let st = &street.stretches[i];
+        for (k, l) in r.labels.iter_mut().enumerate() {
+            if *l == label::NARROW_STEP && promote.contains(&st.points.id[k]) {
+                *l = label::BARRIER_STEP;
+            }
+        }
+    }
 }
