@@ -140,6 +140,21 @@ mod tests {
     }
 
     #[test]
+    fn pipeline_config_round_trips_and_takes_a_partial_user_file() {
+        let c = PipelineConfig::load(None).unwrap();
+        let back: PipelineConfig = toml::from_str(&c.to_toml().unwrap()).unwrap();
+        assert_eq!(back, c);
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("u.toml");
+        std::fs::write(&f, "[umbral]\nbin_m = 0.15\n").unwrap();
+        let u = PipelineConfig::load(Some(&f)).unwrap();
+        assert_eq!(u.umbral.bin_m, 0.15);
+        assert_eq!(u.roi, c.roi);
+        std::fs::write(&f, "[roi]\nfront = 1.0\n").unwrap();
+        assert!(PipelineConfig::load(Some(&f)).is_err());
+    }
+
+    #[test]
     fn profile_errors_are_clear() {
         let e = Profile::load("atlantis").unwrap_err().to_string();
         assert!(e.contains("unknown profile"), "{e}");
