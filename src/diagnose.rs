@@ -605,7 +605,12 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
             labels.set(*id, *l);
         }
     }
-    let link = stream::merge::LINK_M;
+    // Pieces of one step on both sides of a border are joined with the
+    // detector's own linking distance along the façade.
+    let link = match method {
+        crate::detect::Method::Paper => cfg.steps.link_m,
+        crate::detect::Method::Umbral => cfg.umbral.max_gap_m,
+    };
     let merged = stream::merge_steps(&results, &profile, link, |id| labels.get(id));
     for id in &merged.relabel {
         labels.set(*id, label::BARRIER_STEP);

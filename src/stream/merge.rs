@@ -22,12 +22,6 @@ use crate::config::Profile;
 use crate::model::{label, Step, StretchResult};
 use std::collections::HashSet;
 
-/// Linking distance of the join, metres: the paper's 200 mm connected
-/// component linking distance (section 3.3).
-// TODO(config): take it from the detector's `[steps]` section once that
-// lands in config/default.toml.
-pub const LINK_M: f64 = 0.2;
-
 /// The merged steps and the label fixes they need.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct MergeOutcome {
@@ -227,6 +221,9 @@ fn join(parts: &[&Step], profile: &Profile, label_of: &impl Fn(u64) -> Option<u8
 
 #[cfg(test)]
 mod tests {
+    /// The paper's 200 mm linking distance, as in `config/default.toml`.
+    const LINK_M: f64 = 0.2;
+
     use super::*;
     use crate::model::Side;
 
