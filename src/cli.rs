@@ -30,7 +30,8 @@ pub enum Command {
     /// Simulate an MLS street with ground truth (cloud.laz, trajectory.csv,
     /// truth.json).
     Simulate(SimulateArgs),
-    /// Simulate a street and run on it, into ./umbral-demo/.
+    /// Simulate a street, inspect it, diagnose it and score the diagnosis
+    /// against the truth, into ./umbral-demo/.
     Demo(DemoArgs),
     /// Diagnose entrances: find barrier steps at the foot of the façades and
     /// write labelled points, steps (GeoJSON, CSV) and a summary.
