@@ -289,6 +289,13 @@ pub struct UmbralParams {
     pub riser_level_margin_m: f64,
     /// Half-thickness (along the façade) of a step's end faces.
     pub end_face_m: f64,
+    /// A chain's riser is followed into the bins beyond its ends while its
+    /// points are no farther apart along the façade than this many times the
+    /// chain's own median riser point spacing.
+    pub end_gap_factor: f64,
+    /// ... and lie at least this share of the step height above its lower
+    /// level (the ground in front of the riser is not riser).
+    pub end_min_rise_share: f64,
     /// Stair linking tolerance between a riser's lower and the next's upper level.
     pub stair_link_m: f64,
     /// Narrow chains this close to the owned extent's ends are reported.

@@ -226,6 +226,71 @@ struct Chain {
     edges: Vec<Edge>,
 }
 
+/// Follows a chain's riser point by point into the bin beyond each of its
+/// ends (see `umbral.end_gap_factor`), adding the riser points found there.
+fn extend_ends(
+    c: &Chain,
+    points: &mut Vec<usize>,
+    sec: &[(f64, f64, u32)],
+    start: &[usize],
+    roi: &SideRoi,
+    up: &UmbralParams,
+) {
+    let nb = start.len() - 1;
+    let mut a: Vec<f64> = points.iter().map(|&k| roi.a[k]).collect();
+    if a.len() < 2 {
+        return;
+    }
+    a.sort_unstable_by(f64::total_cmp);
+    let mut gaps: Vec<f64> = a.windows(2).map(|w| w[1] - w[0]).collect();
+    let spacing = percentile(&mut gaps, 50.0);
+    let max_gap = up.end_gap_factor * spacing;
+    let (amin, amax) = (a[0], a[a.len() - 1]);
+    let first = c.edges[0];
+    let last = c.edges[c.edges.len() - 1];
+    for (e, dir, from) in [(first, -1.0f64, amin), (last, 1.0, amax)] {
+        let b = if dir < 0.0 {
+            match e.bin.checked_sub(1) {
+                Some(b) => b,
+                None => continue,
+            }
+        } else if e.bin + 1 < nb {
+            e.bin + 1
+        } else {
+            continue;
+        };
+        let rise = e.lower + up.end_min_rise_share * e.delta();
+        // Points on the riser line beyond the end, outwards.
+        let mut line: Vec<(f64, bool, usize)> = sec[start[b]..start[b + 1]]
+            .iter()
+            .filter(|p| (p.0 - e.d).abs() <= up.riser_halfwidth_m)
+            .filter_map(|p| {
+                let k = p.2 as usize;
+                let t = dir * (roi.a[k] - from);
+                if t <= 0.0 {
+                    return None;
+                }
+                if p.1 > e.upper + up.level_tolerance_m {
+                    Some((t, false, k))
+                } else if p.1 > rise && p.1 <= e.upper + up.riser_level_margin_m {
+                    Some((t, true, k))
+                } else {
+                    None
+                }
+            })
+            .collect();
+        line.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+        let mut reach = 0.0;
+        for (t, riser, k) in line {
+            if !riser || t - reach > max_gap {
+                break;
+            }
+            reach = t;
+            points.push(k);
+        }
+    }
+}
+
 /// Runs umbral's detector on one side's ROI.
 pub fn detect(
     stretch: &Stretch,
@@ -393,6 +458,7 @@ pub fn detect(
         if points.is_empty() {
             continue;
         }
+        extend_ends(c, &mut points, &sec, &start, roi, up);
         let (amin, amax) = points
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |acc, &k| {
