@@ -226,6 +226,22 @@ struct Chain {
     edges: Vec<Edge>,
 }
 
+impl Chain {
+    /// Upper level expected at `bin`, extrapolated from the trend of the
+    /// chain's last edges (a variable step's top is a line along the façade:
+    /// across a gap of a few bins it changes by more than `link_level_m`).
+    fn upper_at(&self, bin: usize) -> f64 {
+        let n = self.edges.len();
+        let l = self.edges[n - 1];
+        let f = self.edges[n.saturating_sub(4)];
+        if f.bin >= l.bin {
+            return l.upper;
+        }
+        let slope = (l.upper - f.upper) / (l.bin - f.bin) as f64;
+        l.upper + slope * (bin as f64 - l.bin as f64)
+    }
+}
+
 /// Follows a chain's riser point by point into the bin beyond each of its
 /// ends (see `umbral.end_gap_factor`), adding the riser points found there.
 fn extend_ends(
@@ -361,7 +377,8 @@ pub fn detect(
                         && l.bin < b
                         && b - l.bin <= gap_bins + 1
                         && (l.d - e.d).abs() <= up.link_across_m
-                        && (l.upper - e.upper).abs() <= up.link_level_m
+                        && ((l.upper - e.upper).abs() <= up.link_level_m
+                            || (c.upper_at(b) - e.upper).abs() <= up.link_level_m)
                 })
                 .min_by(|x, y| {
                     let dx = (x.1.edges.last().map_or(0.0, |l| l.d) - e.d).abs();
