@@ -259,7 +259,7 @@ fn extend_ends(
     }
     a.sort_unstable_by(f64::total_cmp);
     let mut gaps: Vec<f64> = a.windows(2).map(|w| w[1] - w[0]).collect();
-    let spacing = percentile(&mut gaps, 50.0);
+    let spacing = percentile(&mut gaps, up.end_gap_percentile);
     let max_gap = up.end_gap_factor * spacing;
     let (amin, amax) = (a[0], a[a.len() - 1]);
     let first = c.edges[0];
@@ -506,6 +506,7 @@ pub fn detect(
             let (ri, rj) = (&risers[i], &risers[j]);
             ri.near
                 && ri.hmax >= rules.min_height_m
+                && ri.hlow <= rules.max_height_m + up.height_tolerance_m
                 && (rj.lower - ri.upper).abs() <= up.stair_link_m
                 && rj.d < ri.d
                 && rj.amin < ri.amax
