@@ -291,11 +291,8 @@ pub struct UmbralParams {
     pub end_face_m: f64,
     /// A chain's riser is followed into the bins beyond its ends while its
     /// points are no farther apart along the façade than this many times the
-    /// chain's own riser point spacing (this percentile of its gaps).
+    /// chain's own mean riser point spacing.
     pub end_gap_factor: f64,
-    /// Percentile (0-100) of the chain's along-façade riser point gaps that
-    /// is its spacing.
-    pub end_gap_percentile: f64,
     /// ... and lie at least this share of the step height above its lower
     /// level (the ground in front of the riser is not riser).
     pub end_min_rise_share: f64,

@@ -258,12 +258,16 @@ fn extend_ends(
         return;
     }
     a.sort_unstable_by(f64::total_cmp);
-    let mut gaps: Vec<f64> = a.windows(2).map(|w| w[1] - w[0]).collect();
-    let spacing = percentile(&mut gaps, up.end_gap_percentile);
-    let max_gap = up.end_gap_factor * spacing;
     let (amin, amax) = (a[0], a[a.len() - 1]);
     let first = c.edges[0];
     let last = c.edges[c.edges.len() - 1];
+    // The riser's mean point spacing: its points spread over its area
+    // (width x height), or along its width alone when it is lower than that.
+    let mut hs: Vec<f64> = c.edges.iter().map(|e| e.delta()).collect();
+    let height = percentile(&mut hs, 50.0).max(0.0);
+    let (w, np) = ((amax - amin).max(0.0), a.len() as f64);
+    let spacing = (w * height / np).sqrt().max(w / np);
+    let max_gap = up.end_gap_factor * spacing;
     for (e, dir, from) in [(first, -1.0f64, amin), (last, 1.0, amax)] {
         let b = if dir < 0.0 {
             match e.bin.checked_sub(1) {
