@@ -362,5 +362,6 @@ fn simulated_streets_umbral_beats_paper() {
 }
 
 /// What umbral honestly reaches on unseen seeds at default density (see the
-/// report); the target is 0.95.
-const UMBRAL_MIN_F1: f64 = 0.7;
+/// report; with the chain end extension: 0.82, 0.89, 0.80 on the three
+/// streets above); the target is 0.95.
+const UMBRAL_MIN_F1: f64 = 0.75;
