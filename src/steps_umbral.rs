@@ -34,11 +34,17 @@
 //!    moved apart (a ramp, not a step).
 //! 4. **Chains along the façade.** Edges of successive bins are linked when
 //!    their position across the façade (`link_across_m`) and their upper
-//!    level (`link_level_m`) agree, tolerating `max_gap_m` without an edge (a
-//!    pedestrian, a bollard in front). A chain is a riser.
+//!    level (`link_level_m`, from the last edge or along the trend of the
+//!    last few: a variable step's top slopes) agree, tolerating `max_gap_m`
+//!    without an edge (a pedestrian, a bollard in front). A chain is a riser.
 //! 5. **Measures.** Height: the largest running median of `height_run_bins`
 //!    offsets (max) and the median offset; width: the along-façade extent of
-//!    its riser points; riser points: within `riser_halfwidth_m` of the edge
+//!    its riser points, the riser being followed point by point beyond the
+//!    chain's end bins (a bin only partly covered by the step often fails
+//!    the surface tests, more so at low density) while the gaps stay within
+//!    `end_gap_factor` times the riser's measured mean point spacing and
+//!    until a wall rises above the tread on the riser line; riser points:
+//!    within `riser_halfwidth_m` of the edge
 //!    and between the two levels, widened by `riser_level_margin_m` only on
 //!    the side where the other level does not continue (below the lower
 //!    level behind the edge, above the upper level in front of it), plus the
