@@ -34,11 +34,17 @@
 //!    moved apart (a ramp, not a step).
 //! 4. **Chains along the façade.** Edges of successive bins are linked when
 //!    their position across the façade (`link_across_m`) and their upper
-//!    level (`link_level_m`) agree, tolerating `max_gap_m` without an edge (a
-//!    pedestrian, a bollard in front). A chain is a riser.
+//!    level (`link_level_m`, from the last edge or along the trend of the
+//!    last few: a variable step's top slopes) agree, tolerating `max_gap_m`
+//!    without an edge (a pedestrian, a bollard in front). A chain is a riser.
 //! 5. **Measures.** Height: the largest running median of `height_run_bins`
 //!    offsets (max) and the median offset; width: the along-façade extent of
-//!    its riser points; riser points: within `riser_halfwidth_m` of the edge
+//!    its riser points, the riser being followed point by point beyond the
+//!    chain's end bins (a bin only partly covered by the step often fails
+//!    the surface tests, more so at low density) while the gaps stay within
+//!    `end_gap_factor` times the riser's measured mean point spacing and
+//!    until a wall rises above the tread on the riser line; riser points:
+//!    within `riser_halfwidth_m` of the edge
 //!    and between the two levels, widened by `riser_level_margin_m` only on
 //!    the side where the other level does not continue (below the lower
 //!    level behind the edge, above the upper level in front of it), plus the
@@ -226,6 +232,91 @@ struct Chain {
     edges: Vec<Edge>,
 }
 
+impl Chain {
+    /// Upper level expected at `bin`, extrapolated from the trend of the
+    /// chain's last edges (a variable step's top is a line along the façade:
+    /// across a gap of a few bins it changes by more than `link_level_m`).
+    fn upper_at(&self, bin: usize) -> f64 {
+        let n = self.edges.len();
+        let l = self.edges[n - 1];
+        let f = self.edges[n.saturating_sub(4)];
+        if f.bin >= l.bin {
+            return l.upper;
+        }
+        let slope = (l.upper - f.upper) / (l.bin - f.bin) as f64;
+        l.upper + slope * (bin as f64 - l.bin as f64)
+    }
+}
+
+/// Follows a chain's riser point by point into the bin beyond each of its
+/// ends (see `umbral.end_gap_factor`), adding the riser points found there.
+fn extend_ends(
+    c: &Chain,
+    points: &mut Vec<usize>,
+    sec: &[(f64, f64, u32)],
+    start: &[usize],
+    roi: &SideRoi,
+    up: &UmbralParams,
+) {
+    let nb = start.len() - 1;
+    let mut a: Vec<f64> = points.iter().map(|&k| roi.a[k]).collect();
+    if a.len() < 2 {
+        return;
+    }
+    a.sort_unstable_by(f64::total_cmp);
+    let (amin, amax) = (a[0], a[a.len() - 1]);
+    let first = c.edges[0];
+    let last = c.edges[c.edges.len() - 1];
+    // The riser's mean point spacing: its points spread over its area
+    // (width x height), or along its width alone when it is lower than that.
+    let mut hs: Vec<f64> = c.edges.iter().map(|e| e.delta()).collect();
+    let height = percentile(&mut hs, 50.0).max(0.0);
+    let (w, np) = ((amax - amin).max(0.0), a.len() as f64);
+    let spacing = (w * height / np).sqrt().max(w / np);
+    let max_gap = up.end_gap_factor * spacing;
+    for (e, dir, from) in [(first, -1.0f64, amin), (last, 1.0, amax)] {
+        let b = if dir < 0.0 {
+            match e.bin.checked_sub(1) {
+                Some(b) => b,
+                None => continue,
+            }
+        } else if e.bin + 1 < nb {
+            e.bin + 1
+        } else {
+            continue;
+        };
+        let rise = e.lower + up.end_min_rise_share * e.delta();
+        // Points on the riser line beyond the end, outwards.
+        let mut line: Vec<(f64, bool, usize)> = sec[start[b]..start[b + 1]]
+            .iter()
+            .filter(|p| (p.0 - e.d).abs() <= up.riser_halfwidth_m)
+            .filter_map(|p| {
+                let k = p.2 as usize;
+                let t = dir * (roi.a[k] - from);
+                if t <= 0.0 {
+                    return None;
+                }
+                if p.1 > e.upper + up.level_tolerance_m {
+                    Some((t, false, k))
+                } else if p.1 > rise && p.1 <= e.upper + up.riser_level_margin_m {
+                    Some((t, true, k))
+                } else {
+                    None
+                }
+            })
+            .collect();
+        line.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+        let mut reach = 0.0;
+        for (t, riser, k) in line {
+            if !riser || t - reach > max_gap {
+                break;
+            }
+            reach = t;
+            points.push(k);
+        }
+    }
+}
+
 /// Runs umbral's detector on one side's ROI.
 pub fn detect(
     stretch: &Stretch,
@@ -296,7 +387,8 @@ pub fn detect(
                         && l.bin < b
                         && b - l.bin <= gap_bins + 1
                         && (l.d - e.d).abs() <= up.link_across_m
-                        && (l.upper - e.upper).abs() <= up.link_level_m
+                        && ((l.upper - e.upper).abs() <= up.link_level_m
+                            || (c.upper_at(b) - e.upper).abs() <= up.link_level_m)
                 })
                 .min_by(|x, y| {
                     let dx = (x.1.edges.last().map_or(0.0, |l| l.d) - e.d).abs();
@@ -393,6 +485,7 @@ pub fn detect(
         if points.is_empty() {
             continue;
         }
+        extend_ends(c, &mut points, &sec, &start, roi, up);
         let (amin, amax) = points
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |acc, &k| {
@@ -423,6 +516,7 @@ pub fn detect(
             let (ri, rj) = (&risers[i], &risers[j]);
             ri.near
                 && ri.hmax >= rules.min_height_m
+                && ri.hlow <= rules.max_height_m + up.height_tolerance_m
                 && (rj.lower - ri.upper).abs() <= up.stair_link_m
                 && rj.d < ri.d
                 && rj.amin < ri.amax
