@@ -6,52 +6,16 @@ use crate::io::las_header::{f64_at, las_string, u64_at};
 /// Size of one extra bytes descriptor.
 const DESCRIPTOR_LEN: usize = 192;
 
-/// Scalar storage types of extra bytes (LAS 1.4 data types 1–10).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Scalar {
-    U8,
-    I8,
-    U16,
-    I16,
-    U32,
-    I32,
-    U64,
-    I64,
-    F32,
-    F64,
-}
+/// Scalar storage types of extra bytes (LAS 1.4 data types 1–10): the
+/// writer's type table, which the reader shares.
+use crate::io::las_writer::ExtraDataType as Scalar;
 
+/// Reader-side decoding of the scalar types.
 impl Scalar {
-    fn from_code(code: u8) -> Option<Self> {
-        Some(match code {
-            1 => Scalar::U8,
-            2 => Scalar::I8,
-            3 => Scalar::U16,
-            4 => Scalar::I16,
-            5 => Scalar::U32,
-            6 => Scalar::I32,
-            7 => Scalar::U64,
-            8 => Scalar::I64,
-            9 => Scalar::F32,
-            10 => Scalar::F64,
-            _ => return None,
-        })
-    }
-
-    /// Bytes taken by one value.
-    pub fn size(self) -> usize {
-        match self {
-            Scalar::U8 | Scalar::I8 => 1,
-            Scalar::U16 | Scalar::I16 => 2,
-            Scalar::U32 | Scalar::I32 | Scalar::F32 => 4,
-            Scalar::U64 | Scalar::I64 | Scalar::F64 => 8,
-        }
-    }
-
     /// The value at the start of `b` as f64 (0 when `b` is too short, which
     /// the field layout rules out).
     #[inline]
-    pub fn read(self, b: &[u8]) -> f64 {
+    pub(crate) fn read(self, b: &[u8]) -> f64 {
         fn arr<const N: usize>(b: &[u8]) -> [u8; N] {
             b.get(..N).and_then(|s| s.try_into().ok()).unwrap_or([0; N])
         }
