@@ -29,10 +29,8 @@
 
 use crate::error::{Error, Result};
 use crate::io::las::RawLayout;
-use crate::io::las_writer::{extra_bytes_vlr_data, finish_file, ExtraDataType, ExtraFieldDef};
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use crate::io::las_writer::{extra_bytes_vlr_data, ExtraDataType, ExtraFieldDef, TmpLasFile};
+use std::path::Path;
 
 /// Name of the label field.
 pub const LABEL_FIELD: &str = "umbral_label";
@@ -50,22 +48,17 @@ enum LabelSlot {
 
 /// Copies raw records of one point layout and adds the label byte.
 pub struct LabelledLasWriter {
-    writer: Option<las::Writer<BufWriter<File>>>,
-    tmp: PathBuf,
-    dest: PathBuf,
-    format: las::point::Format,
-    transforms: las::Vector<las::Transform>,
+    file: TmpLasFile,
     in_len: usize,
     slot: LabelSlot,
-    written: u64,
     buf: Vec<u8>,
 }
 
 impl std::fmt::Debug for LabelledLasWriter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LabelledLasWriter")
-            .field("dest", &self.dest)
-            .field("written", &self.written)
+            .field("dest", &self.file.dest())
+            .field("written", &self.file.written())
             .finish()
     }
 }
@@ -139,13 +132,6 @@ fn plan_extra_bytes(layout: &RawLayout) -> (Vec<u8>, LabelSlot) {
     (data, LabelSlot::Append)
 }
 
-fn las_err(path: &Path, e: las::Error) -> Error {
-    match e {
-        las::Error::Io(io) => Error::io(path, io),
-        other => Error::bad_input(path, format!("LAS writer: {other}")),
-    }
-}
-
 impl LabelledLasWriter {
     /// Creates `path.tmp` for records of `layout`; LAZ when `compress`.
     pub fn create(path: &Path, layout: &RawLayout, compress: bool) -> Result<Self> {
@@ -203,42 +189,17 @@ impl LabelledLasWriter {
         let header = builder
             .into_header()
             .map_err(|e| Error::bad_input(path, format!("cannot build LAS header: {e}")))?;
-        let transforms = *header.transforms();
-        let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
-        tmp_name.push(".tmp");
-        let tmp = path.with_file_name(tmp_name);
-        // Read and write: the header is patched after the las writer closes
-        // (see `finish_file`).
-        let file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&tmp)
-            .map_err(|e| Error::io(&tmp, e))?;
-        let writer = match las::Writer::new(BufWriter::with_capacity(1 << 20, file), header) {
-            Ok(w) => w,
-            Err(e) => {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(las_err(&tmp, e));
-            }
-        };
         Ok(LabelledLasWriter {
-            writer: Some(writer),
-            tmp,
-            dest: path.to_path_buf(),
-            format,
-            transforms,
+            file: TmpLasFile::create(path, header, format)?,
             in_len: layout.record_len,
             slot,
-            written: 0,
             buf: Vec::new(),
         })
     }
 
     /// Number of points written so far.
     pub fn points_written(&self) -> u64 {
-        self.written
+        self.file.written()
     }
 
     /// Writes records (`labels.len()` of them, concatenated in `records`)
@@ -248,7 +209,7 @@ impl LabelledLasWriter {
         if records.len() != n * self.in_len {
             return Err(Error::Internal(format!(
                 "{}: {} record bytes for {n} labels of {}-byte records",
-                self.dest.display(),
+                self.file.dest().display(),
                 records.len(),
                 self.in_len
             )));
@@ -273,42 +234,13 @@ impl LabelledLasWriter {
                 }
             }
         }
-        let data = las::PointDataBuilder::new()
-            .with_format(self.format)
-            .with_transforms(self.transforms)
-            .build_from_bytes(bytes)
-            .map_err(|e| las_err(&self.tmp, e))?;
-        let w = self
-            .writer
-            .as_mut()
-            .ok_or_else(|| Error::Internal("write after finish".into()))?;
-        w.write_points(&data).map_err(|e| las_err(&self.tmp, e))?;
-        self.written += n as u64;
-        Ok(())
+        self.file.write_records(bytes, n)
     }
 
     /// Completes the header, flushes and renames the file into place;
     /// returns the number of points.
-    pub fn finish(mut self) -> Result<u64> {
-        let w = self
-            .writer
-            .take()
-            .ok_or_else(|| Error::Internal("finish called twice".into()))?;
-        finish_file(w, &self.tmp, &self.dest)?;
-        Ok(self.written)
-    }
-}
-
-impl Drop for LabelledLasWriter {
-    fn drop(&mut self) {
-        if let Some(mut w) = self.writer.take() {
-            if w.close().is_ok() {
-                drop(w);
-            } else {
-                std::mem::forget(w);
-            }
-            let _ = std::fs::remove_file(&self.tmp);
-        }
+    pub fn finish(self) -> Result<u64> {
+        self.file.finish()
     }
 }
 

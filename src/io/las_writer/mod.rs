@@ -12,11 +12,15 @@
 //! final name; a writer dropped before `finish` removes its temporary file.
 //!
 //! The extra-bytes types and their VLR live in `extra_bytes.rs` (re-exported
-//! here) and the packing of points into records in `record.rs`; this file
-//! holds the writer's configuration, header and file lifecycle.
+//! here), the packing of points into records in `record.rs` and the
+//! temporary-file lifecycle it shares with the labelled writer in
+//! `common.rs`; this file holds the writer's configuration and header.
 
+mod common;
 mod extra_bytes;
 mod record;
+
+pub(crate) use common::TmpLasFile;
 
 pub use extra_bytes::{extra_bytes_vlr_data, ExtraDataType, ExtraFieldDef};
 
@@ -24,9 +28,7 @@ use crate::error::{Error, Result};
 use crate::io::GpsTimeType;
 use crate::model::PointColumns;
 use record::RecordLayout;
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Everything that fixes the layout and header of a written LAS/LAZ file.
 #[derive(Debug, Clone, PartialEq)]
@@ -73,22 +75,18 @@ impl Default for LasWriterConfig {
 
 /// A streaming, atomic LAS/LAZ writer taking [`PointColumns`] chunks.
 pub struct LasWriter {
-    writer: Option<las::Writer<BufWriter<File>>>,
-    tmp: PathBuf,
-    dest: PathBuf,
+    file: TmpLasFile,
     cfg: LasWriterConfig,
     layout: RecordLayout,
-    format: las::point::Format,
     transforms: las::Vector<las::Transform>,
     record_len: usize,
-    written: u64,
 }
 
 impl std::fmt::Debug for LasWriter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LasWriter")
-            .field("dest", &self.dest)
-            .field("written", &self.written)
+            .field("dest", &self.file.dest())
+            .field("written", &self.file.written())
             .finish()
     }
 }
@@ -188,45 +186,20 @@ impl LasWriter {
             .into_header()
             .map_err(|e| Error::bad_input(path, format!("cannot build LAS header: {e}")))?;
         let transforms = *header.transforms();
-
-        let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
-        tmp_name.push(".tmp");
-        let tmp = path.with_file_name(tmp_name);
-        // Read and write: the header is patched after the las writer closes
-        // (see `finish_file`).
-        let file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&tmp)
-            .map_err(|e| Error::io(&tmp, e))?;
-        let writer = las::Writer::new(BufWriter::with_capacity(1 << 20, file), header)
-            .map_err(|e| las_err(&tmp, e));
-        let writer = match writer {
-            Ok(w) => w,
-            Err(e) => {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(e);
-            }
-        };
+        let file = TmpLasFile::create(path, header, format)?;
         let record_len = format.len() as usize;
         Ok(LasWriter {
-            writer: Some(writer),
-            tmp,
-            dest: path.to_path_buf(),
+            file,
             cfg: cfg.clone(),
             layout,
-            format,
             transforms,
             record_len,
-            written: 0,
         })
     }
 
     /// Number of points written so far.
     pub fn points_written(&self) -> u64 {
-        self.written
+        self.file.written()
     }
 
     /// Writes a chunk. Standard columns other than x, y, z may be empty
@@ -237,7 +210,7 @@ impl LasWriter {
         if n == 0 {
             return Ok(());
         }
-        let path = self.dest.clone();
+        let path = self.file.dest().to_path_buf();
         let col_ok = |len: usize| len == 0 || len == n;
         if pts.y.len() != n
             || pts.z.len() != n
@@ -284,83 +257,13 @@ impl LasWriter {
             &mut bytes,
         )?;
         debug_assert_eq!(bytes.len(), n * self.record_len);
-        let data = las::PointDataBuilder::new()
-            .with_format(self.format)
-            .with_transforms(self.transforms)
-            .build_from_bytes(bytes)
-            .map_err(|e| las_err(&self.tmp, e))?;
-        let w = self
-            .writer
-            .as_mut()
-            .ok_or_else(|| Error::Internal("write after finish".into()))?;
-        w.write_points(&data).map_err(|e| las_err(&self.tmp, e))?;
-        self.written += n as u64;
-        Ok(())
+        self.file.write_records(bytes, n)
     }
 
     /// Completes the header (counts, bounds), flushes and renames the
     /// temporary file to its final name. Returns the number of points.
-    pub fn finish(mut self) -> Result<u64> {
-        let w = self
-            .writer
-            .take()
-            .ok_or_else(|| Error::Internal("finish called twice".into()))?;
-        finish_file(w, &self.tmp, &self.dest)?;
-        Ok(self.written)
-    }
-}
-
-/// Closes a `las::Writer` over a temporary file, makes its header conform
-/// to LAS 1.4 R15, syncs it and renames it to `dest`.
-///
-/// The `las` crate fills the legacy 32-bit point counts whenever the count
-/// fits, but R15 requires them to be zero for point formats 6–10 (which
-/// cannot be read by legacy readers anyway); strict readers and validators
-/// (lasinfo, PDAL's writers.las conformance) flag a non-zero value.
-pub(crate) fn finish_file(w: las::Writer<BufWriter<File>>, tmp: &Path, dest: &Path) -> Result<()> {
-    use std::io::{Read, Seek, SeekFrom, Write};
-    let buf = w.into_inner().map_err(|e| las_err(tmp, e))?;
-    let mut file = buf
-        .into_inner()
-        .map_err(|e| Error::io(tmp, e.into_error()))?;
-    let mut head = [0u8; 105];
-    file.seek(SeekFrom::Start(0))
-        .and_then(|_| file.read_exact(&mut head))
-        .map_err(|e| Error::io(tmp, e))?;
-    let (major, minor, format) = (head[24], head[25], head[104] & 0x3f);
-    if major == 1 && minor >= 4 && format >= 6 {
-        // Legacy point count (offset 107) and the five legacy counts by
-        // return (111..131).
-        file.seek(SeekFrom::Start(107))
-            .and_then(|_| file.write_all(&[0u8; 24]))
-            .map_err(|e| Error::io(tmp, e))?;
-    }
-    file.sync_all().map_err(|e| Error::io(tmp, e))?;
-    drop(file);
-    std::fs::rename(tmp, dest).map_err(|e| Error::io(dest, e))
-}
-
-impl Drop for LasWriter {
-    fn drop(&mut self) {
-        if let Some(mut w) = self.writer.take() {
-            // `las::Writer` closes itself on drop and panics if that fails;
-            // close it here and, if that fails, leak it rather than panic
-            // inside a drop.
-            if w.close().is_ok() {
-                drop(w);
-            } else {
-                std::mem::forget(w);
-            }
-            let _ = std::fs::remove_file(&self.tmp);
-        }
-    }
-}
-
-/// An error of the `las` crate, naming the file.
-fn las_err(path: &Path, e: las::Error) -> Error {
-    match e {
-        las::Error::Io(io) => Error::io(path, io),
-        other => Error::bad_input(path, format!("LAS writer: {other}")),
+    pub fn finish(self) -> Result<u64> {
+        self.file.finish()
     }
 }
 
