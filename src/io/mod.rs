@@ -6,6 +6,7 @@
 //! and extension.
 
 pub mod atomic;
+mod chunk;
 mod crs;
 pub mod csv_out;
 pub mod geo;

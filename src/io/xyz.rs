@@ -23,12 +23,13 @@
 //!   and line.
 
 use crate::error::{Error, Result};
+use crate::io::chunk::{push_point, start_chunk};
 use crate::io::text::{
     all_numeric, bad_number_message, column_count, detect_delimiter, fields, header_names,
     is_skippable, parse_number, width_ok, Delim, LineReader,
 };
 use crate::io::{CloudFormat, CloudInfo, Crs, PointSource};
-use crate::model::{ExtraColumn, PointColumns};
+use crate::model::PointColumns;
 use std::collections::VecDeque;
 use std::fs::File;
 use std::io::BufReader;
@@ -36,8 +37,6 @@ use std::path::{Path, PathBuf};
 
 /// How many data lines the delimiter is detected from.
 const SNIFF_LINES: usize = 5;
-/// The most points reserved up front per chunk (columns grow beyond it).
-const MAX_RESERVE: usize = 1 << 16;
 
 /// Options for [`XyzSource::open_with`].
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -379,19 +378,15 @@ fn parse_line(
             ));
         }
     }
-    out.x.push(xyz[0]);
-    out.y.push(xyz[1]);
-    out.z.push(xyz[2]);
-    out.gps_time.push(layout.time.map_or(f64::NAN, |c| vals[c]));
-    out.intensity.push(0);
-    out.classification.push(0);
-    out.return_number.push(0);
-    out.number_of_returns.push(0);
-    out.point_source_id.push(0);
-    out.index.push(index);
-    for (col, (c, _)) in out.extra.iter_mut().zip(&layout.extras) {
-        col.values.push(vals[*c]);
-    }
+    push_point(
+        out,
+        xyz,
+        layout.time.map_or(f64::NAN, |c| vals[c]),
+        0,
+        index,
+        &layout.extras,
+        vals,
+    );
     Ok(())
 }
 
@@ -401,29 +396,7 @@ impl PointSource for XyzSource {
     }
 
     fn read_chunk(&mut self, max: usize, out: &mut PointColumns) -> Result<usize> {
-        out.clear();
-        let names_match = out.extra.len() == self.layout.extras.len()
-            && out
-                .extra
-                .iter()
-                .zip(&self.layout.extras)
-                .all(|(c, (_, n))| &c.name == n);
-        if !names_match {
-            out.extra = self
-                .layout
-                .extras
-                .iter()
-                .map(|(_, n)| ExtraColumn {
-                    name: n.clone(),
-                    values: Vec::new(),
-                })
-                .collect();
-        }
-        let reserve = max.min(MAX_RESERVE);
-        out.reserve(reserve);
-        for c in &mut out.extra {
-            c.values.reserve(reserve);
-        }
+        start_chunk(out, &self.layout.extras, max);
         let XyzSource {
             path,
             lines,

@@ -38,9 +38,10 @@ mod header;
 mod layout;
 
 use crate::error::{Error, Result};
+use crate::io::chunk::{push_point, start_chunk};
 use crate::io::text::{parse_number, show_field, LineReader};
 use crate::io::{CloudFormat, CloudInfo, Crs, PointSource};
-use crate::model::{ExtraColumn, PointColumns};
+use crate::model::PointColumns;
 use header::{parse_header, Element, Encoding, Prop, MAX_HEADER_LINE};
 use layout::{build_layout, Layout};
 use std::fs::File;
@@ -49,8 +50,6 @@ use std::path::{Path, PathBuf};
 
 /// The most bytes a binary read block holds.
 const BLOCK_BYTES: usize = 1 << 20;
-/// The most points reserved up front per chunk (columns grow beyond it).
-const MAX_RESERVE: usize = 1 << 16;
 
 /// The rest of the file after the header, positioned at the vertices.
 enum Body {
@@ -243,20 +242,15 @@ fn push_vertex(
             format!("{at} has a non-finite coordinate (x = {x}, y = {y}, z = {z})"),
         ));
     }
-    out.x.push(x);
-    out.y.push(y);
-    out.z.push(z);
-    out.gps_time.push(l.time.map_or(f64::NAN, |i| v[i]));
-    out.intensity
-        .push(l.intensity.map_or(0, |i| v[i].clamp(0.0, 65535.0) as u16));
-    out.classification.push(0);
-    out.return_number.push(0);
-    out.number_of_returns.push(0);
-    out.point_source_id.push(0);
-    out.index.push(*next);
-    for (col, (pi, _)) in out.extra.iter_mut().zip(&l.extras) {
-        col.values.push(v[*pi]);
-    }
+    push_point(
+        out,
+        [x, y, z],
+        l.time.map_or(f64::NAN, |i| v[i]),
+        l.intensity.map_or(0, |i| v[i].clamp(0.0, 65535.0) as u16),
+        *next,
+        &l.extras,
+        v,
+    );
     *next += 1;
     Ok(())
 }
@@ -357,32 +351,10 @@ impl PointSource for PlySource {
     }
 
     fn read_chunk(&mut self, max: usize, out: &mut PointColumns) -> Result<usize> {
-        out.clear();
-        let names_match = out.extra.len() == self.layout.extras.len()
-            && out
-                .extra
-                .iter()
-                .zip(&self.layout.extras)
-                .all(|(c, (_, n))| &c.name == n);
-        if !names_match {
-            out.extra = self
-                .layout
-                .extras
-                .iter()
-                .map(|(_, n)| ExtraColumn {
-                    name: n.clone(),
-                    values: Vec::new(),
-                })
-                .collect();
-        }
         let n = (self.count - self.next).min(max as u64) as usize;
+        start_chunk(out, &self.layout.extras, n);
         if n == 0 {
             return Ok(0);
-        }
-        let reserve = n.min(MAX_RESERVE);
-        out.reserve(reserve);
-        for c in &mut out.extra {
-            c.values.reserve(reserve);
         }
         let PlySource {
             path,
