@@ -126,6 +126,20 @@ impl<R: BufRead> LineReader<R> {
             )),
         }
     }
+
+    /// Reads ahead up to `n` lines that are not [skippable](is_skippable),
+    /// with their line numbers (fewer at the end of the input).
+    pub(crate) fn read_ahead(&mut self, n: usize) -> Result<Vec<(u64, String)>> {
+        let mut ahead: Vec<(u64, String)> = Vec::new();
+        while ahead.len() < n {
+            let Some(l) = self.next_line()? else { break };
+            if !is_skippable(l) {
+                let s = l.to_string();
+                ahead.push((self.line_no(), s));
+            }
+        }
+        Ok(ahead)
+    }
 }
 
 /// True for lines a text reader skips: blank, or starting with `#` or `//`.

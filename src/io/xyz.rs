@@ -114,14 +114,7 @@ impl XyzSource {
         let mut lines = LineReader::new(BufReader::new(file), path);
 
         // Read ahead: the first non-skipped line and a few data lines after.
-        let mut ahead: Vec<(u64, String)> = Vec::new();
-        while ahead.len() < SNIFF_LINES + 1 {
-            let Some(l) = lines.next_line()? else { break };
-            if !is_skippable(l) {
-                let s = l.to_string();
-                ahead.push((lines.line_no(), s));
-            }
-        }
+        let mut ahead = lines.read_ahead(SNIFF_LINES + 1)?;
         if ahead.is_empty() {
             return Err(Error::bad_input(
                 path,
