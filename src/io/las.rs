@@ -322,6 +322,25 @@ impl LasSource {
     /// Shares its position with [`PointSource::read_chunk`].
     pub fn read_raw_chunk(&mut self, max: usize, out: &mut Vec<u8>) -> Result<usize> {
         out.clear();
+        self.read_sticky(max, |s, want| {
+            let len = s.decoder.record_len;
+            read_records(&mut s.backend, len, s.next, s.count, want, |rec, _| {
+                out.extend_from_slice(rec);
+                Ok(())
+            })
+            .inspect_err(|_| out.clear())
+        })
+    }
+
+    /// Reads the next `min(max, points left)` points with `read` (which
+    /// leaves its output empty when it fails) and advances past them; returns
+    /// how many. A failure is sticky: it is returned again by every later
+    /// read.
+    fn read_sticky(
+        &mut self,
+        max: usize,
+        read: impl FnOnce(&mut Self, usize) -> Result<(), String>,
+    ) -> Result<usize> {
         if let Some(f) = &self.failure {
             return Err(bad(self.path(), f.clone()));
         }
@@ -329,25 +348,12 @@ impl LasSource {
         if want == 0 {
             return Ok(0);
         }
-        let len = self.decoder.record_len;
-        let r = read_records(
-            &mut self.backend,
-            len,
-            self.next,
-            self.count,
-            want,
-            |rec, _| {
-                out.extend_from_slice(rec);
-                Ok(())
-            },
-        );
-        match r {
+        match read(self, want) {
             Ok(()) => {
                 self.next += want as u64;
                 Ok(want)
             }
             Err(what) => {
-                out.clear();
                 self.failure = Some(what.clone());
                 Err(bad(self.path(), what))
             }
@@ -699,23 +705,8 @@ impl PointSource for LasSource {
     fn read_chunk(&mut self, max: usize, out: &mut PointColumns) -> Result<usize> {
         out.clear();
         self.decoder.prepare(out);
-        if let Some(f) = &self.failure {
-            return Err(bad(self.path(), f.clone()));
-        }
-        let want = (max as u64).min(self.count - self.next) as usize;
-        if want == 0 {
-            return Ok(0);
-        }
-        match self.read_points(want, out) {
-            Ok(()) => {
-                self.next += want as u64;
-                Ok(want)
-            }
-            Err(what) => {
-                out.clear();
-                self.failure = Some(what.clone());
-                Err(bad(self.path(), what))
-            }
-        }
+        self.read_sticky(max, |s, want| {
+            s.read_points(want, out).inspect_err(|_| out.clear())
+        })
     }
 }
