@@ -1,11 +1,43 @@
-//! Filling a [`PointColumns`] chunk from decoded values, shared by the PLY
-//! and XYZ readers: both decode one point into a slice of f64 values and map
-//! them to columns through a layout with extra fields `(value index, name)`.
+//! Filling a [`PointColumns`] chunk from decoded values, and the
+//! [`CloudInfo`] of a file without a LAS header, shared by the PLY and XYZ
+//! readers: both decode one point into a slice of f64 values and map them to
+//! columns through a layout with extra fields `(value index, name)`.
 
+use crate::io::{CloudFormat, CloudInfo, Crs};
 use crate::model::{ExtraColumn, PointColumns};
+use std::path::Path;
 
 /// The most points reserved up front per chunk (columns grow beyond it).
 const MAX_RESERVE: usize = 1 << 16;
+
+/// The info of a PLY or XYZ file: no version, point format, bounds, scale,
+/// offset, CRS, GPS time type or software fields.
+pub(crate) fn plain_info(
+    path: &Path,
+    file_size: u64,
+    format: CloudFormat,
+    point_count: Option<u64>,
+    extras: &[(usize, String)],
+) -> CloudInfo {
+    CloudInfo {
+        path: path.to_path_buf(),
+        file_size,
+        format,
+        version: None,
+        point_format: None,
+        point_count,
+        legacy_point_count: None,
+        bounds: None,
+        scale: None,
+        offset: None,
+        crs: Crs::unknown(),
+        gps_time_type: None,
+        extra_fields: extras.iter().map(|(_, n)| n.clone()).collect(),
+        generating_software: None,
+        system_identifier: None,
+        is_copc: false,
+    }
+}
 
 /// Clears `out`, gives it one (empty) extra column per entry of `extras`
 /// (keeping its columns when the names already match) and reserves room for

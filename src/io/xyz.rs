@@ -23,12 +23,12 @@
 //!   and line.
 
 use crate::error::{Error, Result};
-use crate::io::chunk::{push_point, start_chunk};
+use crate::io::chunk::{plain_info, push_point, start_chunk};
 use crate::io::text::{
     all_numeric, bad_number_message, column_count, detect_delimiter, fields, header_names,
     is_skippable, parse_number, width_ok, Delim, LineReader,
 };
-use crate::io::{CloudFormat, CloudInfo, Crs, PointSource};
+use crate::io::{CloudFormat, CloudInfo, PointSource};
 use crate::model::PointColumns;
 use std::collections::VecDeque;
 use std::fs::File;
@@ -225,25 +225,7 @@ impl XyzSource {
             opts.columns.is_some(),
         )?;
 
-        let extra_fields = layout.extras.iter().map(|(_, n)| n.clone()).collect();
-        let info = CloudInfo {
-            path: path.to_path_buf(),
-            file_size,
-            format: CloudFormat::Xyz,
-            version: None,
-            point_format: None,
-            point_count: None,
-            legacy_point_count: None,
-            bounds: None,
-            scale: None,
-            offset: None,
-            crs: Crs::unknown(),
-            gps_time_type: None,
-            extra_fields,
-            generating_software: None,
-            system_identifier: None,
-            is_copc: false,
-        };
+        let info = plain_info(path, file_size, CloudFormat::Xyz, None, &layout.extras);
         Ok(XyzSource {
             info,
             path: path.to_path_buf(),

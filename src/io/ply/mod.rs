@@ -38,9 +38,9 @@ mod header;
 mod layout;
 
 use crate::error::{Error, Result};
-use crate::io::chunk::{push_point, start_chunk};
+use crate::io::chunk::{plain_info, push_point, start_chunk};
 use crate::io::text::{parse_number, show_field, LineReader};
-use crate::io::{CloudFormat, CloudInfo, Crs, PointSource};
+use crate::io::{CloudFormat, CloudInfo, PointSource};
 use crate::model::PointColumns;
 use header::{parse_header, Element, Encoding, Prop, MAX_HEADER_LINE};
 use layout::{build_layout, Layout};
@@ -191,25 +191,13 @@ impl PlySource {
             }
         };
 
-        let extra_fields = layout.extras.iter().map(|(_, n)| n.clone()).collect();
-        let info = CloudInfo {
-            path: path.to_path_buf(),
+        let info = plain_info(
+            path,
             file_size,
-            format: CloudFormat::Ply,
-            version: None,
-            point_format: None,
-            point_count: Some(vertex.count),
-            legacy_point_count: None,
-            bounds: None,
-            scale: None,
-            offset: None,
-            crs: Crs::unknown(),
-            gps_time_type: None,
-            extra_fields,
-            generating_software: None,
-            system_identifier: None,
-            is_copc: false,
-        };
+            CloudFormat::Ply,
+            Some(vertex.count),
+            &layout.extras,
+        );
         Ok(PlySource {
             info,
             path: path.to_path_buf(),
