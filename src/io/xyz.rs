@@ -23,12 +23,13 @@
 //!   and line.
 
 use crate::error::{Error, Result};
+use crate::io::chunk::{plain_info, push_point, start_chunk};
 use crate::io::text::{
     all_numeric, bad_number_message, column_count, detect_delimiter, fields, header_names,
     is_skippable, parse_number, width_ok, Delim, LineReader,
 };
-use crate::io::{CloudFormat, CloudInfo, Crs, PointSource};
-use crate::model::{ExtraColumn, PointColumns};
+use crate::io::{CloudFormat, CloudInfo, PointSource};
+use crate::model::PointColumns;
 use std::collections::VecDeque;
 use std::fs::File;
 use std::io::BufReader;
@@ -36,8 +37,6 @@ use std::path::{Path, PathBuf};
 
 /// How many data lines the delimiter is detected from.
 const SNIFF_LINES: usize = 5;
-/// The most points reserved up front per chunk (columns grow beyond it).
-const MAX_RESERVE: usize = 1 << 16;
 
 /// Options for [`XyzSource::open_with`].
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -115,14 +114,7 @@ impl XyzSource {
         let mut lines = LineReader::new(BufReader::new(file), path);
 
         // Read ahead: the first non-skipped line and a few data lines after.
-        let mut ahead: Vec<(u64, String)> = Vec::new();
-        while ahead.len() < SNIFF_LINES + 1 {
-            let Some(l) = lines.next_line()? else { break };
-            if !is_skippable(l) {
-                let s = l.to_string();
-                ahead.push((lines.line_no(), s));
-            }
-        }
+        let mut ahead = lines.read_ahead(SNIFF_LINES + 1)?;
         if ahead.is_empty() {
             return Err(Error::bad_input(
                 path,
@@ -233,25 +225,7 @@ impl XyzSource {
             opts.columns.is_some(),
         )?;
 
-        let extra_fields = layout.extras.iter().map(|(_, n)| n.clone()).collect();
-        let info = CloudInfo {
-            path: path.to_path_buf(),
-            file_size,
-            format: CloudFormat::Xyz,
-            version: None,
-            point_format: None,
-            point_count: None,
-            legacy_point_count: None,
-            bounds: None,
-            scale: None,
-            offset: None,
-            crs: Crs::unknown(),
-            gps_time_type: None,
-            extra_fields,
-            generating_software: None,
-            system_identifier: None,
-            is_copc: false,
-        };
+        let info = plain_info(path, file_size, CloudFormat::Xyz, None, &layout.extras);
         Ok(XyzSource {
             info,
             path: path.to_path_buf(),
@@ -379,19 +353,15 @@ fn parse_line(
             ));
         }
     }
-    out.x.push(xyz[0]);
-    out.y.push(xyz[1]);
-    out.z.push(xyz[2]);
-    out.gps_time.push(layout.time.map_or(f64::NAN, |c| vals[c]));
-    out.intensity.push(0);
-    out.classification.push(0);
-    out.return_number.push(0);
-    out.number_of_returns.push(0);
-    out.point_source_id.push(0);
-    out.index.push(index);
-    for (col, (c, _)) in out.extra.iter_mut().zip(&layout.extras) {
-        col.values.push(vals[*c]);
-    }
+    push_point(
+        out,
+        xyz,
+        layout.time.map_or(f64::NAN, |c| vals[c]),
+        0,
+        index,
+        &layout.extras,
+        vals,
+    );
     Ok(())
 }
 
@@ -401,29 +371,7 @@ impl PointSource for XyzSource {
     }
 
     fn read_chunk(&mut self, max: usize, out: &mut PointColumns) -> Result<usize> {
-        out.clear();
-        let names_match = out.extra.len() == self.layout.extras.len()
-            && out
-                .extra
-                .iter()
-                .zip(&self.layout.extras)
-                .all(|(c, (_, n))| &c.name == n);
-        if !names_match {
-            out.extra = self
-                .layout
-                .extras
-                .iter()
-                .map(|(_, n)| ExtraColumn {
-                    name: n.clone(),
-                    values: Vec::new(),
-                })
-                .collect();
-        }
-        let reserve = max.min(MAX_RESERVE);
-        out.reserve(reserve);
-        for c in &mut out.extra {
-            c.values.reserve(reserve);
-        }
+        start_chunk(out, &self.layout.extras, max);
         let XyzSource {
             path,
             lines,
