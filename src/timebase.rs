@@ -171,7 +171,7 @@ pub fn reconcile(cloud_type: Option<GpsTimeType>, cloud: [f64; 2], traj: [f64; 2
             return same(*shift, format!("{note}{header_note}"));
         }
     }
-    let mut r = same(
+    same(
         0.0,
         format!(
             "time bases differ: the cloud uses {}{header_note}, the trajectory {}; {}",
@@ -183,9 +183,7 @@ pub fn reconcile(cloud_type: Option<GpsTimeType>, cloud: [f64; 2], traj: [f64; 2
                 "no conversion makes them overlap"
             }
         ),
-    );
-    r.converted = false;
-    r
+    )
 }
 
 /// Civil date-time (UTC) of an adjusted standard GPS time, as

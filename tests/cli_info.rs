@@ -25,6 +25,22 @@ fn json(args: &[&str]) -> serde_json::Value {
     serde_json::from_str(&out).expect("info --json prints JSON")
 }
 
+/// Simulates a street into `out` (fails the test on error).
+fn simulate(out: &std::path::Path, length: &str, seed: &str, density: &str) {
+    let (code, _, err) = umbral(&[
+        "simulate",
+        "--out",
+        out.to_str().unwrap(),
+        "--length",
+        length,
+        "--seed",
+        seed,
+        "--density-scale",
+        density,
+    ]);
+    assert_eq!(code, 0, "{err}");
+}
+
 #[test]
 fn info_on_the_lille_ply_crop() {
     let p = data("urban/lille/Lille_street_small.ply");
@@ -110,18 +126,7 @@ fn broken_laz_is_refused_cleanly() {
 fn info_on_a_simulated_street_with_its_trajectory() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("street");
-    let (code, _, err) = umbral(&[
-        "simulate",
-        "--out",
-        out.to_str().unwrap(),
-        "--length",
-        "20",
-        "--seed",
-        "7",
-        "--density-scale",
-        "0.25",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    simulate(&out, "20", "7", "0.25");
     let cloud = out.join("cloud.laz");
     let traj = out.join("trajectory.csv");
     let v = json(&[
@@ -166,18 +171,7 @@ fn info_on_a_simulated_street_with_its_trajectory() {
 fn info_explains_a_week_seconds_trajectory_against_an_adjusted_cloud() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("street");
-    let (code, _, err) = umbral(&[
-        "simulate",
-        "--out",
-        out.to_str().unwrap(),
-        "--length",
-        "10",
-        "--seed",
-        "2",
-        "--density-scale",
-        "0.1",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    simulate(&out, "10", "2", "0.1");
     // Rewrite the trajectory in GPS week seconds, as some navigation
     // software exports it.
     let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
