@@ -7,6 +7,7 @@ pub mod commands;
 pub mod config;
 pub mod detect;
 pub mod diagnose;
+pub mod entrance;
 pub mod error;
 pub mod eval;
 pub mod inspect;

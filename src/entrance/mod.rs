@@ -1,0 +1,8 @@
+//! Entrances: grouping what is found at the façade foot into entrances, and
+//! the verdict per entrance under a regulation profile.
+
+pub mod model;
+
+pub use model::{
+    Entrance, EntranceKind, ProfilePoint, Ramp, ReportInput, Riser, StreetStats, Verdict,
+};
