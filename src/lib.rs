@@ -6,6 +6,7 @@ pub mod cli;
 pub mod commands;
 pub mod config;
 pub mod detect;
+pub mod detectability;
 pub mod diagnose;
 pub mod entrance;
 pub mod error;

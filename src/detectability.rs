@@ -1,0 +1,161 @@
+//! How small a step the data can show: the calibration of the smallest
+//! detectable riser height against the point density on the façade foot
+//! (`config/detectability.toml`), and the density measure it is keyed by.
+
+use std::collections::HashSet;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// The calibration shipped with umbral.
+pub const DEFAULT_TOML: &str = include_str!("../config/detectability.toml");
+
+/// One calibration row.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationPoint {
+    /// Foot density (points per occupied m²).
+    pub density_pts_m2: f64,
+    /// Smallest riser height detected at that density (m).
+    pub min_height_m: f64,
+}
+
+/// The smallest detectable step height as a function of foot density.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Detectability {
+    /// Plan cell of the density measure (m).
+    pub density_cell_m: f64,
+    /// Range noise of the calibration scans (m, 1 sigma).
+    pub noise_m: f64,
+    /// Rows in increasing density.
+    pub point: Vec<CalibrationPoint>,
+}
+
+impl Detectability {
+    /// The shipped calibration.
+    pub fn load_default() -> Result<Self> {
+        Self::from_toml(DEFAULT_TOML, Path::new("config/detectability.toml"))
+    }
+
+    /// Parses and validates a calibration; errors name `origin`.
+    pub fn from_toml(text: &str, origin: &Path) -> Result<Self> {
+        let d: Detectability = toml::from_str(text).map_err(|e| {
+            Error::bad_input(origin, format!("invalid calibration: {}", e.message()))
+        })?;
+        let bad = |what: String| Err(Error::bad_input(origin, what));
+        if !(d.density_cell_m > 0.0 && d.density_cell_m.is_finite()) {
+            return bad(format!(
+                "density_cell_m must be positive, not {}",
+                d.density_cell_m
+            ));
+        }
+        if d.point.is_empty() {
+            return bad("needs at least one [[point]] row".into());
+        }
+        for (k, p) in d.point.iter().enumerate() {
+            if !(p.density_pts_m2 > 0.0 && p.density_pts_m2.is_finite()) {
+                return bad(format!("row {}: density_pts_m2 must be positive", k + 1));
+            }
+            if !(p.min_height_m > 0.0 && p.min_height_m.is_finite()) {
+                return bad(format!("row {}: min_height_m must be positive", k + 1));
+            }
+            if k > 0 && p.density_pts_m2 <= d.point[k - 1].density_pts_m2 {
+                return bad(format!("row {}: densities must increase", k + 1));
+            }
+        }
+        Ok(d)
+    }
+
+    /// Smallest detectable step height (m) at `density_pts_m2`. Zero or
+    /// non-finite density gives infinity: nothing can be told.
+    pub fn min_detectable_m(&self, density_pts_m2: f64) -> f64 {
+        if !(density_pts_m2 > 0.0 && density_pts_m2.is_finite()) {
+            return f64::INFINITY;
+        }
+        let first = self.point[0];
+        let last = self.point[self.point.len() - 1];
+        if density_pts_m2 <= first.density_pts_m2 {
+            return first.min_height_m * (first.density_pts_m2 / density_pts_m2).sqrt();
+        }
+        if density_pts_m2 >= last.density_pts_m2 {
+            return last.min_height_m;
+        }
+        let k = self
+            .point
+            .windows(2)
+            .position(|w| density_pts_m2 <= w[1].density_pts_m2)
+            .unwrap_or(self.point.len() - 2);
+        let (a, b) = (self.point[k], self.point[k + 1]);
+        let f = (density_pts_m2.ln() - a.density_pts_m2.ln())
+            / (b.density_pts_m2.ln() - a.density_pts_m2.ln());
+        a.min_height_m + f * (b.min_height_m - a.min_height_m)
+    }
+}
+
+/// Points per m² of the plan cells (side `cell_m`) that the points occupy.
+/// Counting occupied cells only keeps occlusion shadows (a parked car) from
+/// diluting the figure. Empty input gives 0.
+pub fn foot_density(plan: impl IntoIterator<Item = [f64; 2]>, cell_m: f64) -> f64 {
+    let mut cells = HashSet::new();
+    let mut n = 0u64;
+    for [x, y] in plan {
+        if x.is_finite() && y.is_finite() {
+            cells.insert(((x / cell_m).floor() as i64, (y / cell_m).floor() as i64));
+            n += 1;
+        }
+    }
+    if cells.is_empty() {
+        0.0
+    } else {
+        n as f64 / (cells.len() as f64 * cell_m * cell_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_calibration_loads_and_falls_with_density() {
+        let d = Detectability::load_default().unwrap();
+        let lo = d.min_detectable_m(d.point[0].density_pts_m2 / 4.0);
+        let mid = d.min_detectable_m(d.point[0].density_pts_m2);
+        let hi = d.min_detectable_m(1e9);
+        assert!(lo > mid && mid >= hi, "{lo} {mid} {hi}");
+        assert!((lo - 2.0 * mid).abs() < 1e-12, "1/sqrt extrapolation");
+        assert_eq!(d.min_detectable_m(0.0), f64::INFINITY);
+    }
+
+    #[test]
+    fn interpolates_in_log_density() {
+        let text = "density_cell_m = 0.25\nnoise_m = 0.008\n[[point]]\ndensity_pts_m2 = 100.0\nmin_height_m = 0.04\n[[point]]\ndensity_pts_m2 = 10000.0\nmin_height_m = 0.02\n";
+        let d = Detectability::from_toml(text, Path::new("t.toml")).unwrap();
+        assert!((d.min_detectable_m(1000.0) - 0.03).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rejects_unordered_rows() {
+        let text = "density_cell_m = 0.25\nnoise_m = 0.008\n[[point]]\ndensity_pts_m2 = 100.0\nmin_height_m = 0.04\n[[point]]\ndensity_pts_m2 = 50.0\nmin_height_m = 0.02\n";
+        let e = Detectability::from_toml(text, Path::new("t.toml")).unwrap_err();
+        assert!(
+            e.to_string().contains("t.toml") && e.to_string().contains("increase"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn foot_density_counts_occupied_cells() {
+        // 4 points in each of two 0.5 m cells, one cell empty between them.
+        let pts: Vec<[f64; 2]> = (0..4)
+            .flat_map(|k| {
+                let d = 0.1 * k as f64;
+                [[0.1 + d, 0.1], [1.1 + d, 0.1]]
+            })
+            .collect();
+        assert!((foot_density(pts, 0.5) - 8.0 / 0.5).abs() < 1e-12);
+        assert_eq!(foot_density(Vec::new(), 0.5), 0.0);
+    }
+}
