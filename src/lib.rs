@@ -15,6 +15,7 @@ pub mod inspect;
 pub mod inspect_text;
 pub mod io;
 pub mod model;
+pub mod report;
 pub mod roi;
 pub mod sim;
 pub mod steps;
