@@ -71,7 +71,8 @@ pub fn simulate(a: &SimulateArgs, progress: bool) -> Result<()> {
 
 /// `umbral demo`: simulates a street into `OUT/street/` and inspects it
 /// against its trajectory, diagnoses it into `OUT/diagnosis/` and scores
-/// the diagnosis against the simulated truth.
+/// the diagnosis against the simulated truth; then prints where the
+/// diagnosis's `report.html` is, when it wrote one.
 pub fn demo(a: &DemoArgs, progress: bool) -> Result<()> {
     let street = a.out.join("street");
     let args = SimulateArgs {
@@ -117,11 +118,16 @@ pub fn demo(a: &DemoArgs, progress: bool) -> Result<()> {
     let _ = crate::diagnose::run(&d, false)?;
     println!();
     crate::eval::run(&EvaluateArgs {
-        prediction: out,
+        prediction: out.clone(),
         reference: street.join("cloud.laz"),
         label_field: crate::sim::TRUTH_FIELD.into(),
         positive: "5".into(),
         truth: Some(street.join("truth.json")),
         json: false,
-    })
+    })?;
+    let report = out.join(crate::report::REPORT_FILE);
+    if report.exists() {
+        println!("\nreport: {}", report.display());
+    }
+    Ok(())
 }

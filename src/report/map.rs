@@ -360,10 +360,10 @@ fn strip(p: &Panel, f: &Frame, k: usize, n: usize, umin: f64, h: &mut String) {
     // -theta, i.e. the up arrow turned clockwise by theta.
     let _ = write!(
         h,
-        "<g class=\"na\" transform=\"translate({} {}) rotate({})\"><path d=\"M0 -12L5 6L0 2L-5 6Z\"/>\
-         <text y=\"-15\" text-anchor=\"middle\">N</text></g>",
-        pxs(p.w - 22.0),
-        pxs(p.map_h - 22.0),
+        "<g class=\"na\" transform=\"translate({} {}) rotate({})\"><path d=\"M0 -16L7 8L0 3L-7 8Z\"/>\
+         <text y=\"-19\" text-anchor=\"middle\">N</text></g>",
+        pxs(p.w - 28.0),
+        pxs(p.map_h - 28.0),
         num(f.theta.to_degrees(), 1)
     );
 }

@@ -92,7 +92,7 @@ pub fn render(input: &ReportInput) -> Result<String> {
         h.push_str("<p class=\"note\">No entrance was found.</p>\n");
     }
     for e in &input.entrances {
-        card(e, &input.crs, &mut h);
+        card(e, &mut h);
     }
     h.push_str("</section>\n</main>\n<script>\n");
     h.push_str(SCRIPT);
@@ -193,7 +193,7 @@ fn risers_text(e: &Entrance) -> String {
     format!("{} × ({} mm)", e.risers.len(), hs.join(", "))
 }
 
-fn card(e: &Entrance, crs: &str, h: &mut String) {
+fn card(e: &Entrance, h: &mut String) {
     let (cls, word, sym) = verdict_style(e.verdict);
     let _ = write!(
         h,
@@ -232,17 +232,16 @@ fn card(e: &Entrance, crs: &str, h: &mut String) {
         ),
         ("stretch", e.stretch.to_string()),
         (
-            "position",
+            "position (source CRS)",
             format!(
-                "x {} · y {} · z {} <span class=\"crs\">({})</span>",
+                "x {} · y {} · z {}",
                 num(c[0], 2),
                 num(c[1], 2),
-                num(c[2], 2),
-                esc(crs)
+                num(c[2], 2)
             ),
         ),
         (
-            "opening",
+            "opening ends (x, y)",
             format!(
                 "({}, {}) – ({}, {})",
                 num(e.span[0][0], 2),

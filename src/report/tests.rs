@@ -98,7 +98,7 @@ fn markers_sit_where_the_entrances_are() {
     assert!((b.1 - a.1 - 12.0 * scale).abs() < 0.2);
     // The path runs west to east: north points up.
     assert!(
-        html.contains("rotate(0.0)\"><path d=\"M0 -12"),
+        html.contains("rotate(0.0)\"><path d=\"M0 -16"),
         "north arrow"
     );
 }
