@@ -20,10 +20,18 @@ const PANEL_M: f64 = 160.0;
 const MAX_PX_PER_M: f64 = 40.0;
 /// Tallest map area of a panel (px), for wide or winding scenes.
 const MAX_MAP_H: f64 = 600.0;
-/// Space kept around what is drawn (m).
+/// Space kept before and after what is drawn along the street (m).
 const MARGIN_M: f64 = 4.0;
+/// Space kept above and below what is drawn (px): room for the labels.
+const PAD_PX: f64 = 48.0;
 /// Height of the strip under the map holding the scale bar (px).
-const STRIP_H: f64 = 34.0;
+const STRIP_H: f64 = 46.0;
+/// Rows of id labels on each side; a label that fits in none is left out
+/// (its marker keeps the link and the tooltip).
+const LABEL_ROWS: usize = 3;
+/// Spacing of the label rows (px) and the width of one digit (px).
+const LABEL_ROW_PX: f64 = 12.0;
+const DIGIT_PX: f64 = 7.0;
 /// Path vertices closer than this (px) to the last kept one are dropped.
 const PATH_THIN_PX: f64 = 2.0;
 
@@ -107,7 +115,10 @@ struct Panel {
 
 impl Panel {
     fn xy(&self, (u, v): (f64, f64)) -> (f64, f64) {
-        ((u - self.u0) * self.scale, (self.vmax - v) * self.scale)
+        (
+            (u - self.u0) * self.scale,
+            PAD_PX + (self.vmax - v) * self.scale,
+        )
     }
     /// Whether the along range `[a, b]` reaches into the panel (with the
     /// width of a label to spare).
@@ -177,12 +188,12 @@ pub(crate) fn overview(input: &ReportInput, h: &mut String) {
         vmax = vmax.max(v);
     }
     let (umin, umax) = (umin - MARGIN_M, umax + MARGIN_M);
-    let (vmin, vmax) = (vmin - MARGIN_M, vmax + MARGIN_M);
+    let (vmin, vmax) = (vmin, vmax.max(vmin + 1.0));
     let n = ((umax - umin) / PANEL_M).ceil().max(1.0) as usize;
     let len = (umax - umin) / n as f64;
     let scale = (PANEL_W / len)
         .min(MAX_PX_PER_M)
-        .min(MAX_MAP_H / (vmax - vmin));
+        .min((MAX_MAP_H - 2.0 * PAD_PX) / (vmax - vmin));
     // The panel of each placed entrance's marker: exactly one.
     let panel_of = |u: f64| (((u - umin) / len).floor().max(0.0) as usize).min(n - 1);
 
@@ -202,7 +213,7 @@ pub(crate) fn overview(input: &ReportInput, h: &mut String) {
             vmax,
             scale,
             w: len * scale,
-            map_h: (vmax - vmin) * scale,
+            map_h: (vmax - vmin) * scale + 2.0 * PAD_PX,
         };
         let total_h = p.map_h + STRIP_H;
         let _ = write!(
@@ -235,8 +246,23 @@ pub(crate) fn overview(input: &ReportInput, h: &mut String) {
             }
             h.push_str("\"/>");
         }
-        for (i, c, _) in placed.iter().filter(|(_, c, _)| panel_of(c.0) == k) {
-            marker(input, *i, p.xy(*c), h);
+        // Markers left to right; each label takes the first free row.
+        let mut mine: Vec<(usize, (f64, f64))> = placed
+            .iter()
+            .filter(|(_, c, _)| panel_of(c.0) == k)
+            .map(|(i, c, _)| (*i, p.xy(*c)))
+            .collect();
+        mine.sort_by(|a, b| a.1 .0.total_cmp(&b.1 .0).then(a.0.cmp(&b.0)));
+        let mut row_end = [[f64::MIN; LABEL_ROWS]; 2];
+        for (i, xy) in mine {
+            let e = &input.entrances[i];
+            let half = (e.id.to_string().len() as f64 * DIGIT_PX + 4.0) / 2.0;
+            let ends = &mut row_end[usize::from(e.side == Side::Right)];
+            let row = ends.iter().position(|&end| xy.0 - half > end);
+            if let Some(r) = row {
+                ends[r] = xy.0 + half;
+            }
+            marker(input, i, xy, row, h);
         }
         strip(&p, &f, k, n, umin, h);
         h.push_str("</svg>\n");
@@ -304,7 +330,7 @@ fn line_to(h: &mut String, xy: (f64, f64)) {
 }
 
 /// An entrance marker: shape and colour by verdict, id label, link.
-fn marker(input: &ReportInput, i: usize, (x, y): (f64, f64), h: &mut String) {
+fn marker(input: &ReportInput, i: usize, (x, y): (f64, f64), row: Option<usize>, h: &mut String) {
     let e = &input.entrances[i];
     let (cls, word, _) = verdict_style(e.verdict);
     let shape = match e.verdict {
@@ -313,11 +339,26 @@ fn marker(input: &ReportInput, i: usize, (x, y): (f64, f64), h: &mut String) {
         Verdict::Undetermined => "<path d=\"M0 -7L7 0L0 7L-7 0Z\"/>",
     };
     // Labels go away from the street: above on the left side (top).
-    let ly = if e.side == Side::Left { -10 } else { 19 };
+    let label = match row {
+        Some(r) => {
+            let dy = LABEL_ROW_PX * r as f64;
+            let ly = if e.side == Side::Left {
+                -10.0 - dy
+            } else {
+                19.0 + dy
+            };
+            format!(
+                "<text y=\"{}\" text-anchor=\"middle\">{}</text>",
+                pxs(ly),
+                e.id
+            )
+        }
+        None => String::new(),
+    };
     let _ = write!(
         h,
         "<a class=\"mk v-{cls}\" href=\"#entrance-{id}\" data-id=\"{id}\">\
-         <g transform=\"translate({x} {y})\">{shape}<text y=\"{ly}\" text-anchor=\"middle\">{id}</text></g>\
+         <g transform=\"translate({x} {y})\">{shape}{label}</g>\
          <title>Entrance {id} ({side}): {word}. {reason}</title></a>",
         id = e.id,
         x = pxs(x),
@@ -329,7 +370,7 @@ fn marker(input: &ReportInput, i: usize, (x, y): (f64, f64), h: &mut String) {
 
 /// The strip under a panel's map: scale bar, along-street range, north.
 fn strip(p: &Panel, f: &Frame, k: usize, n: usize, umin: f64, h: &mut String) {
-    let y = p.map_h + 14.0;
+    let y = p.map_h + 12.0;
     let bar_m = nice_step(p.u1 - p.u0, 5.0);
     let bar = bar_m * p.scale;
     let (x0, half) = (12.0, bar / 2.0);
@@ -362,8 +403,8 @@ fn strip(p: &Panel, f: &Frame, k: usize, n: usize, umin: f64, h: &mut String) {
         h,
         "<g class=\"na\" transform=\"translate({} {}) rotate({})\"><path d=\"M0 -16L7 8L0 3L-7 8Z\"/>\
          <text y=\"-19\" text-anchor=\"middle\">N</text></g>",
-        pxs(p.w - 28.0),
-        pxs(p.map_h - 28.0),
+        pxs(p.w - 24.0),
+        pxs(p.map_h + 28.0),
         num(f.theta.to_degrees(), 1)
     );
 }

@@ -55,6 +55,29 @@ fn marker_xy(html: &str, id: u32) -> (f64, f64) {
     (it.next().unwrap(), it.next().unwrap())
 }
 
+/// Every marker label: (x, y) on its panel, digits, panel index.
+fn label_positions(html: &str) -> Vec<(f64, f64, usize, usize)> {
+    let mut out = Vec::new();
+    for (k, panel) in html.split("<svg class=\"map\"").skip(1).enumerate() {
+        for m in panel.split("<g transform=\"translate(").skip(1) {
+            let Some(t) = m.find("<text y=\"") else {
+                continue;
+            };
+            let end = m.find(')').unwrap();
+            if t > m.find("</g>").unwrap() {
+                continue;
+            }
+            let mut it = m[..end].split(' ').map(|v| v.parse::<f64>().unwrap());
+            let (x, y) = (it.next().unwrap(), it.next().unwrap());
+            let rest = &m[t + 9..];
+            let dy: f64 = rest[..rest.find('"').unwrap()].parse().unwrap();
+            let id = &rest[rest.find('>').unwrap() + 1..rest.find("</text>").unwrap()];
+            out.push((x, y + dy, id.len(), k));
+        }
+    }
+    out
+}
+
 #[test]
 fn one_card_and_one_marker_per_entrance() {
     let input = street(vec![
@@ -72,6 +95,7 @@ fn one_card_and_one_marker_per_entrance() {
     // One picture per card, plus the map panel.
     assert_eq!(html.matches("<svg class=\"prof\"").count(), 3);
     assert_eq!(html.matches("<svg class=\"map\"").count(), 1);
+    assert_eq!(label_positions(&html).len(), 3, "room for every label");
     assert!(html.contains("45 mm"));
     assert!(html.contains("x 12.00 · y -6.00 · z 100.00"));
 }
@@ -122,17 +146,34 @@ fn a_long_street_is_cut_into_panels_with_each_marker_once() {
     let es: Vec<Entrance> = (0..n)
         .map(|i| {
             let side = if i % 2 == 0 { Side::Left } else { Side::Right };
-            entrance(i + 1, side, i as f64 * 0.8, Verdict::Inaccessible)
+            entrance(i + 1, side, i as f64 * 0.4, Verdict::Inaccessible)
         })
         .collect();
     let mut input = street(es);
-    input.path = (0..=9_600).map(|i| [i as f64 * 0.1, 0.0]).collect();
-    input.facades = vec![[[0.0, 6.0], [960.0, 6.0]], [[0.0, -6.0], [960.0, -6.0]]];
+    input.path = (0..=4_800).map(|i| [i as f64 * 0.1, 0.0]).collect();
+    input.facades = vec![[[0.0, 6.0], [480.0, 6.0]], [[0.0, -6.0], [480.0, -6.0]]];
     let html = render(&input).unwrap();
     let panels = html.matches("<svg class=\"map\"").count();
-    assert_eq!(panels, 7, "968 m in panels of at most 160 m");
+    assert_eq!(panels, 4, "488 m in panels of at most 160 m");
     assert_eq!(html.matches("<a class=\"mk").count(), n as usize);
     assert_eq!(html.matches("<article class=\"card").count(), n as usize);
+    // 0.8 m between entrances on a side at 8.2 px/m: three rows of labels
+    // hold only some of the four-digit ids; none is drawn over another.
+    let labels = label_positions(&html);
+    assert!(
+        labels.len() > n as usize / 4 && labels.len() < n as usize,
+        "{}",
+        labels.len()
+    );
+    for (i, a) in labels.iter().enumerate() {
+        for b in &labels[i + 1..] {
+            let apart = (a.0 - b.0).abs() >= (a.2 + b.2) as f64 * 3.5 + 4.0;
+            assert!(
+                apart || (a.1 - b.1).abs() > 1.0 || a.3 != b.3,
+                "{a:?} {b:?}"
+            );
+        }
+    }
     // Light enough to open: under 5 kB per entrance with 200 points each
     // (4.1 kB measured).
     assert!(
