@@ -258,7 +258,8 @@ fn card(e: &Entrance, h: &mut String) {
     profile_svg::picture(e, h);
     h.push_str(
         "<figcaption>Side profile: points at the entrance (grey), measured \
-         risers and ramp (line), façade plane dashed.</figcaption></figure>\n\
+         risers and ramp (line), façade plane dashed; the yellow band holds \
+         the heights too small to be told at this point density.</figcaption></figure>\n\
          </div>\n<p class=\"top\"><a href=\"#overview\">↑ map</a></p>\n</article>\n",
     );
 }

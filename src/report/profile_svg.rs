@@ -152,6 +152,20 @@ pub(crate) fn picture(e: &Entrance, h: &mut String) {
         pxs(H - 4.0),
         pxs((TOP + H - BOTTOM) / 2.0)
     );
+    // The band of heights too small to be told at this density.
+    let md = e.min_detectable_m;
+    if md.is_finite() && md > 0.0 {
+        let _ = write!(
+            h,
+            "<rect class=\"md\" x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\">\
+             <title>smallest detectable step here: {} mm</title></rect>",
+            pxs(LEFT),
+            pxs(fy(md.min(y1))),
+            pxs(W - RIGHT - LEFT),
+            pxs((fy(0.0) - fy(md.min(y1))).max(0.0)),
+            num(md * 1e3, 0)
+        );
+    }
     // The façade plane.
     if (x0..=x1).contains(&0.0) {
         let x = pxs(fx(0.0));
@@ -231,9 +245,9 @@ pub(crate) fn picture(e: &Entrance, h: &mut String) {
         let top = ramp_top(e);
         let _ = write!(
             h,
-            "<text class=\"ml\" x=\"{}\" y=\"{}\" text-anchor=\"middle\">ramp {} %, {} m</text>",
-            pxs(fx(top + r.length_m / 2.0)),
-            pxs(fy(r.rise_m / 2.0) - 8.0),
+            "<text class=\"ml\" x=\"{}\" y=\"{}\">ramp {} %, {} m</text>",
+            pxs(fx(top + r.length_m / 2.0) + 8.0),
+            pxs(fy(r.rise_m / 2.0) - 6.0),
             num(r.slope_pct, 1),
             num(r.length_m, 2)
         );
