@@ -307,7 +307,9 @@ fn body_attr<'a>(dom: &'a str, name: &str) -> Option<&'a str> {
     Some(&tag[at..at + tag[at..].find('"')?])
 }
 
-fn check_in_browser(input: &ReportInput, name: &str) {
+/// Writes the report of `input`, loads it in Chromium and checks it; returns
+/// the DOM (`None` when skipping without Chromium).
+fn check_in_browser(input: &ReportInput, name: &str) -> Option<String> {
     let work = tempfile::tempdir().unwrap();
     let report = umbral::report::write_report(input, work.path()).unwrap();
     if let Some(keep) = std::env::var_os("UMBRAL_REPORT_KEEP") {
@@ -315,9 +317,7 @@ fn check_in_browser(input: &ReportInput, name: &str) {
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::copy(&report, dir.join(format!("{name}.html"))).unwrap();
     }
-    let Some((dom, log)) = dump_dom(&report, work.path()) else {
-        return;
-    };
+    let (dom, log) = dump_dom(&report, work.path())?;
     let console = console_lines(&log);
     assert!(
         console.is_empty(),
@@ -342,15 +342,17 @@ fn check_in_browser(input: &ReportInput, name: &str) {
             "marker of entrance {id}"
         );
     }
-    // The text fields went through as text, not as markup.
-    assert!(!dom.contains("<street>") && !dom.contains("<SingleStep>"));
-    assert!(dom.contains("&lt;SingleStep&gt;"));
+    Some(dom)
 }
 
 #[test]
 fn report_loads_in_chromium_and_shows_every_entrance() {
     let input = street(12, 36.0);
-    check_in_browser(&input, "street-12");
+    if let Some(dom) = check_in_browser(&input, "street-12") {
+        // The text fields went through as text, not as markup.
+        assert!(!dom.contains("<street>") && !dom.contains("<SingleStep>"));
+        assert!(dom.contains("&lt;SingleStep&gt;"));
+    }
 }
 
 #[test]
@@ -391,4 +393,168 @@ fn console_check_catches_a_broken_page() {
         console.iter().any(|l| l.contains("example.invalid")),
         "refused load not seen:\n{log}"
     );
+}
+
+/// A report input made from a simulated street's truth (test helper, until
+/// the diagnosis fills it): the scanner path from `trajectory.csv`, façade
+/// foot lines offset from the path by the truth's road and sidewalk widths,
+/// and one entrance per true entrance with its true risers and ramp (risers
+/// one tread apart in front of the façade, profile points on that shape,
+/// the opening along the chord of the street).
+/// Verdicts: barrier under the paper's rule → inaccessible; a level
+/// threshold → undetermined; otherwise accessible.
+fn from_truth(dir: &Path) -> ReportInput {
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let traj =
+        umbral::io::trajectory::read_trajectory(&dir.join("trajectory.csv"), &Default::default())
+            .unwrap();
+    let path: Vec<[f64; 2]> = traj.points.iter().map(|p| [p.x, p.y]).collect();
+    let mut facades = Vec::new();
+    for s in truth["sides"].as_array().unwrap() {
+        let off = s["road_half_width"].as_f64().unwrap() + s["sidewalk_width"].as_f64().unwrap();
+        let sign = if s["side"] == "left" { 1.0 } else { -1.0 };
+        let at = |i: usize| {
+            let (a, b) = (path[i.saturating_sub(1)], path[(i + 1).min(path.len() - 1)]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let n = dx.hypot(dy).max(1e-9);
+            let p = path[i];
+            [p[0] - sign * off * dy / n, p[1] + sign * off * dx / n]
+        };
+        let step = 100; // trajectory samples (1 s at 100 Hz)
+        let mut i = 0;
+        while i + 1 < path.len() {
+            let j = (i + step).min(path.len() - 1);
+            facades.push([at(i), at(j)]);
+            i = j;
+        }
+    }
+    let (a, b) = (path[0], path[path.len() - 1]);
+    let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+    let chord = [(b[0] - a[0]) / len, (b[1] - a[1]) / len];
+    let mut rng = Rng(7);
+    let mut entrances = Vec::new();
+    let mut stats: [StreetStats; 3] = Default::default();
+    for t in truth["entrances"].as_array().unwrap() {
+        let hs: Vec<f64> = t["riser_heights"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|h| h.as_f64().unwrap())
+            .collect();
+        let tread = t["tread_depth"].as_f64().unwrap_or(0.3);
+        let n = hs.len();
+        let risers: Vec<Riser> = hs
+            .iter()
+            .enumerate()
+            .map(|(k, &h)| Riser {
+                height_m: h,
+                offset_m: tread * (n - k) as f64,
+                width_m: t["width"].as_f64().unwrap(),
+            })
+            .collect();
+        let ramp = t["ramp_slope_percent"].as_f64().map(|s| {
+            let len = t["ramp_length"].as_f64().unwrap();
+            Ramp {
+                slope_pct: s,
+                length_m: len,
+                rise_m: s / 100.0 * len,
+            }
+        });
+        let kind = match (n, ramp.is_some()) {
+            (0, false) => EntranceKind::Level,
+            (0, true) => EntranceKind::Ramp,
+            (_, true) => EntranceKind::StepAndRamp,
+            (1, false) => EntranceKind::SingleStep,
+            _ => EntranceKind::Stairs,
+        };
+        let verdict = if t["paper_barrier"].as_bool().unwrap() {
+            Verdict::Inaccessible
+        } else if kind == EntranceKind::Level {
+            Verdict::Undetermined
+        } else {
+            Verdict::Accessible
+        };
+        let side = if t["side"] == "left" {
+            Side::Left
+        } else {
+            Side::Right
+        };
+        let (x, y, z) = (
+            t["x"].as_f64().unwrap(),
+            t["y"].as_f64().unwrap(),
+            t["z"].as_f64().unwrap(),
+        );
+        let w = t["width"].as_f64().unwrap();
+        let total = hs.iter().sum::<f64>() + ramp.as_ref().map_or(0.0, |r| r.rise_m);
+        let profile_points = (0..150)
+            .map(|i| {
+                let across = -0.3 + i as f64 * 0.02;
+                let up = surface(&risers, ramp.as_ref(), across) + rng.noise(0.003);
+                ProfilePoint {
+                    across: across as f32,
+                    up: up as f32,
+                }
+            })
+            .collect();
+        let id = t["id"].as_u64().unwrap() as u32;
+        for k in [0, 1 + usize::from(side == Side::Right)] {
+            let s = &mut stats[k];
+            s.entrances += 1;
+            match verdict {
+                Verdict::Accessible => s.accessible += 1,
+                Verdict::Inaccessible => {
+                    s.inaccessible += 1;
+                    s.inaccessible_facade_m += w;
+                }
+                Verdict::Undetermined => s.undetermined += 1,
+            }
+        }
+        entrances.push(Entrance {
+            id,
+            stretch: 0,
+            side,
+            centre: [x, y, z],
+            span: [
+                [x - w / 2.0 * chord[0], y - w / 2.0 * chord[1], z],
+                [x + w / 2.0 * chord[0], y + w / 2.0 * chord[1], z],
+            ],
+            width_m: w,
+            kind,
+            risers,
+            ramp,
+            total_rise_m: total,
+            verdict,
+            reason: format!("truth: {} ({kind:?})", t["kind"].as_str().unwrap()),
+            profile: "paper".into(),
+            density_pts_m2: 1000.0,
+            min_detectable_m: 0.01,
+            profile_points,
+        });
+    }
+    for (k, f) in [(0, 2.0), (1, 1.0), (2, 1.0)] {
+        stats[k].facade_m = f * len;
+    }
+    ReportInput {
+        title: format!("{}", dir.join("cloud.laz").display()),
+        profile: ("paper".into(), "Balado et al. 2018".into()),
+        path,
+        facades,
+        entrances,
+        stats,
+        crs: format!("EPSG:{}", truth["crs"]["epsg"]),
+    }
+}
+
+#[test]
+fn report_of_a_simulated_street_loads_in_chromium() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = umbral::sim::SimConfig::default();
+    cfg.street.length = 30.0;
+    umbral::sim::run(&cfg, dir.path(), false).unwrap();
+    let input = from_truth(dir.path());
+    assert!(input.entrances.len() >= 3, "{}", input.entrances.len());
+    let first = input.entrances[0].reason.clone();
+    let dom = check_in_browser(&input, "simulated-30m");
+    assert!(dom.is_none_or(|d| d.contains(&first)), "{first}");
 }
