@@ -94,7 +94,13 @@ pub fn render(input: &ReportInput) -> Result<String> {
     for e in &input.entrances {
         card(e, &mut h);
     }
-    h.push_str("</section>\n</main>\n<script>\n");
+    let _ = writeln!(
+        h,
+        "</section>\n</main>\n<footer>Made by umbral {} · one self-contained file: \
+         it needs no network.</footer>",
+        env!("CARGO_PKG_VERSION")
+    );
+    h.push_str("<script>\n");
     h.push_str(SCRIPT);
     h.push_str("</script>\n</body>\n</html>\n");
     Ok(h)
