@@ -55,6 +55,9 @@ fn print_summary(s: &SimSummary) {
             d.side, d.range, d.measured, d.predicted
         );
     }
+    if let Some(f) = s.foot_density {
+        println!("  step scene: foot density {f:.0} pts/m² (detectability::foot_density)");
+    }
     println!("  entrances: {}", s.entrances);
     for f in &s.files {
         println!("  wrote {}", f.display());

@@ -98,19 +98,71 @@ impl Detectability {
 /// Points per m² of the plan cells (side `cell_m`) that the points occupy.
 /// Counting occupied cells only keeps occlusion shadows (a parked car) from
 /// diluting the figure. Empty input gives 0.
+///
+/// The calibration (`config/detectability.toml`) is keyed by this measure
+/// taken over the ground points in front of the façade: in `diagnose`, the
+/// ROI ground points (label 2) of a side; in the simulator's step scene
+/// (`truth.json`, `step_scene.foot_density`), the sidewalk points within
+/// `step_scene.foot_band_m` in front of the façade.
 pub fn foot_density(plan: impl IntoIterator<Item = [f64; 2]>, cell_m: f64) -> f64 {
-    let mut cells = HashSet::new();
-    let mut n = 0u64;
-    for [x, y] in plan {
-        if x.is_finite() && y.is_finite() {
-            cells.insert(((x / cell_m).floor() as i64, (y / cell_m).floor() as i64));
-            n += 1;
+    let mut acc = FootDensity::new(cell_m);
+    acc.extend(plan);
+    acc.density()
+}
+
+/// [`foot_density`] gathered point by point (or chunk by chunk).
+#[derive(Debug, Clone)]
+pub struct FootDensity {
+    cell_m: f64,
+    cells: HashSet<(i64, i64)>,
+    points: u64,
+}
+
+impl FootDensity {
+    /// An empty measure with plan cells of side `cell_m`.
+    pub fn new(cell_m: f64) -> Self {
+        FootDensity {
+            cell_m,
+            cells: HashSet::new(),
+            points: 0,
         }
     }
-    if cells.is_empty() {
-        0.0
-    } else {
-        n as f64 / (cells.len() as f64 * cell_m * cell_m)
+
+    /// Adds one point (non-finite coordinates are skipped).
+    pub fn add(&mut self, x: f64, y: f64) {
+        if x.is_finite() && y.is_finite() {
+            self.cells.insert((
+                (x / self.cell_m).floor() as i64,
+                (y / self.cell_m).floor() as i64,
+            ));
+            self.points += 1;
+        }
+    }
+
+    /// Adds many points.
+    pub fn extend(&mut self, plan: impl IntoIterator<Item = [f64; 2]>) {
+        for [x, y] in plan {
+            self.add(x, y);
+        }
+    }
+
+    /// Points counted.
+    pub fn points(&self) -> u64 {
+        self.points
+    }
+
+    /// Occupied cells.
+    pub fn cells(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Points per m² of the occupied cells; 0 when empty.
+    pub fn density(&self) -> f64 {
+        if self.cells.is_empty() {
+            0.0
+        } else {
+            self.points as f64 / (self.cells.len() as f64 * self.cell_m * self.cell_m)
+        }
     }
 }
 

@@ -23,6 +23,10 @@ pub enum StreetKind {
     /// A pedestrian street: no road, no curb, `street.narrow_width` wall to
     /// wall, the scanner in the middle.
     Narrow,
+    /// A short straight test street with one plain façade on the scanner's
+    /// side and a row of single steps in front of it (`[step_scene]`), for
+    /// density sweeps (paper Fig. 10).
+    Step,
 }
 
 impl std::str::FromStr for StreetKind {
@@ -33,8 +37,9 @@ impl std::str::FromStr for StreetKind {
             "curved" => Ok(StreetKind::Curved),
             "sloped" => Ok(StreetKind::Sloped),
             "narrow" => Ok(StreetKind::Narrow),
+            "step" => Ok(StreetKind::Step),
             _ => Err(format!(
-                "unknown street kind {s:?}: expected straight, curved, sloped or narrow"
+                "unknown street kind {s:?}: expected straight, curved, sloped, narrow or step"
             )),
         }
     }
@@ -69,6 +74,47 @@ pub struct SimConfig {
     pub entrances: EntranceConfig,
     /// Distractor switches and spacing.
     pub distractors: DistractorConfig,
+    /// The test-step scene of `street.kind = "step"` (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step_scene: Option<StepSceneConfig>,
+}
+
+/// `[step_scene]`: the controlled scene of `street.kind = "step"`. One
+/// plain façade on the right (scanner) side, the given steps in a row in
+/// front of it, nothing on the left, no distractors; the heads fire only
+/// towards the façade side within `sector_deg` of elevation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StepSceneConfig {
+    /// Riser heights, one single step each, in the direction of travel, m.
+    pub heights: Vec<f64>,
+    /// How far each step's tread reaches in front of the façade, m.
+    pub depth: f64,
+    /// Width of each step along the façade, m.
+    pub width: f64,
+    /// Plain façade between two steps, m.
+    pub gap: f64,
+    /// Elevation window of the fired pulses (degrees from the horizontal,
+    /// negative down), on the façade side only.
+    pub sector_deg: [f64; 2],
+    /// Foot density: ground points at most this far in front of the
+    /// façade, m (the ROI's ground band).
+    pub foot_band_m: f64,
+}
+
+impl StepSceneConfig {
+    /// Façade length taken by the steps and the gaps between them, m.
+    pub fn row_length(&self) -> f64 {
+        let n = self.heights.len() as f64;
+        n * self.width + (n - 1.0).max(0.0) * self.gap
+    }
+
+    /// Station range of step `k` on a street of `length` (the row is
+    /// centred on the street).
+    pub fn step_range(&self, k: usize, length: f64) -> (f64, f64) {
+        let a = 0.5 * (length - self.row_length()) + k as f64 * (self.width + self.gap);
+        (a, a + self.width)
+    }
 }
 
 /// `[street]`
@@ -408,6 +454,9 @@ impl SimConfig {
             25.0,
         )?;
         range("entrances.recess_depth", e.recess_depth, 0.05, 1.0)?;
+        if s.kind == StreetKind::Step {
+            self.validate_step_scene(path)?;
+        }
         let d = &self.distractors;
         range(
             "distractors.plinth_share",
@@ -428,6 +477,74 @@ impl SimConfig {
             0.0,
             100.0,
         )?;
+        Ok(())
+    }
+
+    fn validate_step_scene(&self, path: &Path) -> Result<()> {
+        let bad = |key: &str, what: String| Err(Error::bad_input(path, format!("{key}: {what}")));
+        let Some(t) = &self.step_scene else {
+            return bad(
+                "step_scene",
+                "street.kind = \"step\" needs a [step_scene] section (see config/simulate-step.toml)"
+                    .into(),
+            );
+        };
+        if t.heights.is_empty() || t.heights.iter().any(|h| !(*h > 0.0 && *h <= 0.4)) {
+            return bad(
+                "step_scene.heights",
+                "must be a non-empty list of heights in (0, 0.4] m".into(),
+            );
+        }
+        let within = |key: &str, v: f64, lo: f64, hi: f64| -> Result<()> {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                bad(key, format!("must be within [{lo}, {hi}], got {v}"))
+            }
+        };
+        within("step_scene.depth", t.depth, 0.05, 1.0)?;
+        within("step_scene.width", t.width, 0.3, 5.0)?;
+        within("step_scene.gap", t.gap, 0.0, 20.0)?;
+        within("step_scene.foot_band_m", t.foot_band_m, 0.1, 5.0)?;
+        let [lo, hi] = t.sector_deg;
+        if !(lo.is_finite() && hi.is_finite() && -90.0 <= lo && lo < hi && hi <= 90.0) {
+            return bad(
+                "step_scene.sector_deg",
+                format!(
+                    "must be [low, high] with -90 <= low < high <= 90, got {:?}",
+                    t.sector_deg
+                ),
+            );
+        }
+        let room = self.street.length - t.row_length();
+        if room < 2.0 {
+            return bad(
+                "street.length",
+                format!(
+                    "{} m leaves {room:.2} m beside the row of steps ({:.2} m); needs at least 2 m",
+                    self.street.length,
+                    t.row_length()
+                ),
+            );
+        }
+        if self.street.length > self.street.block_length {
+            return bad(
+                "street.length",
+                format!(
+                    "a step scene is one block: at most street.block_length ({} m)",
+                    self.street.block_length
+                ),
+            );
+        }
+        if self.street.sidewalk_width[0] < t.foot_band_m.max(t.depth + 0.5) {
+            return bad(
+                "street.sidewalk_width",
+                format!(
+                    "must hold the foot band and the steps: at least {:.2} m",
+                    t.foot_band_m.max(t.depth + 0.5)
+                ),
+            );
+        }
         Ok(())
     }
 

@@ -111,6 +111,32 @@ pub struct SimSummary {
     pub files: Vec<PathBuf>,
     /// Wall-clock seconds of the run.
     pub elapsed_seconds: f64,
+    /// Step scene only: the foot density of the façade side, measured as
+    /// [`crate::detectability::foot_density`] does, points/m².
+    pub foot_density: Option<f64>,
+}
+
+/// The `step_scene` section of `truth.json` (step scenes only).
+#[derive(Debug, Clone, Serialize)]
+pub struct StepSceneDoc {
+    /// [`crate::detectability::foot_density`] of the sidewalk (class 3)
+    /// points within `band_m` in front of the façade, between stations
+    /// `stations`, points/m² of occupied `cell_m` cells.
+    pub foot_density: f64,
+    /// Points counted.
+    pub foot_points: u64,
+    /// Occupied cells.
+    pub foot_cells: usize,
+    /// Plan cell, m (`config/detectability.toml`, `density_cell_m`).
+    pub cell_m: f64,
+    /// Ground band in front of the façade, m.
+    pub band_m: f64,
+    /// Station range measured, m (the street ends are left out).
+    pub stations: [f64; 2],
+    /// The same measure on the façade: wall (class 4) points 0–0.5 m above
+    /// the sidewalk between the same stations, in (station, height) cells
+    /// of `cell_m`, points/m² of wall (comparable with eq. 2).
+    pub wall_density: f64,
 }
 
 /// The `truth.json` document.
@@ -128,6 +154,8 @@ struct TruthDoc<'a> {
     density: &'a [SideDensity],
     entrances: &'a [EntranceTruth],
     distractors: &'a [DistractorTruth],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    step_scene: Option<StepSceneDoc>,
 }
 
 #[derive(Debug, Serialize)]
@@ -172,6 +200,19 @@ struct Tally {
     foot: Vec<(u8, u32)>,
     /// (entrance, station, lateral) of riser points.
     riser: Vec<(u16, f64, f64)>,
+    /// Step scene: plan positions of the foot band's ground points.
+    ground: Vec<[f64; 2]>,
+    /// Step scene: (station, height above the sidewalk) of the façade
+    /// foot's wall points.
+    wall: Vec<[f64; 2]>,
+}
+
+/// Where the step scene's foot density is measured: right side, `u` and
+/// station ranges.
+#[derive(Debug, Clone, Copy)]
+struct FootBand {
+    u: [f64; 2],
+    s: [f64; 2],
 }
 
 fn tally(
@@ -179,10 +220,21 @@ fn tally(
     street: &street::Street,
     sides: &[scene::SideParams; 2],
     nbins: usize,
+    band: Option<FootBand>,
 ) -> Tally {
     let mut t = Tally::default();
     for i in 0..p.x.len() {
         let c = p.class[i];
+        if let Some(fb) = band {
+            if c == C::SIDEWALK {
+                let (s, w) = street.local(p.x[i], p.y[i]);
+                let u = sides[1].u(w);
+                if w < 0.0 && (fb.u[0]..=fb.u[1]).contains(&u) && (fb.s[0]..=fb.s[1]).contains(&s) {
+                    t.ground.push([p.x[i], p.y[i]]);
+                }
+                continue;
+            }
+        }
         if c != C::FACADE && c != C::STEP_RISER {
             continue;
         }
@@ -191,6 +243,11 @@ fn tally(
             let side = if w >= 0.0 { 0 } else { 1 };
             let sp = sides[side];
             let above = p.z[i] - street.z(s) - sp.ground_h(sp.u(w));
+            if let Some(fb) = band {
+                if side == 1 && (0.0..=0.5).contains(&above) && (fb.s[0]..=fb.s[1]).contains(&s) {
+                    t.wall.push([s, above]);
+                }
+            }
             if (0.0..=0.5).contains(&above) && s >= 0.0 && (s.floor() as usize) < nbins {
                 t.foot.push((side as u8, s.floor() as u32));
             }
@@ -294,6 +351,22 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
     let mut bvh = Bvh::build(Vec::new());
     let mut pulses = 0u64;
     let sides = gen.sides;
+    // Step scene: the foot band of the façade side, away from the ends
+    // (the same margin as the façade density bins).
+    let band = match (&cfg.step_scene, cfg.street.kind) {
+        (Some(ts), StreetKind::Step) => {
+            let uf = sides[1].building_line();
+            let margin = 10.0f64.min(cfg.street.length / 4.0);
+            Some(FootBand {
+                u: [uf - ts.foot_band_m, uf],
+                s: [margin, cfg.street.length - margin],
+            })
+        }
+        _ => None,
+    };
+    let cell_m = crate::detectability::Detectability::load_default()?.density_cell_m;
+    let mut foot = crate::detectability::FootDensity::new(cell_m);
+    let mut wall = crate::detectability::FootDensity::new(cell_m);
 
     // The cloud is compressed and written on its own thread while the next
     // chunk is being ray cast; two chunks in flight at most.
@@ -345,7 +418,7 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
                 .into_par_iter()
                 .map(|k| {
                     let p = scanner.profile(k, &bvh);
-                    let t = tally(&p, &street, &sides, nbins);
+                    let t = tally(&p, &street, &sides, nbins, band);
                     (p, t)
                 })
                 .collect();
@@ -378,6 +451,8 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
                 cols.extra[1]
                     .values
                     .extend(p.entrance.iter().map(|&e| f64::from(e)));
+                foot.extend(t.ground.iter().copied());
+                wall.extend(t.wall.iter().copied());
                 for &(side, b) in &t.foot {
                     counts[side as usize][b as usize] += 1;
                 }
@@ -457,6 +532,15 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
         density: &density,
         entrances: &entrances,
         distractors: &distractors,
+        step_scene: band.map(|fb| StepSceneDoc {
+            foot_density: foot.density(),
+            foot_points: foot.points(),
+            foot_cells: foot.cells(),
+            cell_m,
+            band_m: fb.u[1] - fb.u[0],
+            stations: fb.s,
+            wall_density: wall.density(),
+        }),
     };
     let json = serde_json::to_string_pretty(&doc).map_err(|e| Error::Internal(e.to_string()))?;
     write_atomic(&truth_path, json.as_bytes())?;
@@ -472,6 +556,7 @@ pub fn run(cfg: &SimConfig, out_dir: &Path, progress: bool) -> Result<SimSummary
         entrances: entrances.len(),
         files: vec![cloud_path, traj_path, truth_path],
         elapsed_seconds: started.elapsed().as_secs_f64(),
+        foot_density: band.map(|_| foot.density()),
     })
 }
 

@@ -83,6 +83,9 @@ pub struct Scanner {
     max_range: f64,
     seed: u64,
     trig: Vec<(f64, f64)>,
+    /// Step scene: pulses are fired only to the right, with the sine of
+    /// their elevation within these bounds.
+    sector: Option<(f64, f64)>,
 }
 
 impl Scanner {
@@ -136,6 +139,14 @@ impl Scanner {
             max_range: sc.max_range,
             seed: cfg.seed,
             trig,
+            sector: cfg
+                .step_scene
+                .as_ref()
+                .filter(|_| cfg.street.kind == StreetKind::Step)
+                .map(|t| {
+                    let [lo, hi] = t.sector_deg;
+                    (lo.to_radians().sin(), hi.to_radians().sin())
+                }),
         }
     }
 
@@ -213,6 +224,13 @@ impl Scanner {
             for (hi, head) in self.heads.iter().enumerate() {
                 let (pc, ps) = phase[hi];
                 let (c, s) = (c0 * pc - s0 * ps, s0 * pc + c0 * ps);
+                if let Some((lo, hi)) = self.sector {
+                    // `c` < 0: towards the right of travel; `s`: the sine
+                    // of the elevation (the street is level).
+                    if c >= 0.0 || s < lo || s > hi {
+                        continue;
+                    }
+                }
                 let frac = j as f64 + head.phase;
                 let o = add(p0.o, scale(step, frac));
                 let (u, up) = axes[hi];

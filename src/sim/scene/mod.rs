@@ -24,6 +24,7 @@ mod distractors;
 mod entrances;
 mod ground;
 mod prims;
+mod step_scene;
 
 use super::config::{SimConfig, StreetKind};
 use super::geometry::Prim;
@@ -184,6 +185,11 @@ impl SceneGen {
             foot_excluded: [Vec::new(), Vec::new()],
         };
         let mut cuts: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
+        if self.cfg.street.kind == StreetKind::Step {
+            self.step_scene(&mut out, s0, s1);
+            self.ground(&mut out, s0, s1, &cuts);
+            return out;
+        }
         for side in [Side::Left, Side::Right] {
             let mut rng = Rng::derived(self.cfg.seed, &[b, side.index() as u64, 1]);
             self.buildings(&mut out, &mut rng, side, s0, s1, &mut cuts[side.index()]);
