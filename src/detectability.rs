@@ -207,7 +207,15 @@ mod tests {
                 [[0.1 + d, 0.1], [1.1 + d, 0.1]]
             })
             .collect();
-        assert!((foot_density(pts, 0.5) - 8.0 / 0.5).abs() < 1e-12);
+        assert!((foot_density(pts.clone(), 0.5) - 8.0 / 0.5).abs() < 1e-12);
         assert_eq!(foot_density(Vec::new(), 0.5), 0.0);
+        // Point by point, with a non-finite point skipped: the same figure.
+        let mut acc = FootDensity::new(0.5);
+        for [x, y] in pts {
+            acc.add(x, y);
+        }
+        acc.add(f64::NAN, 0.0);
+        assert_eq!((acc.points(), acc.cells()), (8, 2));
+        assert!((acc.density() - 16.0).abs() < 1e-12);
     }
 }
