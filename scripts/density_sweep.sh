@@ -8,6 +8,7 @@
 #
 #   scripts/density_sweep.sh [--seed S] [--out DIR] [--quick]
 #                            [--paper-max-scale F]
+#   scripts/density_sweep.sh --report DIR   # the tables again, from DIR/results.tsv
 #
 # Density: `step_scene.foot_density` of truth.json, measured as
 # `detectability::foot_density` does (sidewalk points within 1.5 m in front
@@ -30,17 +31,28 @@ seed=1
 out=""
 quick=0
 paper_max=8
+report=0
 while [ $# -gt 0 ]; do
     case "$1" in
         --seed) seed="$2"; shift 2 ;;
         --out) out="$2"; shift 2 ;;
         --quick) quick=1; shift ;;
         --paper-max-scale) paper_max="$2"; shift 2 ;;
+        --report) out="$2"; report=1; shift 2 ;;
         *) echo "density_sweep.sh: unknown argument $1" >&2; exit 2 ;;
     esac
 done
 out="${out:-$(mktemp -d)}"
-mkdir -p "$out"
+[ "$report" = 1 ] || mkdir -p "$out"
+results="$out/results.tsv"
+if [ "$report" = 1 ]; then
+    if [ ! -s "$results" ]; then
+        echo "density_sweep.sh: $results: no results to report" >&2
+        exit 2
+    fi
+    scales=""
+    elapsed="n/a"
+else
 cargo build --release --quiet
 bin=target/release/umbral
 cfg=config/simulate-step.toml
@@ -62,7 +74,6 @@ ground_proximity_m = 0.200
 min_width_m = 0.800
 EOF
 
-results="$out/results.tsv"
 printf 'scale\tseed\tfoot_density\twall_density\tpoints\tmethod\theight\tfound\tmeasured\tfp\tseconds\n' >"$results"
 started=$(date +%s)
 for scale in $scales; do
@@ -119,13 +130,14 @@ PY
         done
     done
 done
-elapsed=$(( $(date +%s) - started ))
+elapsed="$(( $(date +%s) - started )) s"
+fi
 
 python3 - "$results" "$elapsed" "$paper_max" <<'PY'
 import csv, sys
 from collections import defaultdict
 rows = list(csv.DictReader(open(sys.argv[1]), delimiter="\t"))
-elapsed, paper_max = int(sys.argv[2]), sys.argv[3]
+elapsed, paper_max = sys.argv[2], sys.argv[3]
 scales = sorted({float(r["scale"]) for r in rows})
 heights = sorted({float(r["height"]) for r in rows})
 def key(r):
@@ -181,5 +193,5 @@ for sc in scales:
         fp = sum(max(v) for (a, b, _), v in fps.items() if a == sc and b == m)
         print(f"| {mean(dens[sc]):,.0f} | {m} | " + " | ".join(cols) + f" | {fp} |")
 print()
-print(f"points per run (largest scale): {max(pts[scales[-1]]):,}; paper's detector up to scale {paper_max}; sweep wall time {elapsed} s")
+print(f"points per run (largest scale): {max(pts[scales[-1]]):,}; paper's detector up to scale {paper_max}; sweep wall time {elapsed}")
 PY
