@@ -88,7 +88,6 @@ fn step_scene_holds_the_step_and_umbral_measures_it() {
         .arg(street.join("trajectory.csv"))
         .arg("--out")
         .arg(&diag)
-        .args(["--points", "none"])
         .output()
         .unwrap();
     assert!(
@@ -114,6 +113,47 @@ fn step_scene_holds_the_step_and_umbral_measures_it() {
     assert!(dist < 0.5, "step {dist:.2} m from the truth: {csv}");
     let h = r[col("height_median_m")];
     assert!((h - 0.03).abs() <= 0.005, "height {h}: {csv}");
+
+    // The calibration's key, measured at run time on diagnose's ROI ground
+    // points (label 2) between the stations the simulator measured (the
+    // street ends are scanned from one side only), agrees with the
+    // simulator's own figure.
+    let o = &t["config"]["crs"]["origin"];
+    let (ox, oy) = (o[0].as_f64().unwrap(), o[1].as_f64().unwrap());
+    let psi = (90.0 - t["config"]["crs"]["bearing_deg"].as_f64().unwrap()).to_radians();
+    let st = &t["step_scene"]["stations"];
+    let (s0, s1) = (st[0].as_f64().unwrap(), st[1].as_f64().unwrap());
+    let station = |x: f64, y: f64| (x - ox) * psi.cos() + (y - oy) * psi.sin();
+    let mut rd = las::Reader::from_path(diag.join("points.laz")).unwrap();
+    let d = rd.read_all().unwrap();
+    let rl = d.record_len();
+    let ground: Vec<[f64; 2]> = d
+        .x()
+        .zip(d.y())
+        .zip(d.raw_bytes().chunks(rl))
+        .filter(|((x, y), rec)| rec[rl - 1] == 2 && (s0..=s1).contains(&station(*x, *y)))
+        .map(|((x, y), _)| [x, y])
+        .collect();
+    let cell = umbral::detectability::Detectability::load_default()
+        .unwrap()
+        .density_cell_m;
+    let mut acc = umbral::detectability::FootDensity::new(cell);
+    acc.extend(ground);
+    let runtime = acc.density();
+    let sim_pts = t["step_scene"]["foot_points"].as_u64().unwrap();
+    let sim_cells = t["step_scene"]["foot_cells"].as_u64().unwrap();
+    eprintln!(
+        "foot density: diagnose {runtime:.0} ({} points, {} cells), simulator {fd:.0} ({sim_pts} points, {sim_cells} cells)",
+        acc.points(),
+        acc.cells()
+    );
+    // Not equal: label 2 is the ground within 3 cm of each bin's level, so
+    // with the 1-2 % cross slope it covers less of the 1.5 m band, and its
+    // ragged outer edge leaves more partly filled cells (docs/accuracy.md).
+    assert!(
+        (0.6..=1.05).contains(&(runtime / fd)),
+        "diagnose's ROI ground {runtime:.0} vs simulator {fd:.0} pts/m²"
+    );
 }
 
 #[test]
