@@ -147,7 +147,8 @@ pub struct SimulateArgs {
     /// Street length in metres.
     #[arg(long, value_name = "M")]
     pub length: Option<f64>,
-    /// Street kind: straight, curved, sloped, narrow.
+    /// Street kind: straight, curved, sloped, narrow, or step (with a
+    /// --config holding a [step_scene], e.g. config/simulate-step.toml).
     #[arg(long)]
     pub kind: Option<String>,
     /// Multiply the scanner pulse rate (and so the density) by F.
