@@ -39,6 +39,23 @@ pub enum Command {
     /// Score a diagnosis against reference labels (paper Table 3) and,
     /// with the simulator's truth.json, against the true entrances.
     Evaluate(EvaluateArgs),
+    /// Derive a street axis (a path without time for `diagnose
+    /// --traj-no-time`) from point clouds that ship without a trajectory.
+    Axis(AxisArgs),
+}
+
+/// `umbral axis`.
+#[derive(Debug, Args, Clone)]
+pub struct AxisArgs {
+    /// Point clouds of one street: LAS, LAZ, PLY, XYZ/TXT.
+    #[arg(required = true, value_name = "CLOUD")]
+    pub clouds: Vec<PathBuf>,
+    /// The axis file to write (CSV: x,y,z).
+    #[arg(long, short = 'o', value_name = "FILE")]
+    pub out: PathBuf,
+    /// Axis parameters (TOML), instead of the shipped config/axis.toml.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
 }
 
 /// `umbral diagnose`.
@@ -72,7 +89,8 @@ pub struct DiagnoseArgs {
     #[arg(long)]
     pub traj_no_time: bool,
     /// CRS of the clouds when they carry none (or to override it):
-    /// EPSG:NNNN or a PROJ string.
+    /// EPSG:NNNN, a PROJ string, or `local` (local coordinates: no WGS84,
+    /// so no steps.geojson; steps.csv only).
     #[arg(long, value_name = "CRS")]
     pub crs: Option<String>,
 }
@@ -190,5 +208,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(a) => crate::commands::demo(&a, progress),
         Command::Diagnose(a) => crate::diagnose::run(&a, false).map(|_| ()),
         Command::Evaluate(a) => crate::eval::run(&a),
+        Command::Axis(a) => crate::axis::run(&a),
     }
 }

@@ -2,6 +2,7 @@
 //! Scanning street point clouds.
 #![warn(missing_docs)]
 
+pub mod axis;
 pub mod cli;
 pub mod commands;
 pub mod config;
