@@ -21,7 +21,9 @@
 //!    the street; the axis goes through its middle, at its median height.
 //! 4. **Smoothing and output.** Per-bin positions are median- then
 //!    mean-filtered, bins without a strip are interpolated, the polyline is
-//!    extended to both ends of the cloud and resampled every `step_m`.
+//!    extended `end_margin_m` beyond both ends of the cloud (so the end
+//!    cutting planes of `diagnose` drop no corner of it) and resampled every
+//!    `step_m`.
 //!
 //! Limits: bins follow one straight principal direction, so a street that
 //! turns by more than ~45° over the cloud, a crossing or a square gives a
@@ -74,6 +76,8 @@ pub struct AxisConfig {
     pub smooth_bins: usize,
     /// Half-window of the reference line the strips are chosen by, bins.
     pub reference_bins: usize,
+    /// The axis runs this far beyond both ends of the cloud, m.
+    pub end_margin_m: f64,
     /// Spacing of the output samples, m.
     pub step_m: f64,
     /// Height of the output samples above the ground, m.
@@ -125,10 +129,15 @@ impl AxisConfig {
                 ));
             }
         }
-        if !(c.max_gap_m >= 0.0 && c.max_gap_m.is_finite() && c.scanner_height_m.is_finite()) {
+        let non_negative = c.max_gap_m >= 0.0 && c.end_margin_m >= 0.0;
+        if !(non_negative
+            && c.max_gap_m.is_finite()
+            && c.end_margin_m.is_finite()
+            && c.scanner_height_m.is_finite())
+        {
             return Err(Error::bad_input(
                 origin,
-                "max_gap_m must be 0 or more and scanner_height_m finite",
+                "max_gap_m and end_margin_m must be 0 or more and scanner_height_m finite",
             ));
         }
         if c.min_flat_share > 1.0 || c.max_points < 1000 || c.min_cell_points == 0 {
@@ -458,12 +467,12 @@ pub fn derive_from_points(
     let z = fill(&smooth(&height, cfg.smooth_bins));
     // Bin centres, plus both ends of the cloud.
     let mut line: Vec<(f64, f64, f64)> = Vec::with_capacity(nbins + 2);
-    line.push((smin, w[0], z[0]));
+    line.push((smin - cfg.end_margin_m, w[0], z[0]));
     for b in 0..nbins {
         let s = (smin + (b as f64 + 0.5) * cfg.bin_m).min(smax);
         line.push((s, w[b], z[b]));
     }
-    line.push((smax, w[nbins - 1], z[nbins - 1]));
+    line.push((smax + cfg.end_margin_m, w[nbins - 1], z[nbins - 1]));
     line.dedup_by(|b, a| b.0 <= a.0);
     let world = |(s, w, z): (f64, f64, f64)| {
         [

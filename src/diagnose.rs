@@ -27,7 +27,7 @@ use crate::cli::DiagnoseArgs;
 use crate::config::{PipelineConfig, Profile};
 use crate::error::{Error, Result};
 use crate::io::csv_out::{CsvColumn, CsvWriter, Field};
-use crate::io::geo::ToWgs84;
+use crate::io::geo::{Georef, ToWgs84};
 use crate::io::geojson::{Feature, GeoJsonOptions, GeoJsonWriter, Geometry, Position};
 use crate::io::las::{LasSource, RawLayout};
 use crate::io::las_labelled::{LabelledLasWriter, LABEL_FIELD};
@@ -453,9 +453,21 @@ fn side_name(s: Side) -> &'static str {
     }
 }
 
-/// Writes `steps.geojson` (WGS84) and `steps.csv` (source CRS).
-fn write_steps(steps: &[&Step], geo: &ToWgs84, profile: &str, out: &Path) -> Result<()> {
-    let mut gj = GeoJsonWriter::create(out.join("steps.geojson"), &GeoJsonOptions::wgs84("steps"))?;
+/// Writes `steps.geojson` (WGS84; not with `--crs local`, `geo` None) and
+/// `steps.csv` (source CRS).
+fn write_steps(steps: &[&Step], geo: Option<&ToWgs84>, profile: &str, out: &Path) -> Result<()> {
+    let mut gj = geo
+        .map(|_| GeoJsonWriter::create(out.join("steps.geojson"), &GeoJsonOptions::wgs84("steps")))
+        .transpose()?;
+    if geo.is_none() {
+        // A steps.geojson of an earlier run would be taken for this one's.
+        match std::fs::remove_file(out.join("steps.geojson")) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(Error::io(out.join("steps.geojson"), e))
+            }
+            _ => {}
+        }
+    }
     let cols = [
         CsvColumn::new("id"),
         CsvColumn::new("stretch"),
@@ -479,26 +491,28 @@ fn write_steps(steps: &[&Step], geo: &ToWgs84, profile: &str, out: &Path) -> Res
     for (k, s) in steps.iter().enumerate() {
         let [a, b] = s.edge;
         let (cx, cy) = ((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0);
-        let (lon0, lat0) = geo.lonlat(a[0], a[1])?;
-        let (lon1, lat1) = geo.lonlat(b[0], b[1])?;
-        let r3 = |v: f64| (v * 1000.0).round() / 1000.0;
-        let r4 = |v: f64| (v * 10000.0).round() / 10000.0;
-        let f = Feature::new(Geometry::LineString(vec![
-            Position::xyz(lon0, lat0, a[2]),
-            Position::xyz(lon1, lat1, b[2]),
-        ]))
-        .with("id", k as u64)
-        .with(
-            "height_m",
-            serde_json::json!({"max": r4(s.height_max_m), "median": r4(s.height_median_m)}),
-        )
-        .with("width_m", r3(s.width_m))
-        .with("side", side_name(s.side))
-        .with("stretch", s.stretch as u64)
-        .with("x", r3(cx))
-        .with("y", r3(cy))
-        .with("profile", profile);
-        gj.write_feature(&f)?;
+        if let (Some(geo), Some(gj)) = (geo, gj.as_mut()) {
+            let (lon0, lat0) = geo.lonlat(a[0], a[1])?;
+            let (lon1, lat1) = geo.lonlat(b[0], b[1])?;
+            let r3 = |v: f64| (v * 1000.0).round() / 1000.0;
+            let r4 = |v: f64| (v * 10000.0).round() / 10000.0;
+            let f = Feature::new(Geometry::LineString(vec![
+                Position::xyz(lon0, lat0, a[2]),
+                Position::xyz(lon1, lat1, b[2]),
+            ]))
+            .with("id", k as u64)
+            .with(
+                "height_m",
+                serde_json::json!({"max": r4(s.height_max_m), "median": r4(s.height_median_m)}),
+            )
+            .with("width_m", r3(s.width_m))
+            .with("side", side_name(s.side))
+            .with("stretch", s.stretch as u64)
+            .with("x", r3(cx))
+            .with("y", r3(cy))
+            .with("profile", profile);
+            gj.write_feature(&f)?;
+        }
         csv.write_row(&[
             Field::from(k),
             Field::from(s.stretch),
@@ -519,7 +533,9 @@ fn write_steps(steps: &[&Step], geo: &ToWgs84, profile: &str, out: &Path) -> Res
             Field::from(profile),
         ])?;
     }
-    let _ = gj.finish()?;
+    if let Some(gj) = gj {
+        let _ = gj.finish()?;
+    }
     let _ = csv.finish()?;
     Ok(())
 }
@@ -553,10 +569,8 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
             ));
         }
     }
-    let geo = match &a.crs {
-        Some(c) => ToWgs84::from_user(c)?,
-        None => ToWgs84::for_file(&first.crs, &first.path)?,
-    };
+    // `--crs local`: local coordinates, nothing is placed in WGS84.
+    let geo = Georef::resolve(a.crs.as_deref(), &first.crs, &first.path)?;
 
     // Trajectory, segmentation, plan distance.
     if !a.trajectory.exists() {
@@ -633,8 +647,10 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
     let (mut files, written) = write_points(&a.clouds, &passes, &labels, a.points, &a.out)?;
     t = lock_stage(&mut times, "write_points", t);
     let barriers: Vec<&Step> = merged.steps.iter().filter(|s| s.barrier).collect();
-    write_steps(&barriers, &geo, &profile.name, &a.out)?;
-    files.push(a.out.join("steps.geojson"));
+    write_steps(&barriers, geo.wgs84(), &profile.name, &a.out)?;
+    if geo.wgs84().is_some() {
+        files.push(a.out.join("steps.geojson"));
+    }
     files.push(a.out.join("steps.csv"));
     let _ = lock_stage(&mut times, "write_steps", t);
 
@@ -709,6 +725,8 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
             "epsg": geo.epsg(),
             "name": geo.name(),
             "source": if a.crs.is_some() { "--crs" } else { "cloud" },
+            "local": geo.wgs84().is_none(),
+            "note": geo.wgs84().is_none().then_some(crate::io::geo::LOCAL_NOTE),
         },
         "method": method,
         "points_choice": a.points,
@@ -748,6 +766,9 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         );
         for f in &files {
             println!("  wrote {}", f.display());
+        }
+        if geo.wgs84().is_none() {
+            println!("  {}", crate::io::geo::LOCAL_NOTE);
         }
     }
     Ok(DiagnoseReport {

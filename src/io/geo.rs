@@ -7,7 +7,9 @@
 //!
 //! What it refuses, rather than return a position that is silently wrong:
 //! - no CRS, or a CRS without an EPSG code: the error says to pass
-//!   `--crs EPSG:NNNN` or `--crs '+proj=...'` ([`ToWgs84::from_user`]);
+//!   `--crs EPSG:NNNN` or `--crs '+proj=...'` ([`ToWgs84::from_user`]), or
+//!   `--crs local` for local coordinates, with which nothing is written in
+//!   WGS84 at all ([`Georef::Local`]);
 //! - an EPSG code not in the table;
 //! - a datum whose shift needs a grid file (NAD27, ...): umbral ships none;
 //! - a PROJ string on a non-WGS84-sized ellipsoid with no datum shift at all
@@ -33,7 +35,8 @@ const WGS84: &str = "+proj=longlat +datum=WGS84 +no_defs";
 
 /// Hint appended to every "cannot georeference" error.
 const HOW_TO_FIX: &str = "pass the cloud's CRS with --crs EPSG:NNNN (e.g. --crs EPSG:25829 \
-    for ETRS89 / UTM zone 29N) or --crs '+proj=... +towgs84=...'";
+    for ETRS89 / UTM zone 29N) or --crs '+proj=... +towgs84=...', or --crs local for local \
+    coordinates (then no steps.geojson is written)";
 
 /// A transformation from one source CRS to WGS84 longitude/latitude.
 ///
@@ -389,6 +392,56 @@ impl<'a> ProjParams<'a> {
             None => self.wgs84_sized() && zero_shift && self.get("nadgrids").is_none(),
         };
         datum_ok && self.get("pm").is_none() && self.get("axis").is_none()
+    }
+}
+
+/// The `--crs` value for clouds in local coordinates (a site grid, a crop
+/// shifted to the origin): no WGS84 position exists, so no GeoJSON is
+/// written (see [`Georef`]).
+pub const LOCAL_CRS: &str = "local";
+
+/// Why a run in local coordinates has no `steps.geojson`.
+pub const LOCAL_NOTE: &str = "--crs local: the coordinates are local (no CRS), so no WGS84 \
+    position exists and steps.geojson (RFC 7946, WGS84 only) is not written; steps.csv holds \
+    the steps in the clouds' local coordinates";
+
+/// How outputs are placed on the Earth: through a [`ToWgs84`], or not at
+/// all for local coordinates (`--crs local`).
+#[derive(Debug)]
+pub enum Georef {
+    /// A projected or geographic CRS with a transformation to WGS84.
+    Wgs84(ToWgs84),
+    /// Local coordinates: nothing is written in WGS84.
+    Local,
+}
+
+impl Georef {
+    /// From a `--crs` value (`local`, `EPSG:NNNN` or a PROJ string) or,
+    /// without one, from the CRS read from the cloud file `path`.
+    pub fn resolve(user: Option<&str>, crs: &Crs, path: &Path) -> Result<Georef> {
+        match user {
+            Some(v) if v.trim().eq_ignore_ascii_case(LOCAL_CRS) => Ok(Georef::Local),
+            Some(v) => ToWgs84::from_user(v).map(Georef::Wgs84),
+            None => ToWgs84::for_file(crs, path).map(Georef::Wgs84),
+        }
+    }
+
+    /// The transformation, None for local coordinates.
+    pub fn wgs84(&self) -> Option<&ToWgs84> {
+        match self {
+            Georef::Wgs84(t) => Some(t),
+            Georef::Local => None,
+        }
+    }
+
+    /// The EPSG code, when there is one.
+    pub fn epsg(&self) -> Option<u32> {
+        self.wgs84().and_then(ToWgs84::epsg)
+    }
+
+    /// The CRS's name, `local` for local coordinates.
+    pub fn name(&self) -> &str {
+        self.wgs84().map_or(LOCAL_CRS, ToWgs84::name)
     }
 }
 
