@@ -410,7 +410,7 @@ pub const LOCAL_NOTE: &str = "--crs local: the coordinates are local (no CRS), s
 #[derive(Debug)]
 pub enum Georef {
     /// A projected or geographic CRS with a transformation to WGS84.
-    Wgs84(ToWgs84),
+    Wgs84(Box<ToWgs84>),
     /// Local coordinates: nothing is written in WGS84.
     Local,
 }
@@ -421,8 +421,8 @@ impl Georef {
     pub fn resolve(user: Option<&str>, crs: &Crs, path: &Path) -> Result<Georef> {
         match user {
             Some(v) if v.trim().eq_ignore_ascii_case(LOCAL_CRS) => Ok(Georef::Local),
-            Some(v) => ToWgs84::from_user(v).map(Georef::Wgs84),
-            None => ToWgs84::for_file(crs, path).map(Georef::Wgs84),
+            Some(v) => ToWgs84::from_user(v).map(|t| Georef::Wgs84(Box::new(t))),
+            None => ToWgs84::for_file(crs, path).map(|t| Georef::Wgs84(Box::new(t))),
         }
     }
 
