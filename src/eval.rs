@@ -5,8 +5,13 @@
 //! **Matching points.** A diagnosis writes only some points (the ROI by
 //! default) and not necessarily in input order, so points are matched by
 //! key: GPS time (exact bits) and x, y, z rounded to the millimetre (both
-//! files store coordinates at 1 mm or finer). A reference point with no
-//! match in the prediction is predicted negative. Predicted positives are
+//! files store coordinates at 1 mm or finer). A reference without GPS time
+//! (PLY, XYZ text: no finite time in its first chunk of points) is matched
+//! by x, y, z alone; points at one position are then matched by count, in
+//! file order. A reference point with no match in the prediction is
+//! predicted negative. Any numeric field of the reference can be the
+//! label (`--label-field label --positive 1402` scores Oakland 3-D's
+//! stairs). Predicted positives are
 //! the prediction's points with `umbral_label` = 5; reference positives are
 //! the points whose `--label-field` value is one of `--positive` (default:
 //! `umbral_truth` = 5, riser) and, when a `truth.json` is used, whose
@@ -57,6 +62,14 @@ pub struct PointScores {
     pub prediction_points: u64,
     /// Predicted positives that match no reference point.
     pub unmatched_predicted_positives: u64,
+    /// Reference positives found among the prediction's points (in its
+    /// ROI, by default), whatever their predicted label.
+    pub reference_positives_written: u64,
+    /// Those points per predicted label code (index = `umbral_label`).
+    pub reference_positive_labels: Vec<u64>,
+    /// How points were matched: `"gps time and coordinates"` or
+    /// `"coordinates"` (a reference without GPS time).
+    pub matched_by: &'static str,
 }
 
 impl PointScores {
@@ -119,9 +132,44 @@ pub struct Evaluation {
 
 type Key = (u64, i64, i64, i64);
 
-fn key(c: &PointColumns, i: usize) -> Key {
+/// What a point is matched by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum MatchBy {
+    /// GPS time and coordinates.
+    TimeAndCoords,
+    /// Coordinates alone (the reference has no GPS time).
+    Coords,
+}
+
+impl MatchBy {
+    fn name(self) -> &'static str {
+        match self {
+            MatchBy::TimeAndCoords => "gps time and coordinates",
+            MatchBy::Coords => "coordinates",
+        }
+    }
+}
+
+fn key(c: &PointColumns, i: usize, by: MatchBy) -> Key {
     let mm = |v: f64| (v * 1000.0).round() as i64;
-    (c.gps_time[i].to_bits(), mm(c.x[i]), mm(c.y[i]), mm(c.z[i]))
+    let t = match by {
+        MatchBy::TimeAndCoords => c.gps_time[i].to_bits(),
+        MatchBy::Coords => 0,
+    };
+    (t, mm(c.x[i]), mm(c.y[i]), mm(c.z[i]))
+}
+
+/// Coordinates alone when the reference's first chunk of points has no
+/// finite GPS time (PLY and XYZ text without a time column).
+fn match_by(reference: &Path) -> Result<MatchBy> {
+    let mut src = open_cloud(reference)?;
+    let mut cols = PointColumns::default();
+    let _ = src.read_chunk(65_536, &mut cols)?;
+    Ok(if cols.gps_time.iter().any(|t| t.is_finite()) {
+        MatchBy::TimeAndCoords
+    } else {
+        MatchBy::Coords
+    })
 }
 
 /// The point files of a prediction directory.
@@ -150,7 +198,7 @@ fn prediction_files(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// Predicted positives by key (count per key), and points read.
-fn predicted_positives(dir: &Path) -> Result<(HashMap<Key, u32>, u64)> {
+fn predicted_positives(dir: &Path, by: MatchBy) -> Result<(HashMap<Key, u32>, u64)> {
     let mut pos = HashMap::new();
     let mut n = 0u64;
     let mut cols = PointColumns::default();
@@ -167,12 +215,45 @@ fn predicted_positives(dir: &Path) -> Result<(HashMap<Key, u32>, u64)> {
             let labels = cols.extra(LABEL_FIELD).unwrap_or_default().to_vec();
             for (i, l) in labels.iter().enumerate() {
                 if *l == f64::from(label::BARRIER_STEP) {
-                    *pos.entry(key(&cols, i)).or_insert(0) += 1;
+                    *pos.entry(key(&cols, i, by)).or_insert(0) += 1;
                 }
             }
         }
     }
     Ok((pos, n))
+}
+
+/// How many of the reference positives `left` (by key, with counts) are
+/// among the prediction's points, and their predicted labels.
+fn positives_written(
+    dir: &Path,
+    by: MatchBy,
+    mut left: HashMap<Key, u32>,
+) -> Result<(u64, Vec<u64>)> {
+    let mut n = 0u64;
+    let mut per_label = Vec::new();
+    if left.is_empty() {
+        return Ok((n, per_label));
+    }
+    let mut cols = PointColumns::default();
+    for f in prediction_files(dir)? {
+        let mut src = open_cloud(&f)?;
+        while src.read_chunk(65_536, &mut cols)? > 0 {
+            let labels = cols.extra(LABEL_FIELD).unwrap_or_default().to_vec();
+            for (i, l) in labels.iter().enumerate() {
+                if let Some(c) = left.get_mut(&key(&cols, i, by)).filter(|c| **c > 0) {
+                    *c -= 1;
+                    n += 1;
+                    let l = *l as usize;
+                    if per_label.len() <= l {
+                        per_label.resize(l + 1, 0);
+                    }
+                    per_label[l] += 1;
+                }
+            }
+        }
+    }
+    Ok((n, per_label))
 }
 
 fn parse_codes(s: &str) -> Result<Vec<f64>> {
@@ -200,10 +281,12 @@ pub fn score_points(
     positive: &[f64],
     barrier_ids: Option<&HashSet<u64>>,
 ) -> Result<PointScores> {
-    let (mut pred, pred_n) = predicted_positives(dir)?;
+    let by = match_by(reference)?;
+    let (mut pred, pred_n) = predicted_positives(dir, by)?;
     let pred_total: u64 = pred.values().map(|c| u64::from(*c)).sum();
     let mut s = PointScores {
         prediction_points: pred_n,
+        matched_by: by.name(),
         ..PointScores::default()
     };
     let mut src = open_cloud(reference)?;
@@ -218,6 +301,7 @@ pub fn score_points(
     }
     let mut cols = PointColumns::default();
     let mut matched = 0u64;
+    let mut positives: HashMap<Key, u32> = HashMap::new();
     while src.read_chunk(65_536, &mut cols)? > 0 {
         s.reference_points += cols.len() as u64;
         let labels = cols.extra(label_field).unwrap_or_default();
@@ -228,7 +312,10 @@ pub fn score_points(
                 let e = entrances.map_or(0.0, |e| e[i]);
                 truth = ids.contains(&(e as u64));
             }
-            let k = key(&cols, i);
+            let k = key(&cols, i, by);
+            if truth {
+                *positives.entry(k).or_insert(0) += 1;
+            }
             let predicted = match pred.get_mut(&k) {
                 Some(c) if *c > 0 => {
                     *c -= 1;
@@ -245,6 +332,9 @@ pub fn score_points(
             }
         }
     }
+    let (written, per_label) = positives_written(dir, by, positives)?;
+    s.reference_positives_written = written;
+    s.reference_positive_labels = per_label;
     s.unmatched_predicted_positives = pred_total - matched;
     s.fp += s.unmatched_predicted_positives;
     Ok(s.finish())
@@ -422,9 +512,28 @@ pub fn text(e: &Evaluation) -> String {
         100.0 * p.f1
     );
     s.push_str(&format!(
-        "  {} reference points, {} prediction points, {} predicted positives matching no reference point\n",
-        p.reference_points, p.prediction_points, p.unmatched_predicted_positives
+        "  {} reference points, {} prediction points, {} predicted positives matching no reference point (matched by {})\n",
+        p.reference_points, p.prediction_points, p.unmatched_predicted_positives, p.matched_by
     ));
+    if p.tp + p.fn_ > 0 {
+        let labels: Vec<String> = p
+            .reference_positive_labels
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| **c > 0)
+            .map(|(l, c)| format!("{c} labelled {l}"))
+            .collect();
+        s.push_str(&format!(
+            "  {} of {} reference positives are among the prediction's points{}\n",
+            p.reference_positives_written,
+            p.tp + p.fn_,
+            if labels.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", labels.join(", "))
+            }
+        ));
+    }
     if let Some(en) = &e.entrances {
         s.push_str(&format!(
             "entrances: TP {}  FP {}  FN {}  ({} barrier entrances of {})",
