@@ -8,9 +8,11 @@
 //!
 //! 1. **Direction.** Plan cells of `direction_cell_m`; the "tall" cells
 //!    (height extent ≥ `tall_extent_m`: façades, which run along the street)
-//!    give the principal direction when they are elongated enough
-//!    (eigenvalue ratio ≥ `min_anisotropy`); otherwise every occupied cell
-//!    does (the shape of the scanned strip).
+//!    each get a local direction from their tall neighbours, and the
+//!    weighted mean of those (as doubled angles, so opposite senses agree)
+//!    is the street direction when they agree (coherence ≥
+//!    `min_coherence`); otherwise the principal axis of every occupied cell
+//!    is (the shape of the scanned strip).
 //! 2. **Bins.** The cloud is cut into bins of `bin_m` along that direction;
 //!    in each bin, a cross-section of cells of `cell_m` across it.
 //! 3. **Ground strip.** A cell is ground when most of its points lie in a
@@ -19,8 +21,11 @@
 //!    heights differ by at most `max_rise_m` (a curb passes, a wall does
 //!    not) and gaps stay under `max_gap_m`. The widest strip of the bin is
 //!    the street; the axis goes through its middle, at its median height.
-//! 4. **Smoothing and output.** Per-bin positions are median- then
-//!    mean-filtered, bins without a strip are interpolated, the polyline is
+//! 4. **Smoothing and output.** Strips narrower than `min_width_share` of
+//!    the median one (partial cross-sections at the scan's ends) are
+//!    dropped; per-bin positions and heights are median-filtered, then a
+//!    local linear fit (`fit_half_window_m`) smooths them, bridges bins
+//!    without a strip and carries the trend to the ends; the polyline is
 //!    extended `end_margin_m` beyond both ends of the cloud (so the end
 //!    cutting planes of `diagnose` drop no corner of it) and resampled every
 //!    `step_m`.
@@ -36,7 +41,7 @@ use crate::error::{Error, Result};
 use crate::io::open_cloud;
 use crate::model::PointColumns;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The axis configuration shipped with umbral.
@@ -52,8 +57,10 @@ pub struct AxisConfig {
     pub direction_cell_m: f64,
     /// Height extent of a "tall" (façade) cell, m.
     pub tall_extent_m: f64,
-    /// Major/minor eigenvalue ratio for the tall cells to give the direction.
-    pub min_anisotropy: f64,
+    /// Radius of a tall cell's neighbourhood for its local direction, m.
+    pub direction_radius_m: f64,
+    /// Coherence (0-1) of the local façade directions needed to use them.
+    pub min_coherence: f64,
     /// Tall cells needed for them to give the direction.
     pub min_tall_cells: usize,
     /// Along-axis bin, m.
@@ -72,8 +79,12 @@ pub struct AxisConfig {
     pub max_gap_m: f64,
     /// Narrowest strip the axis is placed in, m.
     pub min_strip_m: f64,
-    /// Half-window of the smoothing, bins.
+    /// Half-window of the median filter, bins.
     pub smooth_bins: usize,
+    /// Half-window of the local linear fit after it, m.
+    pub fit_half_window_m: f64,
+    /// Strips narrower than this share of the median strip are dropped.
+    pub min_width_share: f64,
     /// Half-window of the reference line the strips are chosen by, bins.
     pub reference_bins: usize,
     /// The axis runs this far beyond both ends of the cloud, m.
@@ -112,7 +123,8 @@ impl AxisConfig {
         let positive = [
             ("direction_cell_m", c.direction_cell_m),
             ("tall_extent_m", c.tall_extent_m),
-            ("min_anisotropy", c.min_anisotropy),
+            ("direction_radius_m", c.direction_radius_m),
+            ("min_coherence", c.min_coherence),
             ("bin_m", c.bin_m),
             ("cell_m", c.cell_m),
             ("flat_band_m", c.flat_band_m),
@@ -120,6 +132,8 @@ impl AxisConfig {
             ("max_rise_m", c.max_rise_m),
             ("min_strip_m", c.min_strip_m),
             ("step_m", c.step_m),
+            ("fit_half_window_m", c.fit_half_window_m),
+            ("min_width_share", c.min_width_share),
         ];
         for (name, v) in positive {
             if !(v > 0.0 && v.is_finite()) {
@@ -245,25 +259,63 @@ fn direction(points: &[[f64; 3]], cfg: &AxisConfig) -> ([f64; 2], &'static str) 
         e.0 = e.0.min(p[2]);
         e.1 = e.1.max(p[2]);
     }
+    let tall: BTreeSet<(i64, i64)> = cells
+        .iter()
+        .filter(|(_, (lo, hi))| hi - lo >= cfg.tall_extent_m)
+        .map(|(k, _)| *k)
+        .collect();
+    if tall.len() >= cfg.min_tall_cells {
+        if let Some(d) = facade_direction(&tall, cfg) {
+            return (d, "facades");
+        }
+    }
     let centre = |k: &(i64, i64)| {
         [
             (k.0 as f64 + 0.5) * cfg.direction_cell_m,
             (k.1 as f64 + 0.5) * cfg.direction_cell_m,
         ]
     };
-    let tall: Vec<[f64; 2]> = cells
-        .iter()
-        .filter(|(_, (lo, hi))| hi - lo >= cfg.tall_extent_m)
-        .map(|(k, _)| centre(k))
-        .collect();
-    if tall.len() >= cfg.min_tall_cells {
-        let (d, ratio) = principal(&tall);
-        if ratio >= cfg.min_anisotropy {
-            return (d, "facades");
-        }
-    }
     let all: Vec<[f64; 2]> = cells.keys().map(centre).collect();
     (principal(&all).0, "occupied cells")
+}
+
+/// The mean orientation of the façade lines: each tall cell's local
+/// direction (principal axis of its tall neighbours within
+/// `direction_radius_m`), weighted by how line-like it is, averaged as
+/// doubled angles; None when the orientations disagree (coherence below
+/// `min_coherence`: no dominant façade direction).
+fn facade_direction(tall: &BTreeSet<(i64, i64)>, cfg: &AxisConfig) -> Option<[f64; 2]> {
+    let r = (cfg.direction_radius_m / cfg.direction_cell_m).ceil() as i64;
+    let (mut c, mut s, mut wsum) = (0.0, 0.0, 0.0);
+    let mut near = Vec::new();
+    for &(i, j) in tall {
+        near.clear();
+        for di in -r..=r {
+            for dj in -r..=r {
+                if di * di + dj * dj <= r * r && tall.contains(&(i + di, j + dj)) {
+                    near.push([di as f64, dj as f64]);
+                }
+            }
+        }
+        if near.len() < 3 {
+            continue;
+        }
+        let (d, ratio) = principal(&near);
+        let w = 1.0 - 1.0 / ratio;
+        let angle = d[1].atan2(d[0]);
+        c += w * (2.0 * angle).cos();
+        s += w * (2.0 * angle).sin();
+        wsum += w;
+    }
+    if wsum <= 0.0 || c.hypot(s) < cfg.min_coherence * wsum {
+        return None;
+    }
+    let angle = 0.5 * s.atan2(c);
+    let mut d = [angle.cos(), angle.sin()];
+    if d[0] < 0.0 || (d[0] == 0.0 && d[1] < 0.0) {
+        d = [-d[0], -d[1]];
+    }
+    Some(d)
 }
 
 /// The ground strips of one bin at least `min_strip_m` wide: (w start,
@@ -342,14 +394,38 @@ fn median(v: &[Option<f64>], half: usize) -> Vec<Option<f64>> {
         .collect()
 }
 
-/// Running median then running mean; None stays None.
-fn smooth(v: &[Option<f64>], half: usize) -> Vec<Option<f64>> {
-    let med = median(v, half);
+/// A local linear fit (tricube weights within `half_m`) of the valid
+/// values at every bin, also where a bin has none (interpolating gaps and
+/// extending the trend at the ends); None where fewer than two valid bins
+/// are within reach.
+fn local_fit(v: &[Option<f64>], bin_m: f64, half_m: f64) -> Vec<Option<f64>> {
+    let reach = (half_m / bin_m).floor() as usize;
     (0..v.len())
         .map(|k| {
-            med[k]?;
-            let w = window(&med, k, half);
-            Some(w.iter().sum::<f64>() / w.len() as f64)
+            let lo = k.saturating_sub(reach);
+            let hi = (k + reach + 1).min(v.len());
+            let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            let mut n = 0;
+            for (j, y) in v.iter().enumerate().take(hi).skip(lo) {
+                let Some(y) = *y else { continue };
+                let x = (j as f64 - k as f64) * bin_m;
+                let u = (x.abs() / (half_m + bin_m)).min(1.0);
+                let w = (1.0 - u * u * u).powi(3);
+                sw += w;
+                sx += w * x;
+                sy += w * y;
+                sxx += w * x * x;
+                sxy += w * x * y;
+                n += 1;
+            }
+            if n < 2 || sw <= 0.0 {
+                return None;
+            }
+            let det = sw * sxx - sx * sx;
+            if det.abs() <= 1e-12 * sw * sxx.max(1.0) {
+                return Some(sy / sw);
+            }
+            Some((sxx * sy - sx * sxy) / det)
         })
         .collect()
 }
@@ -442,7 +518,7 @@ pub fn derive_from_points(
     let reference = fill_or_none(&median(&first, cfg.reference_bins));
     let mut pos: Vec<Option<f64>> = vec![None; nbins];
     let mut height: Vec<Option<f64>> = vec![None; nbins];
-    let mut widths = Vec::new();
+    let mut width: Vec<Option<f64>> = vec![None; nbins];
     for b in 0..nbins {
         let chosen = match &reference {
             Some(r) => nearest(&strips[b], r[b]),
@@ -451,10 +527,22 @@ pub fn derive_from_points(
         if let Some((a, e, z)) = chosen {
             pos[b] = Some((a + e) / 2.0);
             height[b] = Some(z);
-            widths.push(e - a);
+            width[b] = Some(e - a);
         }
     }
-    let bins_with_strip = widths.len();
+    // A strip much narrower than the street's usual one is a partial
+    // cross-section (the fan of the scan at its ends, a parked van): its
+    // middle is not the street's.
+    let mut widths: Vec<f64> = width.iter().flatten().copied().collect();
+    widths.sort_by(f64::total_cmp);
+    let usual = widths.get(widths.len() / 2).copied().unwrap_or(0.0);
+    for b in 0..nbins {
+        if width[b].is_some_and(|x| x < cfg.min_width_share * usual) {
+            pos[b] = None;
+            height[b] = None;
+        }
+    }
+    let bins_with_strip = pos.iter().flatten().count();
     if bins_with_strip < 2 {
         return Err(format!(
             "a ground strip at least {} m wide was found in {bins_with_strip} of {nbins} bins \
@@ -462,9 +550,14 @@ pub fn derive_from_points(
             cfg.min_strip_m, cfg.bin_m
         ));
     }
-    widths.sort_by(f64::total_cmp);
-    let w = fill(&smooth(&pos, cfg.smooth_bins));
-    let z = fill(&smooth(&height, cfg.smooth_bins));
+    let fit = |v: &[Option<f64>]| {
+        fill(&local_fit(
+            &median(v, cfg.smooth_bins),
+            cfg.bin_m,
+            cfg.fit_half_window_m,
+        ))
+    };
+    let (w, z) = (fit(&pos), fit(&height));
     // Bin centres, plus both ends of the cloud.
     let mut line: Vec<(f64, f64, f64)> = Vec::with_capacity(nbins + 2);
     line.push((smin - cfg.end_margin_m, w[0], z[0]));
