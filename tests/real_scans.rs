@@ -358,3 +358,31 @@ fn evaluate_matches_by_coordinates_without_time() {
     assert!((p["precision"].as_f64().unwrap() - 0.6).abs() < 1e-12);
     assert!((p["recall"].as_f64().unwrap() - 0.6).abs() < 1e-12);
 }
+
+/// A missing cloud or a cloud with no street in it: exit 2, naming the file.
+#[test]
+fn axis_refuses_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("axis.csv");
+    let missing = dir.path().join("missing.ply");
+    let r = run(&[
+        "axis",
+        missing.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("missing.ply"));
+    let few = dir.path().join("few.xyz");
+    std::fs::write(&few, "0 0 0\n1 0 0\n0 1 0\n").unwrap();
+    let r = run(&[
+        "axis",
+        few.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("few.xyz") && err.contains("too few"), "{err}");
+    assert!(!out.exists());
+}
