@@ -2,8 +2,8 @@
 //! section 3.3, describe it:
 //!
 //! 1. normals by PCA of the `steps.knn` (25) nearest neighbours of every ROI
-//!    point (one kiddo `ImmutableKdTree` per side, over the side's ROI points
-//!    including the overlap);
+//!    point (one exact grid k-NN index, [`GridKnn`], per side, over the
+//!    side's ROI points including the overlap);
 //! 2. vertical points: |n_z| < `steps.vertical_nz_max`;
 //! 3. rotation about Z by the façade angle α (eq. 1) so the raster follows the
 //!    façade, and a raster of `steps.pixel_m` (100 mm) pixels keeping per pixel
