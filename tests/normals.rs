@@ -47,6 +47,17 @@ fn check(name: &str, pts: &[[f64; 3]], queries: &[[f64; 3]]) {
             grid.nearest(q, k, &mut buf);
             assert_eq!(buf, brute(pts, q, k), "{name}: query {qi}, k {k}");
         }
+        // The batched path normal_nz takes: every point's own neighbours.
+        let mut seen = vec![false; pts.len()];
+        grid.each_self_knn(k, |i, nn| {
+            assert_eq!(
+                nn,
+                &brute(pts, &pts[i], k)[..],
+                "{name}: self query {i}, k {k}"
+            );
+            seen[i] = true;
+        });
+        assert!(seen.iter().all(|&s| s), "{name}: a point without a query");
     }
 }
 
