@@ -20,7 +20,7 @@
 #            diagnose at 2 threads >= 1.8x faster than at 1).
 # --memory   peak RSS of a 500 m and a 5 km straight street (or
 #            --memory-lengths A,B) and their ratio (target: <= 1.2). LONG:
-#            at default density 5.5 km is ~560 M points and ~2.8 GB of LAZ;
+#            at default density 5.5 km is ~560 M points and ~3.3 GB of LAZ;
 #            simulating takes ~12 min on 2 free cores (~0.8 Mpts/s) and the
 #            diagnosis ~4-8 min, so plan ~25 min on a quiet machine. Run it
 #            only on purpose; the streets are kept in DIR for the next run.
