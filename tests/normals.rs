@@ -95,6 +95,13 @@ fn grid_knn_is_brute_force_on_uniform_surface_lattice_and_sparse_clouds() {
     let mut qs = far.clone();
     qs.extend([[-5.0, -5.0, -5.0], [20.0, 4.0, 1.0], [100.0, 100.0, 100.0]]);
     check("far", &far, &qs);
+    // k = 0 gives no neighbour, to every point.
+    let mut calls = 0;
+    GridKnn::new(&far, 0).each_self_knn(0, |_, nn| {
+        assert!(nn.is_empty());
+        calls += 1;
+    });
+    assert_eq!(calls, far.len());
     // Tiny clouds.
     check("one", &[[1.0, 2.0, 3.0]], &[[0.0, 0.0, 0.0]]);
     check("same", &[[0.5; 3]; 7], &[[0.5; 3], [0.0; 3]]);

@@ -103,6 +103,10 @@ impl GridKnn {
     /// neighbour could lie outside them falls back to [`GridKnn::nearest`].
     pub fn each_self_knn(&self, k: usize, mut f: impl FnMut(usize, &[(f64, u32)])) {
         let mut nn: Vec<(f64, u32)> = Vec::with_capacity(k);
+        if k == 0 {
+            (0..self.order.len()).for_each(|i| f(i, &nn));
+            return;
+        }
         let mut block = Block::default();
         for c in 0..self.start.len() - 1 {
             let (a, b) = (self.start[c] as usize, self.start[c + 1] as usize);
