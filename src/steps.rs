@@ -2,8 +2,8 @@
 //! section 3.3, describe it:
 //!
 //! 1. normals by PCA of the `steps.knn` (25) nearest neighbours of every ROI
-//!    point (one kiddo `ImmutableKdTree` per side, over the side's ROI points
-//!    including the overlap);
+//!    point (one exact grid k-NN index, [`GridKnn`], per side, over the
+//!    side's ROI points including the overlap);
 //! 2. vertical points: |n_z| < `steps.vertical_nz_max`;
 //! 3. rotation about Z by the façade angle α (eq. 1) so the raster follows the
 //!    façade, and a raster of `steps.pixel_m` (100 mm) pixels keeping per pixel
@@ -20,10 +20,11 @@
 use crate::config::{PaperStepParams, StepRules};
 use crate::model::{label, Step, Stretch};
 use crate::roi::{LocalFrame, SideRoi};
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Matrix3, SymmetricEigen};
 use std::collections::HashMap;
-use std::num::NonZeroUsize;
+
+pub mod knn;
+pub use knn::GridKnn;
 
 /// What a detector found on one side: a label per ROI point (aligned with
 /// `SideRoi::idx`) and the steps.
@@ -39,54 +40,55 @@ pub struct SideDetection {
 }
 
 /// |n_z| of the PCA normal of each point of `pts`, from its `k` nearest
-/// neighbours (itself included). Fewer than 3 points: all 1 (horizontal).
+/// neighbours (itself included). Fewer than 3 points (or a non-finite
+/// coordinate): all 1 (horizontal).
+///
+/// The neighbours come from [`GridKnn::each_self_knn`] (exact, ties broken
+/// by index, one reusable buffer), and are summed nearest first. The eigen
+/// decomposition is nalgebra's `SymmetricEigen`, as before.
 pub fn normal_nz(pts: &[[f64; 3]], k: usize) -> Vec<f64> {
-    if pts.len() < 3 {
+    if pts.len() < 3 || pts.iter().flatten().any(|v| !v.is_finite()) {
         return vec![1.0; pts.len()];
     }
     let k = k.clamp(3, pts.len());
-    let tree: ImmutableKdTree<f64, 3> = match ImmutableKdTree::new_from_slice(pts) {
-        Ok(t) => t,
-        Err(_) => return vec![1.0; pts.len()],
-    };
-    let nn = NonZeroUsize::new(k).expect("k >= 3");
-    pts.iter()
-        .map(|q| {
-            let res = tree
-                .query(q)
-                .nearest_n::<SquaredEuclidean<f64>>(nn)
-                .execute();
-            let mut m = [0.0f64; 3];
-            for r in &res {
-                let p = &pts[r.item as usize];
-                for j in 0..3 {
-                    m[j] += p[j];
-                }
-            }
-            let n = res.len() as f64;
-            m.iter_mut().for_each(|v| *v /= n);
-            let mut c = [0.0f64; 6];
-            for r in &res {
-                let p = &pts[r.item as usize];
-                let d = [p[0] - m[0], p[1] - m[1], p[2] - m[2]];
-                c[0] += d[0] * d[0];
-                c[1] += d[0] * d[1];
-                c[2] += d[0] * d[2];
-                c[3] += d[1] * d[1];
-                c[4] += d[1] * d[2];
-                c[5] += d[2] * d[2];
-            }
-            let mat = Matrix3::new(c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5]);
-            let e = SymmetricEigen::new(mat);
-            let mut kmin = 0;
-            for j in 1..3 {
-                if e.eigenvalues[j] < e.eigenvalues[kmin] {
-                    kmin = j;
-                }
-            }
-            e.eigenvectors[(2, kmin)].abs()
-        })
-        .collect()
+    let grid = GridKnn::new(pts, k);
+    let mut out = vec![1.0; pts.len()];
+    grid.each_self_knn(k, |i, nn| out[i] = pca_nz(pts, nn));
+    out
+}
+
+/// |n_z| of the smallest-eigenvalue eigenvector of the covariance of the
+/// points `nn` designates (summed in the order given).
+fn pca_nz(pts: &[[f64; 3]], nn: &[(f64, u32)]) -> f64 {
+    let mut m = [0.0f64; 3];
+    for &(_, i) in nn {
+        let p = &pts[i as usize];
+        for j in 0..3 {
+            m[j] += p[j];
+        }
+    }
+    let n = nn.len() as f64;
+    m.iter_mut().for_each(|v| *v /= n);
+    let mut c = [0.0f64; 6];
+    for &(_, i) in nn {
+        let p = &pts[i as usize];
+        let d = [p[0] - m[0], p[1] - m[1], p[2] - m[2]];
+        c[0] += d[0] * d[0];
+        c[1] += d[0] * d[1];
+        c[2] += d[0] * d[2];
+        c[3] += d[1] * d[1];
+        c[4] += d[1] * d[2];
+        c[5] += d[2] * d[2];
+    }
+    let mat = Matrix3::new(c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5]);
+    let e = SymmetricEigen::new(mat);
+    let mut kmin = 0;
+    for j in 1..3 {
+        if e.eigenvalues[j] < e.eigenvalues[kmin] {
+            kmin = j;
+        }
+    }
+    e.eigenvectors[(2, kmin)].abs()
 }
 
 /// Largest plan distance between points of `xy` (exact: convex hull, then
