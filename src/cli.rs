@@ -188,7 +188,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Info(a) => crate::inspect::run_info(&a),
         Command::Simulate(a) => crate::commands::simulate(&a, progress),
         Command::Demo(a) => crate::commands::demo(&a, progress),
-        Command::Diagnose(a) => crate::diagnose::run(&a, false).map(|_| ()),
+        Command::Diagnose(a) => crate::diagnose::run_with_progress(&a, false, progress).map(|_| ()),
         Command::Evaluate(a) => crate::eval::run(&a),
     }
 }

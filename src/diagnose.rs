@@ -35,7 +35,8 @@ use crate::io::las_writer::{ExtraDataType, ExtraFieldDef, LasWriter, LasWriterCo
 use crate::io::trajectory::{read_trajectory, ColumnMap, Trajectory, TrajectoryOptions};
 use crate::io::{open_cloud, CloudFormat, CloudInfo, GpsTimeType};
 use crate::model::{label, ExtraColumn, PointColumns, Side, Step};
-use crate::stream::{self, CloudPass, RouteCounts};
+use crate::stream::labels::FileLabels;
+use crate::stream::{self, CloudPass, EngineOutput, LabelStore, Progress, RouteCounts};
 use crate::trajectory::{segment, PathSample, Segmentation, StretchIndex};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -113,6 +114,9 @@ pub struct Dropped {
     pub after_end: u64,
     /// Farther than `segmentation.max_distance_m` from the path.
     pub too_far: u64,
+    /// Owned by a stretch the engine had already closed (0 unless the
+    /// inputs break the engine's assumptions; see `docs/`).
+    pub late: u64,
 }
 
 impl From<&RouteCounts> for Dropped {
@@ -121,6 +125,7 @@ impl From<&RouteCounts> for Dropped {
             before_start: c.before_start,
             after_end: c.after_end,
             too_far: c.too_far,
+            late: c.late,
         }
     }
 }
@@ -241,32 +246,6 @@ fn check_time(traj: &Trajectory, passes: &[CloudPass]) -> Result<(f64, Option<St
     Ok((shift.unwrap_or(0.0), note))
 }
 
-/// Per-file label store: one byte per point, by index in the file.
-struct Labels {
-    files: Vec<Vec<u8>>,
-}
-
-impl Labels {
-    fn new(passes: &[CloudPass]) -> Self {
-        Labels {
-            files: passes
-                .iter()
-                .map(|p| vec![0u8; p.points as usize])
-                .collect(),
-        }
-    }
-    fn get(&self, id: u64) -> Option<u8> {
-        let (f, i) = ((id >> 40) as usize, (id & ((1 << 40) - 1)) as usize);
-        self.files.get(f)?.get(i).copied()
-    }
-    fn set(&mut self, id: u64, l: u8) {
-        let (f, i) = ((id >> 40) as usize, (id & ((1 << 40) - 1)) as usize);
-        if let Some(v) = self.files.get_mut(f).and_then(|v| v.get_mut(i)) {
-            *v = l;
-        }
-    }
-}
-
 /// The layout key of a LAS input: inputs with equal keys share one file.
 fn las_key(l: &RawLayout) -> (u8, usize, [u64; 3], [u64; 3], Vec<u8>) {
     (
@@ -283,9 +262,10 @@ fn las_key(l: &RawLayout) -> (u8, usize, [u64; 3], [u64; 3], Vec<u8>) {
 fn write_points(
     clouds: &[PathBuf],
     passes: &[CloudPass],
-    labels: &Labels,
+    labels: &LabelStore,
     choice: PointsChoice,
     out: &Path,
+    progress: &Progress,
 ) -> Result<(Vec<PathBuf>, u64)> {
     if choice == PointsChoice::None {
         return Ok((Vec::new(), 0));
@@ -318,7 +298,7 @@ fn write_points(
     let mut kept = Vec::new();
     let mut lab = Vec::new();
     for (k, c) in clouds.iter().enumerate() {
-        let file_labels = &labels.files[k];
+        let mut file_labels = labels.file_cursor(k);
         if let Some(layout) = &layouts[k] {
             let mut src = LasSource::open(c)?;
             let mut own: Option<LabelledLasWriter> = None;
@@ -335,7 +315,7 @@ fn write_points(
             let len = layout.record_len;
             let mut at = 0usize;
             // Nothing of this file is kept: no need to decode it again.
-            let any = file_labels.iter().any(|l| choice.keeps(*l));
+            let any = choice == PointsChoice::All || file_labels.any(|l| choice.keeps(l));
             loop {
                 if !any {
                     break;
@@ -346,8 +326,9 @@ fn write_points(
                 }
                 kept.clear();
                 lab.clear();
+                progress.points(n);
                 for i in 0..n {
-                    let l = file_labels.get(at + i).copied().unwrap_or(0);
+                    let l = file_labels.label_at((at + i) as u64);
                     if choice.keeps(l) {
                         kept.extend_from_slice(&records[i * len..(i + 1) * len]);
                         lab.push(l);
@@ -361,7 +342,7 @@ fn write_points(
                 let _ = w.finish()?;
             }
         } else {
-            total += write_columns(c, &name(k), file_labels, choice)?;
+            total += write_columns(c, &name(k), &mut file_labels, choice, progress)?;
             files.push(name(k));
         }
     }
@@ -372,7 +353,13 @@ fn write_points(
 }
 
 /// A PLY/XYZ input written as LAS 1.4 format 6 from its columns.
-fn write_columns(cloud: &Path, dest: &Path, labels: &[u8], choice: PointsChoice) -> Result<u64> {
+fn write_columns(
+    cloud: &Path,
+    dest: &Path,
+    labels: &mut FileLabels<'_>,
+    choice: PointsChoice,
+    progress: &Progress,
+) -> Result<u64> {
     let mut src = open_cloud(cloud)?;
     let info = src.info().clone();
     let mut fields: Vec<ExtraFieldDef> = info
@@ -407,6 +394,7 @@ fn write_columns(cloud: &Path, dest: &Path, labels: &[u8], choice: PointsChoice)
         if n == 0 {
             break;
         }
+        progress.points(n);
         sel.clear();
         sel.extra = cfg.extra_fields[..cfg.extra_fields.len() - 1]
             .iter()
@@ -420,7 +408,7 @@ fn write_columns(cloud: &Path, dest: &Path, labels: &[u8], choice: PointsChoice)
             }])
             .collect();
         for i in 0..n {
-            let l = labels.get(cols.index[i] as usize).copied().unwrap_or(0);
+            let l = labels.label_at(cols.index[i]);
             if !choice.keeps(l) {
                 continue;
             }
@@ -524,17 +512,22 @@ fn write_steps(steps: &[&Step], geo: &ToWgs84, profile: &str, out: &Path) -> Res
     Ok(())
 }
 
-/// The whole `umbral diagnose` command; prints a short report on stdout
-/// unless `quiet_stdout`.
-pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
-    let started = Instant::now();
-    let mut times: Vec<(String, f64)> = Vec::new();
-    let mut t = Instant::now();
+/// Everything a run needs before it reads the points.
+struct Setup {
+    cfg: PipelineConfig,
+    profile: Profile,
+    infos: Vec<CloudInfo>,
+    geo: ToWgs84,
+    traj: Trajectory,
+    seg: Segmentation,
+    index: StretchIndex,
+}
+
+/// Configuration, inputs, CRS, trajectory and segmentation: every check
+/// that can fail before the long pass.
+fn prepare(a: &DiagnoseArgs) -> Result<Setup> {
     let cfg = PipelineConfig::load(a.config.as_deref())?;
     let profile = Profile::load(&a.profile)?;
-    let method = a.method;
-
-    // Inputs and CRS, before any long work.
     let mut infos = Vec::new();
     for c in &a.clouds {
         infos.push(open_cloud(c)?.info().clone());
@@ -557,8 +550,6 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         Some(c) => ToWgs84::from_user(c)?,
         None => ToWgs84::for_file(&first.crs, &first.path)?,
     };
-
-    // Trajectory, segmentation, plan distance.
     if !a.trajectory.exists() {
         return Err(Error::bad_input(&a.trajectory, "trajectory file not found"));
     }
@@ -578,43 +569,116 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         }
     }
     let index = StretchIndex::new(&seg);
-    t = lock_stage(&mut times, "setup", t);
+    Ok(Setup {
+        cfg,
+        profile,
+        infos,
+        geo,
+        traj,
+        seg,
+        index,
+    })
+}
 
-    // Producer → router.
-    let mut router = stream::Router::new(&index);
-    let passes = stream::read_clouds(&a.clouds, |k, cols| router.route(k, cols))?;
-    t = lock_stage(&mut times, "read_route", t);
-
-    // Time base.
-    let (shift, time_note) = check_time(&traj, &passes)?;
-    let seg = if shift != 0.0 {
-        segment_path(&traj, shift, &cfg)?
-    } else {
-        seg
+/// The streaming pass ([`crate::stream::engine`]): every point read once,
+/// every stretch diagnosed once the stream has passed it.
+fn stream_pass(a: &DiagnoseArgs, s: &Setup, progress: &mut Progress) -> Result<EngineOutput> {
+    let input = stream::EngineInput {
+        clouds: &a.clouds,
+        infos: &s.infos,
+        frames: s.seg.stretches(),
+        index: &s.index,
+        params: s.seg.params(),
+        traj_range: s.traj.time_range().map(|(t0, t1)| [t0, t1]),
+        cfg: &s.cfg,
+        profile: &s.profile,
+        method: a.method,
     };
-    let (stretches, route) = router.finish(seg.stretches());
+    stream::engine::run(&input, progress)
+}
 
-    // Workers.
-    let results = stream::run_stretches(&stretches, &cfg, &profile, method);
-    t = lock_stage(&mut times, "detect", t);
-
-    // Labels per file, then the merge across borders.
-    let mut labels = Labels::new(&passes);
-    for (s, r) in stretches.iter().zip(&results) {
-        for (id, l) in s.points.id[..s.owned].iter().zip(&r.labels) {
-            labels.set(*id, *l);
+/// The time shift the engine closed stretches with must be the one the
+/// whole pass supports (it is read from each input's first timed chunk).
+fn check_shifts(passes: &[CloudPass], used: &[Option<f64>], shift: f64) -> Result<()> {
+    for (p, u) in passes.iter().zip(used) {
+        if u.is_some_and(|u| u != shift) {
+            return Err(Error::bad_input(
+                &p.info.path,
+                "its GPS times change time base within the file (its first points and the whole file call for different trajectory conversions)",
+            ));
         }
     }
+    Ok(())
+}
+
+/// Joins steps across stretch borders ([`stream::merge_steps`]) and fixes
+/// the labels of steps that became barriers.
+fn merge_stage(
+    results: &[crate::model::StretchResult],
+    labels: &mut LabelStore,
+    cfg: &PipelineConfig,
+    profile: &Profile,
+    method: crate::detect::Method,
+) -> stream::MergeOutcome {
     // Pieces of one step on both sides of a border are joined with the
     // detector's own linking distance along the façade.
     let link = match method {
         crate::detect::Method::Paper => cfg.steps.link_m,
         crate::detect::Method::Umbral => cfg.umbral.max_gap_m,
     };
-    let merged = stream::merge_steps(&results, &profile, link, |id| labels.get(id));
+    let merged = stream::merge_steps(results, profile, link, |id| Some(labels.get(id)));
     for id in &merged.relabel {
         labels.set(*id, label::BARRIER_STEP);
     }
+    merged
+}
+
+/// The whole `umbral diagnose` command; prints a short report on stdout
+/// unless `quiet_stdout`. No progress bar (see [`run_with_progress`]).
+pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
+    run_with_progress(a, quiet_stdout, false)
+}
+
+/// [`run`], with a progress bar on stderr when `progress`.
+pub fn run_with_progress(
+    a: &DiagnoseArgs,
+    quiet_stdout: bool,
+    progress: bool,
+) -> Result<DiagnoseReport> {
+    let started = Instant::now();
+    let mut times: Vec<(String, f64)> = Vec::new();
+    let mut t = Instant::now();
+    let setup = prepare(a)?;
+    let method = a.method;
+    t = lock_stage(&mut times, "setup", t);
+
+    let total: Option<u64> = setup.infos.iter().map(|i| i.point_count).sum();
+    let mut bar = Progress::new(progress, total, setup.seg.stretches().len());
+    let engine = stream_pass(a, &setup, &mut bar)?;
+    t = lock_stage(&mut times, "stream", t);
+    let Setup {
+        cfg,
+        profile,
+        geo,
+        traj,
+        seg,
+        ..
+    } = setup;
+    let EngineOutput {
+        passes,
+        route,
+        results,
+        mut labels,
+        stats,
+        max_in_flight,
+        shifts,
+    } = engine;
+
+    // Time base.
+    let (shift, time_note) = check_time(&traj, &passes)?;
+    check_shifts(&passes, &shifts, shift)?;
+
+    let merged = merge_stage(&results, &mut labels, &cfg, &profile, method);
     let vertical: u64 = results
         .iter()
         .flat_map(|r| r.sides.iter())
@@ -625,12 +689,13 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         .flat_map(|r| r.sides.iter().map(move |s| (r.stretch, s)))
         .map(|(i, s)| serde_json::json!({"stretch": i, "report": s}))
         .collect();
-    drop(stretches);
     t = lock_stage(&mut times, "merge", t);
 
     // Outputs.
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
-    let (mut files, written) = write_points(&a.clouds, &passes, &labels, a.points, &a.out)?;
+    bar.phase("writing points");
+    let (mut files, written) = write_points(&a.clouds, &passes, &labels, a.points, &a.out, &bar)?;
+    bar.finish();
     t = lock_stage(&mut times, "write_points", t);
     let barriers: Vec<&Step> = merged.steps.iter().filter(|s| s.barrier).collect();
     write_steps(&barriers, &geo, &profile.name, &a.out)?;
@@ -638,16 +703,8 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
     files.push(a.out.join("steps.csv"));
     let _ = lock_stage(&mut times, "write_steps", t);
 
-    let mut per_label = vec![0u64; 8];
-    for f in &labels.files {
-        for l in f {
-            let k = usize::from(*l);
-            if k >= per_label.len() {
-                per_label.resize(k + 1, 0);
-            }
-            per_label[k] += 1;
-        }
-    }
+    let mut per_label = labels.per_label();
+    per_label[0] = route.read - labels.len() as u64;
     let counts = Counts {
         points_read: route.read,
         points_in_stretches: route.routed,
@@ -713,6 +770,7 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         "method": method,
         "points_choice": a.points,
         "counts": counts,
+        "engine": stats,
         "sides": sides,
         "outputs": files.iter().map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned())).collect::<Vec<_>>(),
         "config": cfg,
@@ -725,6 +783,7 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
             "wall_seconds": seconds,
             "points_per_second": if seconds > 0.0 { route.read as f64 / seconds } else { 0.0 },
             "peak_rss_bytes": peak_rss_bytes(),
+            "max_in_flight": max_in_flight,
         },
     });
     let text = serde_json::to_string_pretty(&summary)

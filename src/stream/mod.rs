@@ -1,36 +1,37 @@
-//! The engine: clouds in, per-stretch results out.
+//! The engine: clouds in, per-stretch results out, in bounded memory.
 //!
 //! ```text
-//! clouds ──producer──▶ chunks ──router──▶ stretch buffers ──workers──▶ results ──sink
-//!         (file order)          (owned + overlap,          (rayon, one       (stretch order,
-//!                                drop counts)               stretch each)     step merging)
+//! clouds ──producer──▶ chunks ──router──▶ closed stretches ──workers──▶ results ──sink
+//!         (own thread,  (bounded   (owned + overlap,   (bounded: 2 ×   (rayon, one     (stretch
+//!          file order    channel)   drop counts)        threads)        stretch each)   order)
+//!          by schedule)
 //! ```
 //!
-//! This is the simple version of the engine of `DESIGN.md`: the producer
-//! reads every cloud in chunks ([`producer`]), the [`router`] fills one
-//! buffer per stretch (its owned points, then the overlap it receives from
-//! its neighbours) and counts the points it drops, then every stretch is
-//! handed to [`crate::detect::detect_stretch`] on the rayon pool
-//! ([`workers`]) and the results come back in stretch order, where
-//! [`merge`] joins the steps that straddle a stretch border.
+//! The producer ([`producer`]) reads the inputs in chunks on its own thread;
+//! the [`router`] fills one buffer per open stretch (its owned points, then
+//! the overlap it receives from its neighbours) and counts the points it
+//! drops; the [`schedule`] says when a stretch is complete (the time stream
+//! has provably passed it, or every input that may hold its points has been
+//! read), and the [`engine`] then hands it to
+//! [`crate::detect::detect_stretch`] on the rayon pool. Results come back in
+//! stretch order, labels go to a sorted map of the labelled points only
+//! ([`labels`]), and [`merge`] joins the steps that straddle a stretch
+//! border before the width test. [`progress`] shows it on stderr.
 //!
-//! All stretches are held until the pass is over, so memory grows with the
-//! cloud. The stages are already separated the way the bounded-memory
-//! engine needs them (a router that could close a stretch once the sensor
-//! has passed it, workers that take one stretch at a time, a sink that
-//! receives results in order), so that engine replaces the driver, not the
-//! parts.
-//!
-//! Results never depend on the number of threads: the router runs on one
-//! thread in file order, workers are pure per stretch, and results are
-//! collected and merged in stretch order.
+//! Results never depend on the number of threads or on how the points are
+//! split into files (see [`engine`]).
 
+pub mod engine;
+pub mod labels;
 pub mod merge;
 pub mod producer;
+pub mod progress;
 pub mod router;
-pub mod workers;
+pub mod schedule;
 
+pub use engine::{EngineInput, EngineOutput, EngineStats};
+pub use labels::LabelStore;
 pub use merge::{merge_steps, MergeOutcome};
-pub use producer::{read_clouds, CloudPass};
+pub use producer::CloudPass;
+pub use progress::Progress;
 pub use router::{RouteCounts, Router};
-pub use workers::run_stretches;

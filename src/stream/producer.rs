@@ -1,8 +1,15 @@
-//! The producer: every input cloud read in chunks, in file order.
+//! The producer: every input cloud read in chunks, on its own thread.
+//!
+//! LAZ inputs are decompressed in parallel by the reader (chunks of the
+//! LASzip stream on the rayon pool, see [`crate::io::las`]); the producer
+//! sends each decoded chunk down a bounded channel, so it waits when the
+//! router is behind. It also notes, per chunk, the range and order of the
+//! GPS times, which the router needs to close stretches.
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::io::{open_cloud, CloudInfo};
 use crate::model::PointColumns;
+use crossbeam_channel::Sender;
 use std::path::PathBuf;
 
 /// Points per read call.
@@ -19,37 +26,126 @@ pub struct CloudPass {
     pub time_range: Option<[f64; 2]>,
 }
 
-/// Reads every cloud of `paths` in chunks and hands each chunk, with the
-/// file's position in `paths`, to `sink`.
-pub fn read_clouds(
-    paths: &[PathBuf],
-    mut sink: impl FnMut(usize, &PointColumns),
-) -> Result<Vec<CloudPass>> {
-    let mut out = Vec::with_capacity(paths.len());
-    let mut cols = PointColumns::default();
-    for (k, p) in paths.iter().enumerate() {
+/// The GPS times of one chunk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChunkTimes {
+    /// Smallest and largest finite time, when any.
+    pub range: Option<[f64; 2]>,
+    /// First and last time of the chunk (may be NaN).
+    pub first: f64,
+    /// Last time of the chunk.
+    pub last: f64,
+    /// True when every time is finite and none is smaller than the one
+    /// before it.
+    pub ordered: bool,
+}
+
+impl ChunkTimes {
+    /// The times of `t`.
+    pub fn of(t: &[f64]) -> Self {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut ordered = !t.is_empty();
+        let mut prev = f64::NEG_INFINITY;
+        for &v in t {
+            if v.is_finite() {
+                lo = lo.min(v);
+                hi = hi.max(v);
+                ordered &= v >= prev;
+                prev = v;
+            } else {
+                ordered = false;
+            }
+        }
+        ChunkTimes {
+            range: (lo <= hi).then_some([lo, hi]),
+            first: t.first().copied().unwrap_or(f64::NAN),
+            last: t.last().copied().unwrap_or(f64::NAN),
+            ordered,
+        }
+    }
+}
+
+/// One message from the producer.
+#[derive(Debug)]
+pub enum Msg {
+    /// A chunk of input `file`.
+    Chunk {
+        /// Input number.
+        file: usize,
+        /// The points.
+        cols: PointColumns,
+        /// Their times.
+        times: ChunkTimes,
+    },
+    /// Input `file` has been read to its end.
+    Done {
+        /// Input number.
+        file: usize,
+        /// What was read.
+        pass: CloudPass,
+    },
+    /// Reading failed; nothing follows.
+    Failed(Error),
+}
+
+/// Reads the inputs `paths` in `order` and sends their chunks, then a
+/// [`Msg::Done`] per file, to `tx`; stops at the first error (sent as
+/// [`Msg::Failed`]) or when the receiver has gone.
+pub fn produce(paths: &[PathBuf], order: &[usize], tx: &Sender<Msg>) {
+    if let Err(e) = produce_all(paths, order, tx) {
+        let _ = tx.send(Msg::Failed(e));
+    }
+}
+
+fn produce_all(paths: &[PathBuf], order: &[usize], tx: &Sender<Msg>) -> Result<()> {
+    let gone = || Error::Internal("the router stopped".into());
+    for &k in order {
+        let p = &paths[k];
         let mut src = open_cloud(p)?;
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         let mut n = 0u64;
         loop {
+            let mut cols = PointColumns::default();
             let got = src.read_chunk(CHUNK, &mut cols)?;
             if got == 0 {
                 break;
             }
             n += got as u64;
-            for t in &cols.gps_time {
-                if t.is_finite() {
-                    lo = lo.min(*t);
-                    hi = hi.max(*t);
-                }
+            let times = ChunkTimes::of(&cols.gps_time);
+            if let Some([a, b]) = times.range {
+                lo = lo.min(a);
+                hi = hi.max(b);
             }
-            sink(k, &cols);
+            tx.send(Msg::Chunk {
+                file: k,
+                cols,
+                times,
+            })
+            .map_err(|_| gone())?;
         }
-        out.push(CloudPass {
+        let pass = CloudPass {
             info: src.info().clone(),
             points: n,
             time_range: (lo <= hi).then_some([lo, hi]),
-        });
+        };
+        tx.send(Msg::Done { file: k, pass }).map_err(|_| gone())?;
     }
-    Ok(out)
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ChunkTimes;
+
+    #[test]
+    fn chunk_times_see_order_and_gaps() {
+        let t = ChunkTimes::of(&[1.0, 2.0, 2.0, 3.5]);
+        assert!(t.ordered);
+        assert_eq!(t.range, Some([1.0, 3.5]));
+        assert!(!ChunkTimes::of(&[1.0, 0.5]).ordered);
+        let nan = ChunkTimes::of(&[f64::NAN, 1.0]);
+        assert!(!nan.ordered);
+        assert_eq!(nan.range, Some([1.0, 1.0]));
+        assert_eq!(ChunkTimes::of(&[f64::NAN]).range, None);
+    }
 }

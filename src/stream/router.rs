@@ -1,4 +1,12 @@
-//! Point → stretch routing: owned buffers, overlap copies, drop counts.
+//! Point → stretch routing: owned buffers, overlap copies, drop counts, and
+//! the closing of a stretch.
+//!
+//! A stretch is *open* from its first point until the engine closes it
+//! ([`Router::close`]); its buffers are then handed out as a [`Stretch`] and
+//! freed. A point that arrives for a stretch already closed is *late*: it is
+//! counted and dropped (its owner has been diagnosed), as is a late overlap
+//! copy. The engine's closing rules make this impossible for the layouts it
+//! knows (see [`super::schedule`]); the counts say if it ever happens.
 
 use crate::model::PointColumns;
 use crate::model::{point_id, Stretch, StretchFrame, StretchPoints};
@@ -20,16 +28,20 @@ pub struct RouteCounts {
     pub after_end: u64,
     /// Dropped: farther than `max_distance_m` from the path (or not finite).
     pub too_far: u64,
+    /// Dropped: owned by a stretch that had already been closed.
+    pub late: u64,
+    /// Overlap copies not made: the neighbour had already been closed.
+    pub late_overlap: u64,
 }
 
 impl RouteCounts {
     /// Points dropped, for any reason.
     pub fn dropped(&self) -> u64 {
-        self.before_start + self.after_end + self.too_far
+        self.before_start + self.after_end + self.too_far + self.late
     }
 }
 
-/// Buffers of one stretch while the cloud is read.
+/// Buffers of one open stretch.
 #[derive(Debug, Default)]
 struct Buffers {
     owned: StretchPoints,
@@ -40,22 +52,39 @@ struct Buffers {
 #[derive(Debug)]
 pub struct Router<'a> {
     index: &'a StretchIndex,
-    buffers: Vec<Buffers>,
+    buffers: Vec<Option<Buffers>>,
+    closed: Vec<bool>,
+    open: usize,
+    max_open: usize,
+    held: usize,
+    max_held: usize,
     hint: usize,
     counts: RouteCounts,
 }
 
 impl<'a> Router<'a> {
-    /// A router with one empty buffer per stretch of `index`.
+    /// A router with every stretch of `index` open and empty.
     pub fn new(index: &'a StretchIndex) -> Self {
+        let n = index.stretch_count();
         Router {
             index,
-            buffers: (0..index.stretch_count())
-                .map(|_| Buffers::default())
-                .collect(),
+            buffers: (0..n).map(|_| None).collect(),
+            closed: vec![false; n],
+            open: 0,
+            max_open: 0,
+            held: 0,
+            max_held: 0,
             hint: 0,
             counts: RouteCounts::default(),
         }
+    }
+
+    fn buffers(&mut self, i: usize) -> &mut Buffers {
+        if self.buffers[i].is_none() {
+            self.open += 1;
+            self.max_open = self.max_open.max(self.open);
+        }
+        self.buffers[i].get_or_insert_with(Buffers::default)
     }
 
     /// Routes a chunk of file number `file`: each point goes to its owning
@@ -67,12 +96,22 @@ impl<'a> Router<'a> {
             match self.index.try_locate_near(self.hint, x, y, z) {
                 Ok(loc) => {
                     self.hint = loc.stretch;
+                    if self.closed[loc.stretch] {
+                        self.counts.late += 1;
+                        continue;
+                    }
                     self.counts.routed += 1;
+                    self.held += 1;
                     let id = point_id(file, cols.index[i]);
                     let t = cols.gps_time.get(i).copied().unwrap_or(f64::NAN);
-                    self.buffers[loc.stretch].owned.push(x, y, z, t, id);
+                    self.buffers(loc.stretch).owned.push(x, y, z, t, id);
                     for j in self.index.overlap_targets(&loc).iter() {
-                        self.buffers[j].overlap.push(x, y, z, t, id);
+                        if self.closed[j] {
+                            self.counts.late_overlap += 1;
+                            continue;
+                        }
+                        self.held += 1;
+                        self.buffers(j).overlap.push(x, y, z, t, id);
                         self.counts.overlap_copies += 1;
                     }
                 }
@@ -81,6 +120,40 @@ impl<'a> Router<'a> {
                 Err(Outside::TooFar) => self.counts.too_far += 1,
             }
         }
+        self.max_held = self.max_held.max(self.held);
+    }
+
+    /// True when stretch `i` has been closed.
+    pub fn is_closed(&self, i: usize) -> bool {
+        self.closed[i]
+    }
+
+    /// Closes stretch `i` and hands out its points (owned first, then
+    /// overlap) with `frame`; later points for it are late.
+    pub fn close(&mut self, i: usize, frame: &StretchFrame) -> Stretch {
+        debug_assert!(!self.closed[i]);
+        self.closed[i] = true;
+        let b = match self.buffers[i].take() {
+            Some(b) => {
+                self.open -= 1;
+                b
+            }
+            None => Buffers::default(),
+        };
+        self.held -= b.owned.len() + b.overlap.len();
+        let owned = b.owned.len();
+        let mut points = b.owned;
+        let o = b.overlap;
+        points.x.extend(o.x);
+        points.y.extend(o.y);
+        points.z.extend(o.z);
+        points.gps_time.extend(o.gps_time);
+        points.id.extend(o.id);
+        Stretch {
+            frame: frame.clone(),
+            points,
+            owned,
+        }
     }
 
     /// The counts so far.
@@ -88,29 +161,19 @@ impl<'a> Router<'a> {
         &self.counts
     }
 
-    /// Ends routing: one [`Stretch`] per frame (owned points first, then
-    /// overlap), in stretch order, and the counts.
-    pub fn finish(self, frames: &[StretchFrame]) -> (Vec<Stretch>, RouteCounts) {
-        let stretches = self
-            .buffers
-            .into_iter()
-            .zip(frames)
-            .map(|(b, f)| {
-                let owned = b.owned.len();
-                let mut points = b.owned;
-                let o = b.overlap;
-                points.x.extend(o.x);
-                points.y.extend(o.y);
-                points.z.extend(o.z);
-                points.gps_time.extend(o.gps_time);
-                points.id.extend(o.id);
-                Stretch {
-                    frame: f.clone(),
-                    points,
-                    owned,
-                }
-            })
-            .collect();
-        (stretches, self.counts)
+    /// Stretches holding points now.
+    pub fn open(&self) -> usize {
+        self.open
+    }
+
+    /// Most stretches open (holding points) at once so far.
+    pub fn max_open(&self) -> usize {
+        self.max_open
+    }
+
+    /// Most points (owned and overlap copies) held at once so far, counted
+    /// after each chunk.
+    pub fn max_held(&self) -> usize {
+        self.max_held
     }
 }

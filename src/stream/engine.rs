@@ -1,0 +1,408 @@
+//! The bounded-memory engine: threads, channels, backpressure.
+//!
+//! ```text
+//! producer thread ──(bounded: CHUNKS_IN_FLIGHT chunks)──▶ router (this thread)
+//!    reads inputs in the schedule's order,               routes points, closes the
+//!    LAZ decoded in parallel on the rayon pool           stretches the schedule allows
+//!                                                              │ at most 2 × threads
+//!                                                              ▼ stretches queued or running
+//!                         sink ◀──(results)── rayon tasks: detect_stretch, one stretch each
+//!                  (stretch order)
+//! ```
+//!
+//! Memory is what the router holds (the open stretches: those the stream
+//! has not provably passed, see [`super::schedule`]), the stretches queued
+//! or in the workers (at most twice the thread count: when they lag, the
+//! router stops reading and the producer, whose channel is full, waits),
+//! the few chunks in the channel, and the results: steps and per-side
+//! reports (small) and the labels of the labelled points only
+//! ([`LabelStore`], 8 bytes per ROI point). For a time-ordered street this
+//! is flat in its length; for spatial tiles it is bounded by the stretches
+//! one tile touches.
+//!
+//! Results do not depend on the thread count or on how the points are split
+//! into files: the router is one thread reading in a fixed order, each
+//! stretch's points are put in a canonical order (by time, then position)
+//! before the stages, and results are emitted in stretch order.
+
+use super::labels::LabelStore;
+use super::producer::{produce, CloudPass, Msg};
+use super::progress::Progress;
+use super::router::{RouteCounts, Router};
+use super::schedule::{Closing, Cursor, Schedule};
+use crate::config::{PipelineConfig, Profile};
+use crate::detect::{detect_stretch, Method};
+use crate::error::{Error, Result};
+use crate::io::CloudInfo;
+use crate::model::{Stretch, StretchFrame, StretchPoints, StretchResult};
+use crate::trajectory::{SegmentParams, StretchIndex};
+use crossbeam_channel::{bounded, unbounded, Receiver, Sender};
+use serde::Serialize;
+use std::cmp::Ordering;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// Decoded chunks the producer may have ready ahead of the router.
+const CHUNKS_IN_FLIGHT: usize = 4;
+
+/// What the engine needs.
+#[derive(Debug, Clone, Copy)]
+pub struct EngineInput<'a> {
+    /// Input clouds, in command-line order (point ids use this order).
+    pub clouds: &'a [PathBuf],
+    /// Their header facts, same order.
+    pub infos: &'a [CloudInfo],
+    /// Stretch frames, times in the trajectory's base.
+    pub frames: &'a [StretchFrame],
+    /// The index of those stretches.
+    pub index: &'a StretchIndex,
+    /// The segmentation parameters (reach of the closing rules).
+    pub params: &'a SegmentParams,
+    /// Time range of the trajectory, when it has time.
+    pub traj_range: Option<[f64; 2]>,
+    /// Pipeline configuration.
+    pub cfg: &'a PipelineConfig,
+    /// Regulation profile.
+    pub profile: &'a Profile,
+    /// Detector.
+    pub method: Method,
+}
+
+/// How the engine ran; the same for any thread count.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct EngineStats {
+    /// Inputs in the order they were read (positions on the command line).
+    pub read_order: Vec<usize>,
+    /// Stretches closed because the time stream had passed them.
+    pub closed_by_time: u64,
+    /// Stretches closed because every input that may hold their points had
+    /// been read.
+    pub closed_by_files: u64,
+    /// Most stretches holding points in the router at once.
+    pub max_open_stretches: u64,
+    /// Most points (owned and overlap copies) held by the router at once.
+    pub max_points_held: u64,
+    /// Labelled points kept for the writing pass.
+    pub labelled_points: u64,
+}
+
+/// What the engine produced.
+#[derive(Debug)]
+pub struct EngineOutput {
+    /// Per input, in command-line order.
+    pub passes: Vec<CloudPass>,
+    /// Routing counts.
+    pub route: RouteCounts,
+    /// Per stretch, in stretch order; `labels` are moved to `labels`.
+    pub results: Vec<StretchResult>,
+    /// Labels of the labelled owned points, sealed.
+    pub labels: LabelStore,
+    /// Deterministic statistics.
+    pub stats: EngineStats,
+    /// Most stretches open or in the workers at once (depends on timing).
+    pub max_in_flight: usize,
+    /// Per input: the shift from trajectory to cloud time base used for
+    /// closing (from its first timed chunk).
+    pub shifts: Vec<Option<f64>>,
+}
+
+/// One diagnosed stretch.
+struct Done {
+    result: StretchResult,
+    labelled: Vec<(u64, u8)>,
+}
+
+/// Orders `r` of `p` by (time, x, y, z, id), unless it already is.
+fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) {
+    let cmp = |p: &StretchPoints, a: usize, b: usize| {
+        p.gps_time[a]
+            .total_cmp(&p.gps_time[b])
+            .then(p.x[a].total_cmp(&p.x[b]))
+            .then(p.y[a].total_cmp(&p.y[b]))
+            .then(p.z[a].total_cmp(&p.z[b]))
+            .then(p.id[a].cmp(&p.id[b]))
+    };
+    if r.clone()
+        .skip(1)
+        .all(|i| cmp(p, i - 1, i) != Ordering::Greater)
+    {
+        return;
+    }
+    let mut perm: Vec<usize> = r.clone().collect();
+    perm.sort_unstable_by(|&a, &b| cmp(p, a, b));
+    fn apply<T: Copy>(v: &mut [T], start: usize, perm: &[usize]) {
+        let tmp: Vec<T> = perm.iter().map(|&i| v[i]).collect();
+        v[start..start + perm.len()].copy_from_slice(&tmp);
+    }
+    apply(&mut p.x, r.start, &perm);
+    apply(&mut p.y, r.start, &perm);
+    apply(&mut p.z, r.start, &perm);
+    apply(&mut p.gps_time, r.start, &perm);
+    apply(&mut p.id, r.start, &perm);
+}
+
+/// The stages on one stretch, its points first put in canonical order.
+fn work(mut s: Stretch, cfg: &PipelineConfig, profile: &Profile, method: Method) -> Done {
+    let n = s.points.len();
+    canonical_range(&mut s.points, 0..s.owned);
+    canonical_range(&mut s.points, s.owned..n);
+    let mut result = detect_stretch(&s, cfg, profile, method);
+    let labelled = s.points.id[..s.owned]
+        .iter()
+        .zip(&result.labels)
+        .filter(|(_, l)| **l != crate::model::label::OUTSIDE)
+        .map(|(i, l)| (*i, *l))
+        .collect();
+    result.labels = Vec::new();
+    Done { result, labelled }
+}
+
+/// Per-input reading state.
+#[derive(Debug, Clone, Copy)]
+struct FileState {
+    ordered: bool,
+    last: f64,
+}
+
+/// Results arriving in any order, emitted in stretch order.
+#[derive(Default)]
+struct Sink {
+    pending: BTreeMap<usize, Done>,
+    next: usize,
+    results: Vec<StretchResult>,
+    labels: LabelStore,
+}
+
+impl Sink {
+    fn take(&mut self, d: Done) {
+        let _ = self.pending.insert(d.result.stretch, d);
+        while let Some(d) = self.pending.remove(&self.next) {
+            for (id, l) in d.labelled {
+                self.labels.push(id, l);
+            }
+            self.results.push(d.result);
+            self.next += 1;
+        }
+    }
+}
+
+type Reply = std::result::Result<Done, String>;
+
+struct Driver<'a> {
+    input: &'a EngineInput<'a>,
+    sched: Schedule,
+    router: Router<'a>,
+    lo: usize,
+    in_flight: usize,
+    max_in_flight: usize,
+    cap: usize,
+    sink: Sink,
+    stats: EngineStats,
+    shifts: Vec<Option<f64>>,
+    files: Vec<FileState>,
+    passes: Vec<Option<CloudPass>>,
+    replies: Receiver<Reply>,
+    reply_tx: Sender<Reply>,
+}
+
+impl<'a> Driver<'a> {
+    fn receive(&mut self, progress: &mut Progress) -> Result<()> {
+        let r = self
+            .replies
+            .recv()
+            .map_err(|_| Error::Internal("a worker vanished".into()))?;
+        self.in_flight -= 1;
+        progress.stretch_done();
+        let d = r.map_err(|e| Error::Internal(format!("a stage failed: {e}")))?;
+        self.sink.take(d);
+        Ok(())
+    }
+
+    /// Closes every stretch the schedule allows and hands it to a worker.
+    fn close_ready<'s>(
+        &mut self,
+        cur: Option<Cursor>,
+        at_end: bool,
+        rs: &rayon::Scope<'s>,
+        progress: &mut Progress,
+    ) -> Result<()>
+    where
+        'a: 's,
+    {
+        let n = self.input.frames.len();
+        for i in self.lo..n {
+            if self.router.is_closed(i) {
+                continue;
+            }
+            let why = if at_end {
+                Closing::Files
+            } else {
+                self.sched.can_close(i, cur)
+            };
+            match why {
+                Closing::No => continue,
+                Closing::Files => self.stats.closed_by_files += 1,
+                Closing::Time => self.stats.closed_by_time += 1,
+            }
+            while self.in_flight >= self.cap {
+                self.receive(progress)?;
+            }
+            let s = self.router.close(i, &self.input.frames[i]);
+            self.in_flight += 1;
+            let (cfg, profile, method) = (self.input.cfg, self.input.profile, self.input.method);
+            let tx = self.reply_tx.clone();
+            rs.spawn(move |_| {
+                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    work(s, cfg, profile, method)
+                }))
+                .map_err(|p| {
+                    p.downcast_ref::<String>()
+                        .cloned()
+                        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                        .unwrap_or_else(|| "panic".into())
+                });
+                let _ = tx.send(r);
+            });
+            self.max_in_flight = self.max_in_flight.max(self.in_flight + self.router_open());
+        }
+        while self.lo < n && self.router.is_closed(self.lo) {
+            self.lo += 1;
+        }
+        Ok(())
+    }
+
+    fn router_open(&self) -> usize {
+        self.router.open()
+    }
+
+    fn drive<'s>(
+        &mut self,
+        rx: Receiver<Msg>,
+        rs: &rayon::Scope<'s>,
+        progress: &mut Progress,
+    ) -> Result<()>
+    where
+        'a: 's,
+    {
+        self.close_ready(None, false, rs, progress)?;
+        for msg in rx {
+            match msg {
+                Msg::Chunk { file, cols, times } => {
+                    let st = &mut self.files[file];
+                    st.ordered &= times.ordered && (st.last.is_nan() || times.first >= st.last);
+                    st.last = times.last;
+                    if self.shifts[file].is_none() {
+                        if let (Some(c), Some(t)) = (times.range, self.input.traj_range) {
+                            let gt = self.input.infos[file].gps_time_type;
+                            self.shifts[file] = Some(crate::timebase::reconcile(gt, c, t).shift_s);
+                        }
+                    }
+                    let watermark =
+                        (st.ordered && self.input.traj_range.is_some()).then_some(times.last);
+                    self.router.route(file, &cols);
+                    progress.points(cols.len());
+                    drop(cols);
+                    let cur = Cursor {
+                        file,
+                        watermark,
+                        shift_s: self.shifts[file].unwrap_or(0.0),
+                    };
+                    self.close_ready(Some(cur), false, rs, progress)?;
+                }
+                Msg::Done { file, pass } => {
+                    self.sched.file_done(file);
+                    self.passes[file] = Some(pass);
+                    self.close_ready(None, false, rs, progress)?;
+                }
+                Msg::Failed(e) => return Err(e),
+            }
+        }
+        self.close_ready(None, true, rs, progress)?;
+        while self.in_flight > 0 {
+            self.receive(progress)?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs the engine over every input (module docs).
+pub fn run(input: &EngineInput<'_>, progress: &mut Progress) -> Result<EngineOutput> {
+    let bounds: Vec<_> = input.infos.iter().map(|i| i.bounds).collect();
+    let sched = Schedule::new(input.frames, &bounds, input.params);
+    let order = sched.read_order().to_vec();
+    let threads = rayon::current_num_threads().max(1);
+    let (reply_tx, replies) = unbounded();
+    let nfiles = input.clouds.len();
+    let mut d = Driver {
+        input,
+        sched,
+        router: Router::new(input.index),
+        lo: 0,
+        in_flight: 0,
+        max_in_flight: 0,
+        cap: 2 * threads,
+        sink: Sink::default(),
+        stats: EngineStats {
+            read_order: order.clone(),
+            ..EngineStats::default()
+        },
+        shifts: vec![None; nfiles],
+        files: vec![
+            FileState {
+                ordered: true,
+                last: f64::NAN,
+            };
+            nfiles
+        ],
+        passes: vec![None; nfiles],
+        replies,
+        reply_tx,
+    };
+    let (tx, rx) = bounded::<Msg>(CHUNKS_IN_FLIGHT);
+    let clouds = input.clouds;
+    std::thread::scope(|ts| {
+        let order = &order;
+        let producer = ts.spawn(move || produce(clouds, order, &tx));
+        let out = rayon::in_place_scope(|rs| d.drive(rx, rs, progress));
+        let joined = producer.join();
+        out?;
+        joined.map_err(|_| Error::Internal("the reader thread panicked".into()))
+    })?;
+    let passes = d
+        .passes
+        .into_iter()
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(|| Error::Internal("an input was not read to its end".into()))?;
+    let mut labels = d.sink.labels;
+    labels.seal();
+    let mut stats = d.stats;
+    stats.max_open_stretches = d.router.max_open() as u64;
+    stats.max_points_held = d.router.max_held() as u64;
+    stats.labelled_points = labels.len() as u64;
+    Ok(EngineOutput {
+        passes,
+        route: d.router.counts().clone(),
+        results: d.sink.results,
+        labels,
+        stats,
+        max_in_flight: d.max_in_flight,
+        shifts: d.shifts,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn canonical_order_sorts_by_time_then_position() {
+        let mut p = StretchPoints::default();
+        p.push(1.0, 0.0, 0.0, 2.0, 10);
+        p.push(0.0, 0.0, 0.0, 1.0, 11);
+        p.push(0.5, 0.0, 0.0, 1.0, 12);
+        p.push(9.0, 0.0, 0.0, 0.0, 13);
+        canonical_range(&mut p, 0..3);
+        assert_eq!(p.id, vec![11, 12, 10, 13]);
+        assert_eq!(p.x, vec![0.0, 0.5, 1.0, 9.0]);
+    }
+}
