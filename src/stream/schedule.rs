@@ -82,11 +82,14 @@ impl Schedule {
     /// The schedule of `frames` (trajectory time base) for inputs with
     /// header `bounds`.
     pub fn new(frames: &[StretchFrame], bounds: &[Option<Bounds3>], p: &SegmentParams) -> Self {
-        // Points of a stretch lie within max_distance_m of its chord, and
-        // its overlap within overlap_m of its planes; at a bend the planes
-        // fan out by up to one more max_distance_m. One vector length more
-        // is slack for rounding in the header bounds.
-        let pad = 2.0 * p.max_distance_m + p.overlap_m + p.vector_length_m;
+        // Points of a stretch lie within max_distance_m of its chord's
+        // line, between its two cutting planes, and its overlap within
+        // overlap_m beyond them. At a bend a plane is the bisector of two
+        // chords, so the region reaches past the chord's end node by
+        // max_distance_m / cos(half the turn): at most 1.5 max_distance_m
+        // for turns up to 96°, which city streets do not exceed between
+        // two nodes a few metres apart.
+        let pad = 1.5 * p.max_distance_m + p.overlap_m;
         let files_of: Vec<Vec<u32>> = frames
             .iter()
             .map(|f| {
@@ -120,12 +123,16 @@ impl Schedule {
             }
             t_close.push(t);
         }
+        // Read order: by the first stretch whose chord (with its overlap)
+        // the file's bounds reach, so that pieces and tiles are read along
+        // the street whatever their order on the command line.
         let first: Vec<usize> = (0..bounds.len())
             .map(|k| {
-                files_of
+                let near = frames
                     .iter()
-                    .position(|fs| fs.contains(&(k as u32)))
-                    .unwrap_or(usize::MAX)
+                    .position(|f| touches(&bounds[k], stretch_box(f, p.overlap_m)));
+                let any = files_of.iter().position(|fs| fs.contains(&(k as u32)));
+                near.or(any).unwrap_or(usize::MAX)
             })
             .collect();
         let mut order: Vec<usize> = (0..bounds.len()).collect();
@@ -246,7 +253,7 @@ mod tests {
         let mut s = Schedule::new(&frames, &b, &params());
         assert_eq!(s.read_order(), &[1, 2, 0]);
         s.file_done(1);
-        // Stretch 0 (0-5 m) lies in tile 1 only (pad 2 * 4 + 1 + 5 = 14 m).
+        // Stretch 0 (0-5 m) lies in tile 1 only (pad 1.5 * 4 + 1 = 7 m).
         assert_eq!(s.can_close(0, None), Closing::Files);
         // Stretch 4 (20-25 m) also reaches tile 2.
         assert_eq!(s.can_close(4, None), Closing::No);
