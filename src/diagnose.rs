@@ -593,6 +593,7 @@ fn stream_pass(a: &DiagnoseArgs, s: &Setup, progress: &mut Progress) -> Result<E
         cfg: &s.cfg,
         profile: &s.profile,
         method: a.method,
+        spill_dir: Some(a.out.join(format!(".umbral-spill-{}", std::process::id()))),
     };
     stream::engine::run(&input, progress)
 }
@@ -652,6 +653,7 @@ pub fn run_with_progress(
     let method = a.method;
     t = lock_stage(&mut times, "setup", t);
 
+    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let total: Option<u64> = setup.infos.iter().map(|i| i.point_count).sum();
     let mut bar = Progress::new(progress, total, setup.seg.stretches().len());
     let engine = stream_pass(a, &setup, &mut bar)?;
@@ -692,7 +694,6 @@ pub fn run_with_progress(
     t = lock_stage(&mut times, "merge", t);
 
     // Outputs.
-    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     bar.phase("writing points");
     let (mut files, written) = write_points(&a.clouds, &passes, &labels, a.points, &a.out, &bar)?;
     bar.finish();

@@ -46,7 +46,7 @@ use std::path::PathBuf;
 const CHUNKS_IN_FLIGHT: usize = 4;
 
 /// What the engine needs.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct EngineInput<'a> {
     /// Input clouds, in command-line order (point ids use this order).
     pub clouds: &'a [PathBuf],
@@ -66,7 +66,16 @@ pub struct EngineInput<'a> {
     pub profile: &'a Profile,
     /// Detector.
     pub method: Method,
+    /// Where to spill open stretches past the point budget (None: never).
+    pub spill_dir: Option<PathBuf>,
 }
+
+/// Points (owned and overlap copies, 40 bytes each) the router may hold
+/// before it spills its open stretches to disk: 320 MB of buffers. A
+/// time-ordered street at default density holds about half of this at
+/// most (see the report of the engine); only unordered single files reach
+/// it.
+pub const SPILL_BUDGET_POINTS: usize = 8_000_000;
 
 /// How the engine ran; the same for any thread count.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -84,6 +93,10 @@ pub struct EngineStats {
     pub max_points_held: u64,
     /// Labelled points kept for the writing pass.
     pub labelled_points: u64,
+    /// Times the open stretches were spilled to disk.
+    pub spill_rounds: u64,
+    /// Points written to the spill buckets.
+    pub spilled_points: u64,
 }
 
 /// What the engine produced.
@@ -247,7 +260,7 @@ impl<'a> Driver<'a> {
             while self.in_flight >= self.cap {
                 self.receive(progress)?;
             }
-            let s = self.router.close(i, &self.input.frames[i]);
+            let s = self.router.close(i, &self.input.frames[i])?;
             self.in_flight += 1;
             let (cfg, profile, method) = (self.input.cfg, self.input.profile, self.input.method);
             let tx = self.reply_tx.clone();
@@ -300,6 +313,7 @@ impl<'a> Driver<'a> {
                     let watermark =
                         (st.ordered && self.input.traj_range.is_some()).then_some(times.last);
                     self.router.route(file, &cols);
+                    let _ = self.router.spill_if_over()?;
                     progress.points(cols.len());
                     drop(cols);
                     let cur = Cursor {
@@ -336,7 +350,10 @@ pub fn run(input: &EngineInput<'_>, progress: &mut Progress) -> Result<EngineOut
     let mut d = Driver {
         input,
         sched,
-        router: Router::new(input.index),
+        router: match &input.spill_dir {
+            Some(dir) => Router::new(input.index).with_spill(dir.clone(), SPILL_BUDGET_POINTS),
+            None => Router::new(input.index),
+        },
         lo: 0,
         in_flight: 0,
         max_in_flight: 0,
@@ -379,6 +396,7 @@ pub fn run(input: &EngineInput<'_>, progress: &mut Progress) -> Result<EngineOut
     stats.max_open_stretches = d.router.max_open() as u64;
     stats.max_points_held = d.router.max_held() as u64;
     stats.labelled_points = labels.len() as u64;
+    (stats.spill_rounds, stats.spilled_points) = d.router.spill_counts();
     Ok(EngineOutput {
         passes,
         route: d.router.counts().clone(),

@@ -16,7 +16,8 @@
 //! [`crate::detect::detect_stretch`] on the rayon pool. Results come back in
 //! stretch order, labels go to a sorted map of the labelled points only
 //! ([`labels`]), and [`merge`] joins the steps that straddle a stretch
-//! border before the width test. [`progress`] shows it on stderr.
+//! border before the width test. [`progress`] shows it on stderr. Past a
+//! point budget, open stretches are spilled to disk ([`spill`]).
 //!
 //! Results never depend on the number of threads or on how the points are
 //! split into files (see [`engine`]).
@@ -28,6 +29,7 @@ pub mod producer;
 pub mod progress;
 pub mod router;
 pub mod schedule;
+pub mod spill;
 
 pub use engine::{EngineInput, EngineOutput, EngineStats};
 pub use labels::LabelStore;

@@ -8,10 +8,21 @@
 //! copy. The engine's closing rules make this impossible for the layouts it
 //! knows (see [`super::schedule`]); the counts say if it ever happens.
 
+use super::spill::SpillDir;
+use crate::error::Result;
 use crate::model::PointColumns;
 use crate::model::{point_id, Stretch, StretchFrame, StretchPoints};
 use crate::trajectory::{Outside, StretchIndex};
 use serde::Serialize;
+use std::path::PathBuf;
+
+fn append(a: &mut StretchPoints, b: StretchPoints) {
+    a.x.extend(b.x);
+    a.y.extend(b.y);
+    a.z.extend(b.z);
+    a.gps_time.extend(b.gps_time);
+    a.id.extend(b.id);
+}
 
 /// How many points went where.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
@@ -60,6 +71,9 @@ pub struct Router<'a> {
     max_held: usize,
     hint: usize,
     counts: RouteCounts,
+    spill: Option<(SpillDir, usize)>,
+    spilled: Vec<bool>,
+    spill_rounds: u64,
 }
 
 impl<'a> Router<'a> {
@@ -76,7 +90,47 @@ impl<'a> Router<'a> {
             max_held: 0,
             hint: 0,
             counts: RouteCounts::default(),
+            spill: None,
+            spilled: vec![false; n],
+            spill_rounds: 0,
         }
+    }
+
+    /// Spills the open stretches into buckets under `dir` whenever more than
+    /// `budget` points are held ([`super::spill`]).
+    pub fn with_spill(mut self, dir: PathBuf, budget: usize) -> Self {
+        self.spill = Some((SpillDir::new(dir), budget));
+        self
+    }
+
+    /// Writes every open stretch's buffers to its buckets and frees them,
+    /// when more points than the budget are held. Returns whether it did.
+    pub fn spill_if_over(&mut self) -> Result<bool> {
+        let Some((dir, budget)) = &mut self.spill else {
+            return Ok(false);
+        };
+        if self.held <= *budget {
+            return Ok(false);
+        }
+        for (i, b) in self.buffers.iter_mut().enumerate() {
+            if let Some(b) = b {
+                dir.append(i, false, &b.owned)?;
+                dir.append(i, true, &b.overlap)?;
+                *b = Buffers::default();
+                self.spilled[i] = true;
+            }
+        }
+        self.held = 0;
+        self.spill_rounds += 1;
+        Ok(true)
+    }
+
+    /// Times the buffers were spilled, and points written to buckets.
+    pub fn spill_counts(&self) -> (u64, u64) {
+        (
+            self.spill_rounds,
+            self.spill.as_ref().map_or(0, |(d, _)| d.points),
+        )
     }
 
     fn buffers(&mut self, i: usize) -> &mut Buffers {
@@ -130,7 +184,7 @@ impl<'a> Router<'a> {
 
     /// Closes stretch `i` and hands out its points (owned first, then
     /// overlap) with `frame`; later points for it are late.
-    pub fn close(&mut self, i: usize, frame: &StretchFrame) -> Stretch {
+    pub fn close(&mut self, i: usize, frame: &StretchFrame) -> Result<Stretch> {
         debug_assert!(!self.closed[i]);
         self.closed[i] = true;
         let b = match self.buffers[i].take() {
@@ -141,19 +195,24 @@ impl<'a> Router<'a> {
             None => Buffers::default(),
         };
         self.held -= b.owned.len() + b.overlap.len();
-        let owned = b.owned.len();
-        let mut points = b.owned;
-        let o = b.overlap;
-        points.x.extend(o.x);
-        points.y.extend(o.y);
-        points.z.extend(o.z);
-        points.gps_time.extend(o.gps_time);
-        points.id.extend(o.id);
-        Stretch {
+        let (mut points, mut o) = (b.owned, b.overlap);
+        if self.spilled[i] {
+            if let Some((dir, _)) = &mut self.spill {
+                let mut own = dir.take(i, false)?;
+                append(&mut own, points);
+                points = own;
+                let mut ovl = dir.take(i, true)?;
+                append(&mut ovl, o);
+                o = ovl;
+            }
+        }
+        let owned = points.len();
+        append(&mut points, o);
+        Ok(Stretch {
             frame: frame.clone(),
             points,
             owned,
-        }
+        })
     }
 
     /// The counts so far.
@@ -175,5 +234,62 @@ impl<'a> Router<'a> {
     /// after each chunk.
     pub fn max_held(&self) -> usize {
         self.max_held
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trajectory::{segment, PathSample, SegmentParams};
+
+    fn street() -> (crate::trajectory::Segmentation, PointColumns) {
+        let path: Vec<PathSample> = (0..=300)
+            .map(|k| PathSample::timed(k as f64 * 0.1, k as f64 * 0.1, 0.0, 0.0))
+            .collect();
+        let seg = segment(&path, &SegmentParams::default()).unwrap();
+        let mut c = PointColumns::default();
+        for k in 0..3000u64 {
+            let t = k as f64 * 0.01;
+            c.x.push(t);
+            c.y.push(if k % 2 == 0 { 6.0 } else { -5.0 });
+            c.z.push((k % 7) as f64 * 0.1);
+            c.gps_time.push(t);
+            c.index.push(k);
+        }
+        (seg, c)
+    }
+
+    #[test]
+    fn spilled_stretches_come_back_whole_and_in_arrival_order() {
+        let (seg, c) = street();
+        let index = StretchIndex::new(&seg);
+        let dir = std::env::temp_dir().join(format!("umbral-spill-test-{}", std::process::id()));
+        let mut plain = Router::new(&index);
+        let mut spilling = Router::new(&index).with_spill(dir.clone(), 100);
+        for part in 0..3 {
+            let idx: Vec<usize> = (part * 1000..(part + 1) * 1000).collect();
+            let mut chunk = PointColumns::default();
+            for &i in &idx {
+                chunk.x.push(c.x[i]);
+                chunk.y.push(c.y[i]);
+                chunk.z.push(c.z[i]);
+                chunk.gps_time.push(c.gps_time[i]);
+                chunk.index.push(c.index[i]);
+            }
+            plain.route(0, &chunk);
+            spilling.route(0, &chunk);
+            assert!(spilling.spill_if_over().unwrap());
+        }
+        assert_eq!(spilling.spill_counts().0, 3);
+        assert!(dir.exists());
+        for (i, f) in seg.stretches().iter().enumerate() {
+            let a = plain.close(i, f).unwrap();
+            let b = spilling.close(i, f).unwrap();
+            assert_eq!(a, b, "stretch {i}");
+            assert!(a.owned > 0 && a.points.len() > a.owned);
+        }
+        assert_eq!(plain.counts(), spilling.counts());
+        drop(spilling);
+        assert!(!dir.exists());
     }
 }
