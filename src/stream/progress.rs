@@ -65,9 +65,11 @@ impl Progress {
         self.message();
     }
 
-    /// A new phase (e.g. writing the point file), shown as the message.
+    /// A new pass over the points (e.g. writing the point file): the count
+    /// starts again from zero, with `what` as the message.
     pub fn phase(&self, what: &str) {
         if !self.bar.is_hidden() {
+            self.bar.reset();
             self.bar.set_message(what.to_string());
         }
     }
