@@ -3,7 +3,7 @@
 //! Shown only when asked for (the CLI asks when stderr is a terminal and
 //! `--quiet` is not given); a hidden bar costs one branch per update.
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressState, ProgressStyle};
 
 /// Points read of the total, stretches done, throughput and ETA.
 #[derive(Debug, Clone)]
@@ -21,13 +21,16 @@ impl Progress {
         let bar = if show {
             let b = ProgressBar::with_draw_target(total_points, ProgressDrawTarget::stderr());
             let style = if total_points.is_some() {
-                "diagnose {bar:30} {human_pos}/{human_len} points, {per_sec}, {msg}, eta {eta}"
+                "diagnose {bar:30} {human_pos}/{human_len} points, {rate}, {msg}, eta {eta}"
             } else {
-                "diagnose {spinner} {human_pos} points, {per_sec}, {msg}"
+                "diagnose {spinner} {human_pos} points, {rate}, {msg}"
             };
             b.set_style(
                 ProgressStyle::with_template(style)
-                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+                    .unwrap_or_else(|_| ProgressStyle::default_bar())
+                    .with_key("rate", |s: &ProgressState, w: &mut dyn std::fmt::Write| {
+                        let _ = write!(w, "{:.2} M points/s", s.per_sec() / 1e6);
+                    }),
             );
             b
         } else {
