@@ -72,9 +72,10 @@ pub struct EngineInput<'a> {
 
 /// Points (owned and overlap copies, 40 bytes each) the router may hold
 /// before it spills its open stretches to disk: 320 MB of buffers. A
-/// time-ordered street at default density holds about half of this at
-/// most (see the report of the engine); only unordered single files reach
-/// it.
+/// time-ordered simulated street at default density (~100 000 points per
+/// metre) holds at most 5.3 M (9 open stretches of 5 m), whatever its
+/// length; an unordered single file, or one read against a trajectory
+/// without time, reaches the budget and spills.
 pub const SPILL_BUDGET_POINTS: usize = 8_000_000;
 
 /// How the engine ran; the same for any thread count.
