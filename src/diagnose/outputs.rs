@@ -1,0 +1,283 @@
+//! The output files of a run: the writing pass (the chosen points of every
+//! input copied with their labels into `points.laz` or `points-K.laz`,
+//! read again in file order against the sorted label map of the streaming
+//! pass), and `steps.geojson` / `steps.csv`.
+
+use super::{CloudPass, PointsChoice};
+use crate::error::Result;
+use crate::io::csv_out::{CsvColumn, CsvWriter, Field};
+use crate::io::geo::ToWgs84;
+use crate::io::geojson::{Feature, GeoJsonOptions, GeoJsonWriter, Geometry, Position};
+use crate::io::las::{LasSource, RawLayout};
+use crate::io::las_labelled::{LabelledLasWriter, LABEL_FIELD};
+use crate::io::las_writer::{ExtraDataType, ExtraFieldDef, LasWriter, LasWriterConfig};
+use crate::io::{open_cloud, CloudFormat, GpsTimeType};
+use crate::model::{ExtraColumn, PointColumns, Side, Step};
+use crate::stream::labels::FileLabels;
+use crate::stream::{self, LabelStore, Progress};
+use std::path::{Path, PathBuf};
+
+/// The layout key of a LAS input: inputs with equal keys share one file.
+fn las_key(l: &RawLayout) -> (u8, usize, [u64; 3], [u64; 3], Vec<u8>) {
+    (
+        l.point_format,
+        l.record_len,
+        l.scale.map(f64::to_bits),
+        l.offset.map(f64::to_bits),
+        l.extra_bytes_vlr().unwrap_or_default().to_vec(),
+    )
+}
+
+/// Writes the chosen points of every input with their labels; returns the
+/// files written and the number of points.
+pub(super) fn write_points(
+    clouds: &[PathBuf],
+    passes: &[CloudPass],
+    labels: &LabelStore,
+    choice: PointsChoice,
+    out: &Path,
+    progress: &Progress,
+) -> Result<(Vec<PathBuf>, u64)> {
+    if choice == PointsChoice::None {
+        return Ok((Vec::new(), 0));
+    }
+    let is_las = |p: &CloudPass| matches!(p.info.format, CloudFormat::Las | CloudFormat::Laz);
+    let mut layouts = Vec::new();
+    for (c, p) in clouds.iter().zip(passes) {
+        layouts.push(if is_las(p) {
+            Some(LasSource::open(c)?.raw_layout())
+        } else {
+            None
+        });
+    }
+    let one_file = clouds.len() == 1
+        || (layouts.iter().all(Option::is_some)
+            && layouts
+                .windows(2)
+                .all(|w| las_key(w[0].as_ref().unwrap()) == las_key(w[1].as_ref().unwrap())));
+    let name = |k: usize| {
+        if one_file {
+            out.join("points.laz")
+        } else {
+            out.join(format!("points-{k}.laz"))
+        }
+    };
+    let mut files = Vec::new();
+    let mut total = 0u64;
+    let mut shared: Option<LabelledLasWriter> = None;
+    let mut records = Vec::new();
+    let mut kept = Vec::new();
+    let mut lab = Vec::new();
+    for (k, c) in clouds.iter().enumerate() {
+        let mut file_labels = labels.file_cursor(k);
+        if let Some(layout) = &layouts[k] {
+            let mut src = LasSource::open(c)?;
+            let mut own: Option<LabelledLasWriter> = None;
+            let w: &mut LabelledLasWriter = if one_file {
+                if shared.is_none() {
+                    shared = Some(LabelledLasWriter::create(&name(0), layout, true)?);
+                    files.push(name(0));
+                }
+                shared.as_mut().unwrap()
+            } else {
+                files.push(name(k));
+                own.insert(LabelledLasWriter::create(&name(k), layout, true)?)
+            };
+            let len = layout.record_len;
+            let mut at = 0usize;
+            // Nothing of this file is kept: no need to decode it again.
+            let any = choice == PointsChoice::All || file_labels.any(|l| choice.keeps(l));
+            loop {
+                if !any {
+                    break;
+                }
+                let n = src.read_raw_chunk(stream::producer::CHUNK, &mut records)?;
+                if n == 0 {
+                    break;
+                }
+                kept.clear();
+                lab.clear();
+                progress.points(n);
+                for i in 0..n {
+                    let l = file_labels.label_at((at + i) as u64);
+                    if choice.keeps(l) {
+                        kept.extend_from_slice(&records[i * len..(i + 1) * len]);
+                        lab.push(l);
+                    }
+                }
+                w.write(&kept, &lab)?;
+                total += lab.len() as u64;
+                at += n;
+            }
+            if let Some(w) = own {
+                let _ = w.finish()?;
+            }
+        } else {
+            total += write_columns(c, &name(k), &mut file_labels, choice, progress)?;
+            files.push(name(k));
+        }
+    }
+    if let Some(w) = shared {
+        let _ = w.finish()?;
+    }
+    Ok((files, total))
+}
+
+/// A PLY/XYZ input written as LAS 1.4 format 6 from its columns.
+fn write_columns(
+    cloud: &Path,
+    dest: &Path,
+    labels: &mut FileLabels<'_>,
+    choice: PointsChoice,
+    progress: &Progress,
+) -> Result<u64> {
+    let mut src = open_cloud(cloud)?;
+    let info = src.info().clone();
+    let mut fields: Vec<ExtraFieldDef> = info
+        .extra_fields
+        .iter()
+        .filter(|n| n.as_str() != LABEL_FIELD)
+        .map(|n| ExtraFieldDef::new(n, ExtraDataType::F64, ""))
+        .collect();
+    fields.push(ExtraFieldDef::new(
+        LABEL_FIELD,
+        ExtraDataType::U8,
+        "umbral label",
+    ));
+    let offset = info
+        .bounds
+        .filter(|b| !b.is_empty())
+        .map(|b| [b.min[0].floor(), b.min[1].floor(), 0.0])
+        .unwrap_or([0.0; 3]);
+    let cfg = LasWriterConfig {
+        offset,
+        extra_fields: fields,
+        compress: true,
+        gps_time_type: info.gps_time_type.unwrap_or(GpsTimeType::AdjustedStandard),
+        crs_wkt: info.crs.wkt.clone(),
+        ..LasWriterConfig::default()
+    };
+    let mut w = LasWriter::create(dest, &cfg)?;
+    let mut cols = PointColumns::default();
+    let mut sel = PointColumns::default();
+    loop {
+        let n = src.read_chunk(stream::producer::CHUNK, &mut cols)?;
+        if n == 0 {
+            break;
+        }
+        progress.points(n);
+        sel.clear();
+        sel.extra = cfg.extra_fields[..cfg.extra_fields.len() - 1]
+            .iter()
+            .map(|f| ExtraColumn {
+                name: f.name.clone(),
+                values: Vec::new(),
+            })
+            .chain([ExtraColumn {
+                name: LABEL_FIELD.into(),
+                values: Vec::new(),
+            }])
+            .collect();
+        for i in 0..n {
+            let l = labels.label_at(cols.index[i]);
+            if !choice.keeps(l) {
+                continue;
+            }
+            sel.x.push(cols.x[i]);
+            sel.y.push(cols.y[i]);
+            sel.z.push(cols.z[i]);
+            sel.gps_time.push(cols.gps_time[i]);
+            sel.intensity.push(cols.intensity[i]);
+            sel.classification.push(cols.classification[i]);
+            sel.return_number.push(cols.return_number[i].min(15));
+            sel.number_of_returns
+                .push(cols.number_of_returns[i].min(15));
+            sel.point_source_id.push(cols.point_source_id[i]);
+            let last = sel.extra.len() - 1;
+            for e in &mut sel.extra[..last] {
+                let v = cols.extra(&e.name).map_or(f64::NAN, |c| c[i]);
+                e.values.push(v);
+            }
+            sel.extra[last].values.push(f64::from(l));
+        }
+        w.write(&sel)?;
+    }
+    w.finish()
+}
+fn side_name(s: Side) -> &'static str {
+    match s {
+        Side::Left => "left",
+        Side::Right => "right",
+    }
+}
+
+/// Writes `steps.geojson` (WGS84) and `steps.csv` (source CRS).
+pub(super) fn write_steps(steps: &[&Step], geo: &ToWgs84, profile: &str, out: &Path) -> Result<()> {
+    let mut gj = GeoJsonWriter::create(out.join("steps.geojson"), &GeoJsonOptions::wgs84("steps"))?;
+    let cols = [
+        CsvColumn::new("id"),
+        CsvColumn::new("stretch"),
+        CsvColumn::new("side"),
+        CsvColumn::fixed("x", 3),
+        CsvColumn::fixed("y", 3),
+        CsvColumn::fixed("x0", 3),
+        CsvColumn::fixed("y0", 3),
+        CsvColumn::fixed("z0", 3),
+        CsvColumn::fixed("x1", 3),
+        CsvColumn::fixed("y1", 3),
+        CsvColumn::fixed("z1", 3),
+        CsvColumn::fixed("height_max_m", 4),
+        CsvColumn::fixed("height_median_m", 4),
+        CsvColumn::fixed("width_m", 3),
+        CsvColumn::fixed("ground_z", 3),
+        CsvColumn::new("points"),
+        CsvColumn::new("profile"),
+    ];
+    let mut csv = CsvWriter::create(out.join("steps.csv"), &cols)?;
+    for (k, s) in steps.iter().enumerate() {
+        let [a, b] = s.edge;
+        let (cx, cy) = ((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0);
+        let (lon0, lat0) = geo.lonlat(a[0], a[1])?;
+        let (lon1, lat1) = geo.lonlat(b[0], b[1])?;
+        let r3 = |v: f64| (v * 1000.0).round() / 1000.0;
+        let r4 = |v: f64| (v * 10000.0).round() / 10000.0;
+        let f = Feature::new(Geometry::LineString(vec![
+            Position::xyz(lon0, lat0, a[2]),
+            Position::xyz(lon1, lat1, b[2]),
+        ]))
+        .with("id", k as u64)
+        .with(
+            "height_m",
+            serde_json::json!({"max": r4(s.height_max_m), "median": r4(s.height_median_m)}),
+        )
+        .with("width_m", r3(s.width_m))
+        .with("side", side_name(s.side))
+        .with("stretch", s.stretch as u64)
+        .with("x", r3(cx))
+        .with("y", r3(cy))
+        .with("profile", profile);
+        gj.write_feature(&f)?;
+        csv.write_row(&[
+            Field::from(k),
+            Field::from(s.stretch),
+            Field::from(side_name(s.side)),
+            Field::from(cx),
+            Field::from(cy),
+            Field::from(a[0]),
+            Field::from(a[1]),
+            Field::from(a[2]),
+            Field::from(b[0]),
+            Field::from(b[1]),
+            Field::from(b[2]),
+            Field::from(s.height_max_m),
+            Field::from(s.height_median_m),
+            Field::from(s.width_m),
+            Field::from(s.ground_z),
+            Field::from(s.point_ids.len()),
+            Field::from(profile),
+        ])?;
+    }
+    let _ = gj.finish()?;
+    let _ = csv.finish()?;
+    Ok(())
+}
