@@ -26,20 +26,18 @@
 use crate::cli::DiagnoseArgs;
 use crate::config::{PipelineConfig, Profile};
 use crate::error::{Error, Result};
-use crate::io::csv_out::{CsvColumn, CsvWriter, Field};
-use crate::io::geo::{Georef, ToWgs84};
-use crate::io::geojson::{Feature, GeoJsonOptions, GeoJsonWriter, Geometry, Position};
-use crate::io::las::{LasSource, RawLayout};
-use crate::io::las_labelled::{LabelledLasWriter, LABEL_FIELD};
-use crate::io::las_writer::{ExtraDataType, ExtraFieldDef, LasWriter, LasWriterConfig};
+use crate::io::geo::Georef;
 use crate::io::trajectory::{read_trajectory, ColumnMap, Trajectory, TrajectoryOptions};
-use crate::io::{open_cloud, CloudFormat, CloudInfo, GpsTimeType};
-use crate::model::{label, ExtraColumn, PointColumns, Side, Step};
-use crate::stream::{self, CloudPass, RouteCounts};
+use crate::io::{open_cloud, CloudInfo};
+use crate::model::{label, Step};
+use crate::stream::{self, CloudPass, EngineOutput, LabelStore, Progress, RouteCounts};
 use crate::trajectory::{segment, PathSample, Segmentation, StretchIndex};
 use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
+
+mod outputs;
+use outputs::{write_points, write_steps};
 
 /// Which points `points.laz` holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -113,6 +111,9 @@ pub struct Dropped {
     pub after_end: u64,
     /// Farther than `segmentation.max_distance_m` from the path.
     pub too_far: u64,
+    /// Owned by a stretch the engine had already closed (0 unless the
+    /// inputs break the engine's assumptions; see `docs/`).
+    pub late: u64,
 }
 
 impl From<&RouteCounts> for Dropped {
@@ -121,6 +122,7 @@ impl From<&RouteCounts> for Dropped {
             before_start: c.before_start,
             after_end: c.after_end,
             too_far: c.too_far,
+            late: c.late,
         }
     }
 }
@@ -241,316 +243,22 @@ fn check_time(traj: &Trajectory, passes: &[CloudPass]) -> Result<(f64, Option<St
     Ok((shift.unwrap_or(0.0), note))
 }
 
-/// Per-file label store: one byte per point, by index in the file.
-struct Labels {
-    files: Vec<Vec<u8>>,
+/// Everything a run needs before it reads the points.
+struct Setup {
+    cfg: PipelineConfig,
+    profile: Profile,
+    infos: Vec<CloudInfo>,
+    geo: Georef,
+    traj: Trajectory,
+    seg: Segmentation,
+    index: StretchIndex,
 }
 
-impl Labels {
-    fn new(passes: &[CloudPass]) -> Self {
-        Labels {
-            files: passes
-                .iter()
-                .map(|p| vec![0u8; p.points as usize])
-                .collect(),
-        }
-    }
-    fn get(&self, id: u64) -> Option<u8> {
-        let (f, i) = ((id >> 40) as usize, (id & ((1 << 40) - 1)) as usize);
-        self.files.get(f)?.get(i).copied()
-    }
-    fn set(&mut self, id: u64, l: u8) {
-        let (f, i) = ((id >> 40) as usize, (id & ((1 << 40) - 1)) as usize);
-        if let Some(v) = self.files.get_mut(f).and_then(|v| v.get_mut(i)) {
-            *v = l;
-        }
-    }
-}
-
-/// The layout key of a LAS input: inputs with equal keys share one file.
-fn las_key(l: &RawLayout) -> (u8, usize, [u64; 3], [u64; 3], Vec<u8>) {
-    (
-        l.point_format,
-        l.record_len,
-        l.scale.map(f64::to_bits),
-        l.offset.map(f64::to_bits),
-        l.extra_bytes_vlr().unwrap_or_default().to_vec(),
-    )
-}
-
-/// Writes the chosen points of every input with their labels; returns the
-/// files written and the number of points.
-fn write_points(
-    clouds: &[PathBuf],
-    passes: &[CloudPass],
-    labels: &Labels,
-    choice: PointsChoice,
-    out: &Path,
-) -> Result<(Vec<PathBuf>, u64)> {
-    if choice == PointsChoice::None {
-        return Ok((Vec::new(), 0));
-    }
-    let is_las = |p: &CloudPass| matches!(p.info.format, CloudFormat::Las | CloudFormat::Laz);
-    let mut layouts = Vec::new();
-    for (c, p) in clouds.iter().zip(passes) {
-        layouts.push(if is_las(p) {
-            Some(LasSource::open(c)?.raw_layout())
-        } else {
-            None
-        });
-    }
-    let one_file = clouds.len() == 1
-        || (layouts.iter().all(Option::is_some)
-            && layouts
-                .windows(2)
-                .all(|w| las_key(w[0].as_ref().unwrap()) == las_key(w[1].as_ref().unwrap())));
-    let name = |k: usize| {
-        if one_file {
-            out.join("points.laz")
-        } else {
-            out.join(format!("points-{k}.laz"))
-        }
-    };
-    let mut files = Vec::new();
-    let mut total = 0u64;
-    let mut shared: Option<LabelledLasWriter> = None;
-    let mut records = Vec::new();
-    let mut kept = Vec::new();
-    let mut lab = Vec::new();
-    for (k, c) in clouds.iter().enumerate() {
-        let file_labels = &labels.files[k];
-        if let Some(layout) = &layouts[k] {
-            let mut src = LasSource::open(c)?;
-            let mut own: Option<LabelledLasWriter> = None;
-            let w: &mut LabelledLasWriter = if one_file {
-                if shared.is_none() {
-                    shared = Some(LabelledLasWriter::create(&name(0), layout, true)?);
-                    files.push(name(0));
-                }
-                shared.as_mut().unwrap()
-            } else {
-                files.push(name(k));
-                own.insert(LabelledLasWriter::create(&name(k), layout, true)?)
-            };
-            let len = layout.record_len;
-            let mut at = 0usize;
-            // Nothing of this file is kept: no need to decode it again.
-            let any = file_labels.iter().any(|l| choice.keeps(*l));
-            loop {
-                if !any {
-                    break;
-                }
-                let n = src.read_raw_chunk(stream::producer::CHUNK, &mut records)?;
-                if n == 0 {
-                    break;
-                }
-                kept.clear();
-                lab.clear();
-                for i in 0..n {
-                    let l = file_labels.get(at + i).copied().unwrap_or(0);
-                    if choice.keeps(l) {
-                        kept.extend_from_slice(&records[i * len..(i + 1) * len]);
-                        lab.push(l);
-                    }
-                }
-                w.write(&kept, &lab)?;
-                total += lab.len() as u64;
-                at += n;
-            }
-            if let Some(w) = own {
-                let _ = w.finish()?;
-            }
-        } else {
-            total += write_columns(c, &name(k), file_labels, choice)?;
-            files.push(name(k));
-        }
-    }
-    if let Some(w) = shared {
-        let _ = w.finish()?;
-    }
-    Ok((files, total))
-}
-
-/// A PLY/XYZ input written as LAS 1.4 format 6 from its columns.
-fn write_columns(cloud: &Path, dest: &Path, labels: &[u8], choice: PointsChoice) -> Result<u64> {
-    let mut src = open_cloud(cloud)?;
-    let info = src.info().clone();
-    let mut fields: Vec<ExtraFieldDef> = info
-        .extra_fields
-        .iter()
-        .filter(|n| n.as_str() != LABEL_FIELD)
-        .map(|n| ExtraFieldDef::new(n, ExtraDataType::F64, ""))
-        .collect();
-    fields.push(ExtraFieldDef::new(
-        LABEL_FIELD,
-        ExtraDataType::U8,
-        "umbral label",
-    ));
-    let offset = info
-        .bounds
-        .filter(|b| !b.is_empty())
-        .map(|b| [b.min[0].floor(), b.min[1].floor(), 0.0])
-        .unwrap_or([0.0; 3]);
-    let cfg = LasWriterConfig {
-        offset,
-        extra_fields: fields,
-        compress: true,
-        gps_time_type: info.gps_time_type.unwrap_or(GpsTimeType::AdjustedStandard),
-        crs_wkt: info.crs.wkt.clone(),
-        ..LasWriterConfig::default()
-    };
-    let mut w = LasWriter::create(dest, &cfg)?;
-    let mut cols = PointColumns::default();
-    let mut sel = PointColumns::default();
-    loop {
-        let n = src.read_chunk(stream::producer::CHUNK, &mut cols)?;
-        if n == 0 {
-            break;
-        }
-        sel.clear();
-        sel.extra = cfg.extra_fields[..cfg.extra_fields.len() - 1]
-            .iter()
-            .map(|f| ExtraColumn {
-                name: f.name.clone(),
-                values: Vec::new(),
-            })
-            .chain([ExtraColumn {
-                name: LABEL_FIELD.into(),
-                values: Vec::new(),
-            }])
-            .collect();
-        for i in 0..n {
-            let l = labels.get(cols.index[i] as usize).copied().unwrap_or(0);
-            if !choice.keeps(l) {
-                continue;
-            }
-            sel.x.push(cols.x[i]);
-            sel.y.push(cols.y[i]);
-            sel.z.push(cols.z[i]);
-            sel.gps_time.push(cols.gps_time[i]);
-            sel.intensity.push(cols.intensity[i]);
-            sel.classification.push(cols.classification[i]);
-            sel.return_number.push(cols.return_number[i].min(15));
-            sel.number_of_returns
-                .push(cols.number_of_returns[i].min(15));
-            sel.point_source_id.push(cols.point_source_id[i]);
-            let last = sel.extra.len() - 1;
-            for e in &mut sel.extra[..last] {
-                let v = cols.extra(&e.name).map_or(f64::NAN, |c| c[i]);
-                e.values.push(v);
-            }
-            sel.extra[last].values.push(f64::from(l));
-        }
-        w.write(&sel)?;
-    }
-    w.finish()
-}
-
-fn side_name(s: Side) -> &'static str {
-    match s {
-        Side::Left => "left",
-        Side::Right => "right",
-    }
-}
-
-/// Writes `steps.geojson` (WGS84; not with `--crs local`, `geo` None) and
-/// `steps.csv` (source CRS).
-fn write_steps(steps: &[&Step], geo: Option<&ToWgs84>, profile: &str, out: &Path) -> Result<()> {
-    let mut gj = geo
-        .map(|_| GeoJsonWriter::create(out.join("steps.geojson"), &GeoJsonOptions::wgs84("steps")))
-        .transpose()?;
-    if geo.is_none() {
-        // A steps.geojson of an earlier run would be taken for this one's.
-        match std::fs::remove_file(out.join("steps.geojson")) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                return Err(Error::io(out.join("steps.geojson"), e))
-            }
-            _ => {}
-        }
-    }
-    let cols = [
-        CsvColumn::new("id"),
-        CsvColumn::new("stretch"),
-        CsvColumn::new("side"),
-        CsvColumn::fixed("x", 3),
-        CsvColumn::fixed("y", 3),
-        CsvColumn::fixed("x0", 3),
-        CsvColumn::fixed("y0", 3),
-        CsvColumn::fixed("z0", 3),
-        CsvColumn::fixed("x1", 3),
-        CsvColumn::fixed("y1", 3),
-        CsvColumn::fixed("z1", 3),
-        CsvColumn::fixed("height_max_m", 4),
-        CsvColumn::fixed("height_median_m", 4),
-        CsvColumn::fixed("width_m", 3),
-        CsvColumn::fixed("ground_z", 3),
-        CsvColumn::new("points"),
-        CsvColumn::new("profile"),
-    ];
-    let mut csv = CsvWriter::create(out.join("steps.csv"), &cols)?;
-    for (k, s) in steps.iter().enumerate() {
-        let [a, b] = s.edge;
-        let (cx, cy) = ((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0);
-        if let (Some(geo), Some(gj)) = (geo, gj.as_mut()) {
-            let (lon0, lat0) = geo.lonlat(a[0], a[1])?;
-            let (lon1, lat1) = geo.lonlat(b[0], b[1])?;
-            let r3 = |v: f64| (v * 1000.0).round() / 1000.0;
-            let r4 = |v: f64| (v * 10000.0).round() / 10000.0;
-            let f = Feature::new(Geometry::LineString(vec![
-                Position::xyz(lon0, lat0, a[2]),
-                Position::xyz(lon1, lat1, b[2]),
-            ]))
-            .with("id", k as u64)
-            .with(
-                "height_m",
-                serde_json::json!({"max": r4(s.height_max_m), "median": r4(s.height_median_m)}),
-            )
-            .with("width_m", r3(s.width_m))
-            .with("side", side_name(s.side))
-            .with("stretch", s.stretch as u64)
-            .with("x", r3(cx))
-            .with("y", r3(cy))
-            .with("profile", profile);
-            gj.write_feature(&f)?;
-        }
-        csv.write_row(&[
-            Field::from(k),
-            Field::from(s.stretch),
-            Field::from(side_name(s.side)),
-            Field::from(cx),
-            Field::from(cy),
-            Field::from(a[0]),
-            Field::from(a[1]),
-            Field::from(a[2]),
-            Field::from(b[0]),
-            Field::from(b[1]),
-            Field::from(b[2]),
-            Field::from(s.height_max_m),
-            Field::from(s.height_median_m),
-            Field::from(s.width_m),
-            Field::from(s.ground_z),
-            Field::from(s.point_ids.len()),
-            Field::from(profile),
-        ])?;
-    }
-    if let Some(gj) = gj {
-        let _ = gj.finish()?;
-    }
-    let _ = csv.finish()?;
-    Ok(())
-}
-
-/// The whole `umbral diagnose` command; prints a short report on stdout
-/// unless `quiet_stdout`.
-pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
-    let started = Instant::now();
-    let mut times: Vec<(String, f64)> = Vec::new();
-    let mut t = Instant::now();
+/// Configuration, inputs, CRS, trajectory and segmentation: every check
+/// that can fail before the long pass.
+fn prepare(a: &DiagnoseArgs) -> Result<Setup> {
     let cfg = PipelineConfig::load(a.config.as_deref())?;
     let profile = Profile::load(&a.profile)?;
-    let method = a.method;
-
-    // Inputs and CRS, before any long work.
     let mut infos = Vec::new();
     for c in &a.clouds {
         infos.push(open_cloud(c)?.info().clone());
@@ -571,8 +279,6 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
     }
     // `--crs local`: local coordinates, nothing is placed in WGS84.
     let geo = Georef::resolve(a.crs.as_deref(), &first.crs, &first.path)?;
-
-    // Trajectory, segmentation, plan distance.
     if !a.trajectory.exists() {
         return Err(Error::bad_input(&a.trajectory, "trajectory file not found"));
     }
@@ -592,43 +298,118 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         }
     }
     let index = StretchIndex::new(&seg);
-    t = lock_stage(&mut times, "setup", t);
+    Ok(Setup {
+        cfg,
+        profile,
+        infos,
+        geo,
+        traj,
+        seg,
+        index,
+    })
+}
 
-    // Producer → router.
-    let mut router = stream::Router::new(&index);
-    let passes = stream::read_clouds(&a.clouds, |k, cols| router.route(k, cols))?;
-    t = lock_stage(&mut times, "read_route", t);
-
-    // Time base.
-    let (shift, time_note) = check_time(&traj, &passes)?;
-    let seg = if shift != 0.0 {
-        segment_path(&traj, shift, &cfg)?
-    } else {
-        seg
+/// The streaming pass ([`crate::stream::engine`]): every point read once,
+/// every stretch diagnosed once the stream has passed it.
+fn stream_pass(a: &DiagnoseArgs, s: &Setup, progress: &mut Progress) -> Result<EngineOutput> {
+    let input = stream::EngineInput {
+        clouds: &a.clouds,
+        infos: &s.infos,
+        frames: s.seg.stretches(),
+        index: &s.index,
+        params: s.seg.params(),
+        traj_range: s.traj.time_range().map(|(t0, t1)| [t0, t1]),
+        cfg: &s.cfg,
+        profile: &s.profile,
+        method: a.method,
+        spill_dir: Some(a.out.join(format!(".umbral-spill-{}", std::process::id()))),
     };
-    let (stretches, route) = router.finish(seg.stretches());
+    stream::engine::run(&input, progress)
+}
 
-    // Workers.
-    let results = stream::run_stretches(&stretches, &cfg, &profile, method);
-    t = lock_stage(&mut times, "detect", t);
-
-    // Labels per file, then the merge across borders.
-    let mut labels = Labels::new(&passes);
-    for (s, r) in stretches.iter().zip(&results) {
-        for (id, l) in s.points.id[..s.owned].iter().zip(&r.labels) {
-            labels.set(*id, *l);
+/// The time shift the engine closed stretches with must be the one the
+/// whole pass supports (it is read from each input's first timed chunk).
+fn check_shifts(passes: &[CloudPass], used: &[Option<f64>], shift: f64) -> Result<()> {
+    for (p, u) in passes.iter().zip(used) {
+        if u.is_some_and(|u| u != shift) {
+            return Err(Error::bad_input(
+                &p.info.path,
+                "its GPS times change time base within the file (its first points and the whole file call for different trajectory conversions)",
+            ));
         }
     }
+    Ok(())
+}
+
+/// Joins steps across stretch borders ([`stream::merge_steps`]) and fixes
+/// the labels of steps that became barriers.
+fn merge_stage(
+    results: &[crate::model::StretchResult],
+    labels: &mut LabelStore,
+    cfg: &PipelineConfig,
+    profile: &Profile,
+    method: crate::detect::Method,
+) -> stream::MergeOutcome {
     // Pieces of one step on both sides of a border are joined with the
     // detector's own linking distance along the façade.
     let link = match method {
         crate::detect::Method::Paper => cfg.steps.link_m,
         crate::detect::Method::Umbral => cfg.umbral.max_gap_m,
     };
-    let merged = stream::merge_steps(&results, &profile, link, |id| labels.get(id));
+    let merged = stream::merge_steps(results, profile, link, |id| Some(labels.get(id)));
     for id in &merged.relabel {
         labels.set(*id, label::BARRIER_STEP);
     }
+    merged
+}
+
+/// The whole `umbral diagnose` command; prints a short report on stdout
+/// unless `quiet_stdout`. No progress bar (see [`run_with_progress`]).
+pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
+    run_with_progress(a, quiet_stdout, false)
+}
+
+/// [`run`], with a progress bar on stderr when `progress`.
+pub fn run_with_progress(
+    a: &DiagnoseArgs,
+    quiet_stdout: bool,
+    progress: bool,
+) -> Result<DiagnoseReport> {
+    let started = Instant::now();
+    let mut times: Vec<(String, f64)> = Vec::new();
+    let mut t = Instant::now();
+    let setup = prepare(a)?;
+    let method = a.method;
+    t = lock_stage(&mut times, "setup", t);
+
+    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
+    let total: Option<u64> = setup.infos.iter().map(|i| i.point_count).sum();
+    let mut bar = Progress::new(progress, total, setup.seg.stretches().len());
+    let engine = stream_pass(a, &setup, &mut bar)?;
+    t = lock_stage(&mut times, "stream", t);
+    let Setup {
+        cfg,
+        profile,
+        geo,
+        traj,
+        seg,
+        ..
+    } = setup;
+    let EngineOutput {
+        passes,
+        route,
+        results,
+        mut labels,
+        stats,
+        max_in_flight,
+        shifts,
+    } = engine;
+
+    // Time base.
+    let (shift, time_note) = check_time(&traj, &passes)?;
+    check_shifts(&passes, &shifts, shift)?;
+
+    let merged = merge_stage(&results, &mut labels, &cfg, &profile, method);
     let vertical: u64 = results
         .iter()
         .flat_map(|r| r.sides.iter())
@@ -639,12 +420,12 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         .flat_map(|r| r.sides.iter().map(move |s| (r.stretch, s)))
         .map(|(i, s)| serde_json::json!({"stretch": i, "report": s}))
         .collect();
-    drop(stretches);
     t = lock_stage(&mut times, "merge", t);
 
     // Outputs.
-    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
-    let (mut files, written) = write_points(&a.clouds, &passes, &labels, a.points, &a.out)?;
+    bar.phase("writing points");
+    let (mut files, written) = write_points(&a.clouds, &passes, &labels, a.points, &a.out, &bar)?;
+    bar.finish();
     t = lock_stage(&mut times, "write_points", t);
     let barriers: Vec<&Step> = merged.steps.iter().filter(|s| s.barrier).collect();
     write_steps(&barriers, geo.wgs84(), &profile.name, &a.out)?;
@@ -654,16 +435,8 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
     files.push(a.out.join("steps.csv"));
     let _ = lock_stage(&mut times, "write_steps", t);
 
-    let mut per_label = vec![0u64; 8];
-    for f in &labels.files {
-        for l in f {
-            let k = usize::from(*l);
-            if k >= per_label.len() {
-                per_label.resize(k + 1, 0);
-            }
-            per_label[k] += 1;
-        }
-    }
+    let mut per_label = labels.per_label();
+    per_label[0] = route.read - labels.len() as u64;
     let counts = Counts {
         points_read: route.read,
         points_in_stretches: route.routed,
@@ -731,6 +504,7 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         "method": method,
         "points_choice": a.points,
         "counts": counts,
+        "engine": stats,
         "sides": sides,
         "outputs": files.iter().map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned())).collect::<Vec<_>>(),
         "config": cfg,
@@ -743,6 +517,7 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
             "wall_seconds": seconds,
             "points_per_second": if seconds > 0.0 { route.read as f64 / seconds } else { 0.0 },
             "peak_rss_bytes": peak_rss_bytes(),
+            "max_in_flight": max_in_flight,
         },
     });
     let text = serde_json::to_string_pretty(&summary)

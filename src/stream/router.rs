@@ -1,9 +1,28 @@
-//! Point → stretch routing: owned buffers, overlap copies, drop counts.
+//! Point → stretch routing: owned buffers, overlap copies, drop counts, and
+//! the closing of a stretch.
+//!
+//! A stretch is *open* from its first point until the engine closes it
+//! ([`Router::close`]); its buffers are then handed out as a [`Stretch`] and
+//! freed. A point that arrives for a stretch already closed is *late*: it is
+//! counted and dropped (its owner has been diagnosed), as is a late overlap
+//! copy. The engine's closing rules make this impossible for the layouts it
+//! knows (see [`super::schedule`]); the counts say if it ever happens.
 
+use super::spill::SpillDir;
+use crate::error::Result;
 use crate::model::PointColumns;
 use crate::model::{point_id, Stretch, StretchFrame, StretchPoints};
 use crate::trajectory::{Outside, StretchIndex};
 use serde::Serialize;
+use std::path::PathBuf;
+
+fn append(a: &mut StretchPoints, b: StretchPoints) {
+    a.x.extend(b.x);
+    a.y.extend(b.y);
+    a.z.extend(b.z);
+    a.gps_time.extend(b.gps_time);
+    a.id.extend(b.id);
+}
 
 /// How many points went where.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
@@ -20,16 +39,20 @@ pub struct RouteCounts {
     pub after_end: u64,
     /// Dropped: farther than `max_distance_m` from the path (or not finite).
     pub too_far: u64,
+    /// Dropped: owned by a stretch that had already been closed.
+    pub late: u64,
+    /// Overlap copies not made: the neighbour had already been closed.
+    pub late_overlap: u64,
 }
 
 impl RouteCounts {
     /// Points dropped, for any reason.
     pub fn dropped(&self) -> u64 {
-        self.before_start + self.after_end + self.too_far
+        self.before_start + self.after_end + self.too_far + self.late
     }
 }
 
-/// Buffers of one stretch while the cloud is read.
+/// Buffers of one open stretch.
 #[derive(Debug, Default)]
 struct Buffers {
     owned: StretchPoints,
@@ -40,22 +63,82 @@ struct Buffers {
 #[derive(Debug)]
 pub struct Router<'a> {
     index: &'a StretchIndex,
-    buffers: Vec<Buffers>,
+    buffers: Vec<Option<Buffers>>,
+    closed: Vec<bool>,
+    open: usize,
+    max_open: usize,
+    held: usize,
+    max_held: usize,
     hint: usize,
     counts: RouteCounts,
+    spill: Option<(SpillDir, usize)>,
+    spilled: Vec<bool>,
+    spill_rounds: u64,
 }
 
 impl<'a> Router<'a> {
-    /// A router with one empty buffer per stretch of `index`.
+    /// A router with every stretch of `index` open and empty.
     pub fn new(index: &'a StretchIndex) -> Self {
+        let n = index.stretch_count();
         Router {
             index,
-            buffers: (0..index.stretch_count())
-                .map(|_| Buffers::default())
-                .collect(),
+            buffers: (0..n).map(|_| None).collect(),
+            closed: vec![false; n],
+            open: 0,
+            max_open: 0,
+            held: 0,
+            max_held: 0,
             hint: 0,
             counts: RouteCounts::default(),
+            spill: None,
+            spilled: vec![false; n],
+            spill_rounds: 0,
         }
+    }
+
+    /// Spills the open stretches into buckets under `dir` whenever more than
+    /// `budget` points are held ([`super::spill`]).
+    pub fn with_spill(mut self, dir: PathBuf, budget: usize) -> Self {
+        self.spill = Some((SpillDir::new(dir), budget));
+        self
+    }
+
+    /// Writes every open stretch's buffers to its buckets and frees them,
+    /// when more points than the budget are held. Returns whether it did.
+    pub fn spill_if_over(&mut self) -> Result<bool> {
+        let Some((dir, budget)) = &mut self.spill else {
+            return Ok(false);
+        };
+        if self.held <= *budget {
+            return Ok(false);
+        }
+        for (i, b) in self.buffers.iter_mut().enumerate() {
+            if let Some(b) = b {
+                dir.append(i, false, &b.owned)?;
+                dir.append(i, true, &b.overlap)?;
+                *b = Buffers::default();
+                self.spilled[i] = true;
+            }
+        }
+        self.held = 0;
+        self.spill_rounds += 1;
+        Ok(true)
+    }
+
+    /// Times the buffers were spilled, and points written to buckets.
+    pub fn spill_counts(&self) -> (u64, u64) {
+        (
+            self.spill_rounds,
+            self.spill.as_ref().map_or(0, |(d, _)| d.points),
+        )
+    }
+
+    fn buffers(&mut self, i: usize) -> &mut Buffers {
+        if self.buffers[i].is_none() {
+            self.open += 1;
+            self.max_open = self.max_open.max(self.open);
+        }
+        self.buffers[i].get_or_insert_with(Buffers::default)
     }
 
     /// Routes a chunk of file number `file`: each point goes to its owning
@@ -67,12 +150,22 @@ impl<'a> Router<'a> {
             match self.index.try_locate_near(self.hint, x, y, z) {
                 Ok(loc) => {
                     self.hint = loc.stretch;
+                    if self.closed[loc.stretch] {
+                        self.counts.late += 1;
+                        continue;
+                    }
                     self.counts.routed += 1;
+                    self.held += 1;
                     let id = point_id(file, cols.index[i]);
                     let t = cols.gps_time.get(i).copied().unwrap_or(f64::NAN);
-                    self.buffers[loc.stretch].owned.push(x, y, z, t, id);
+                    self.buffers(loc.stretch).owned.push(x, y, z, t, id);
                     for j in self.index.overlap_targets(&loc).iter() {
-                        self.buffers[j].overlap.push(x, y, z, t, id);
+                        if self.closed[j] {
+                            self.counts.late_overlap += 1;
+                            continue;
+                        }
+                        self.held += 1;
+                        self.buffers(j).overlap.push(x, y, z, t, id);
                         self.counts.overlap_copies += 1;
                     }
                 }
@@ -81,6 +174,45 @@ impl<'a> Router<'a> {
                 Err(Outside::TooFar) => self.counts.too_far += 1,
             }
         }
+        self.max_held = self.max_held.max(self.held);
+    }
+
+    /// True when stretch `i` has been closed.
+    pub fn is_closed(&self, i: usize) -> bool {
+        self.closed[i]
+    }
+
+    /// Closes stretch `i` and hands out its points (owned first, then
+    /// overlap) with `frame`; later points for it are late.
+    pub fn close(&mut self, i: usize, frame: &StretchFrame) -> Result<Stretch> {
+        debug_assert!(!self.closed[i]);
+        self.closed[i] = true;
+        let b = match self.buffers[i].take() {
+            Some(b) => {
+                self.open -= 1;
+                b
+            }
+            None => Buffers::default(),
+        };
+        self.held -= b.owned.len() + b.overlap.len();
+        let (mut points, mut o) = (b.owned, b.overlap);
+        if self.spilled[i] {
+            if let Some((dir, _)) = &mut self.spill {
+                let mut own = dir.take(i, false)?;
+                append(&mut own, points);
+                points = own;
+                let mut ovl = dir.take(i, true)?;
+                append(&mut ovl, o);
+                o = ovl;
+            }
+        }
+        let owned = points.len();
+        append(&mut points, o);
+        Ok(Stretch {
+            frame: frame.clone(),
+            points,
+            owned,
+        })
     }
 
     /// The counts so far.
@@ -88,29 +220,76 @@ impl<'a> Router<'a> {
         &self.counts
     }
 
-    /// Ends routing: one [`Stretch`] per frame (owned points first, then
-    /// overlap), in stretch order, and the counts.
-    pub fn finish(self, frames: &[StretchFrame]) -> (Vec<Stretch>, RouteCounts) {
-        let stretches = self
-            .buffers
-            .into_iter()
-            .zip(frames)
-            .map(|(b, f)| {
-                let owned = b.owned.len();
-                let mut points = b.owned;
-                let o = b.overlap;
-                points.x.extend(o.x);
-                points.y.extend(o.y);
-                points.z.extend(o.z);
-                points.gps_time.extend(o.gps_time);
-                points.id.extend(o.id);
-                Stretch {
-                    frame: f.clone(),
-                    points,
-                    owned,
-                }
-            })
+    /// Stretches holding points now.
+    pub fn open(&self) -> usize {
+        self.open
+    }
+
+    /// Most stretches open (holding points) at once so far.
+    pub fn max_open(&self) -> usize {
+        self.max_open
+    }
+
+    /// Most points (owned and overlap copies) held at once so far, counted
+    /// after each chunk.
+    pub fn max_held(&self) -> usize {
+        self.max_held
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trajectory::{segment, PathSample, SegmentParams};
+
+    fn street() -> (crate::trajectory::Segmentation, PointColumns) {
+        let path: Vec<PathSample> = (0..=300)
+            .map(|k| PathSample::timed(k as f64 * 0.1, k as f64 * 0.1, 0.0, 0.0))
             .collect();
-        (stretches, self.counts)
+        let seg = segment(&path, &SegmentParams::default()).unwrap();
+        let mut c = PointColumns::default();
+        for k in 0..3000u64 {
+            let t = k as f64 * 0.01;
+            c.x.push(t);
+            c.y.push(if k % 2 == 0 { 6.0 } else { -5.0 });
+            c.z.push((k % 7) as f64 * 0.1);
+            c.gps_time.push(t);
+            c.index.push(k);
+        }
+        (seg, c)
+    }
+
+    #[test]
+    fn spilled_stretches_come_back_whole_and_in_arrival_order() {
+        let (seg, c) = street();
+        let index = StretchIndex::new(&seg);
+        let dir = std::env::temp_dir().join(format!("umbral-spill-test-{}", std::process::id()));
+        let mut plain = Router::new(&index);
+        let mut spilling = Router::new(&index).with_spill(dir.clone(), 100);
+        for part in 0..3 {
+            let idx: Vec<usize> = (part * 1000..(part + 1) * 1000).collect();
+            let mut chunk = PointColumns::default();
+            for &i in &idx {
+                chunk.x.push(c.x[i]);
+                chunk.y.push(c.y[i]);
+                chunk.z.push(c.z[i]);
+                chunk.gps_time.push(c.gps_time[i]);
+                chunk.index.push(c.index[i]);
+            }
+            plain.route(0, &chunk);
+            spilling.route(0, &chunk);
+            assert!(spilling.spill_if_over().unwrap());
+        }
+        assert_eq!(spilling.spill_counts().0, 3);
+        assert!(dir.exists());
+        for (i, f) in seg.stretches().iter().enumerate() {
+            let a = plain.close(i, f).unwrap();
+            let b = spilling.close(i, f).unwrap();
+            assert_eq!(a, b, "stretch {i}");
+            assert!(a.owned > 0 && a.points.len() > a.owned);
+        }
+        assert_eq!(plain.counts(), spilling.counts());
+        drop(spilling);
+        assert!(!dir.exists());
     }
 }
