@@ -14,7 +14,13 @@ use std::path::Path;
 pub const DEFAULT_TOML: &str = include_str!("../config/default.toml");
 
 /// Regulation profiles shipped with umbral: (name, TOML text).
-pub const PROFILES: &[(&str, &str)] = &[("paper", include_str!("../config/profiles/paper.toml"))];
+pub const PROFILES: &[(&str, &str)] = &[
+    ("paper", include_str!("../config/profiles/paper.toml")),
+    ("uk", include_str!("../config/profiles/uk.toml")),
+    ("eu-20mm", include_str!("../config/profiles/eu-20mm.toml")),
+    ("us-ada", include_str!("../config/profiles/us-ada.toml")),
+    ("es", include_str!("../config/profiles/es.toml")),
+];
 
 /// Step thresholds of a regulation profile.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,9 +46,82 @@ pub struct Profile {
     pub description: String,
     /// Step thresholds.
     pub step: StepRules,
+    /// Entrance verdict rules (`[entrance]`); every key has a default, so a
+    /// profile with `[step]` only still loads.
+    #[serde(default)]
+    pub entrance: EntranceRules,
+    /// Ramp rules (`[[ramp]]`), steepest first: a ramp is allowed when some
+    /// rule admits its slope, length and rise. None: ramps are not judged
+    /// (their verdict is undetermined).
+    #[serde(default)]
+    pub ramp: Vec<RampRule>,
+}
+
+/// What an entrance may have and still be accessible under a profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct EntranceRules {
+    /// Largest level change (vertical threshold) of an accessible entrance,
+    /// metres; `None`: `step.min_height_m` (a smaller change is no step).
+    pub max_level_m: Option<f64>,
+    /// Largest level change allowed when bevelled (e.g. ADA 303.3: 13 mm at
+    /// 1:2), metres; `None`: no bevelled allowance. A scan cannot tell a
+    /// bevel, so a change between `max_level_m` and this is undetermined.
+    pub bevelled_max_m: Option<f64>,
+    /// Smallest clear width of an accessible entrance, metres; `None`:
+    /// `step.min_width_m`.
+    pub min_clear_width_m: Option<f64>,
+}
+
+/// One ramp rule: ramps up to `max_slope_pct` are allowed over at most
+/// `max_length_m` (horizontal going) and `max_rise_m` (either may be absent).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RampRule {
+    /// Steepest slope of the rule, percent.
+    pub max_slope_pct: f64,
+    /// Longest horizontal going at that slope, metres.
+    #[serde(default)]
+    pub max_length_m: Option<f64>,
+    /// Largest rise of one run at that slope, metres.
+    #[serde(default)]
+    pub max_rise_m: Option<f64>,
+}
+
+impl RampRule {
+    /// True when a ramp of `slope_pct`, `length_m`, `rise_m` is allowed.
+    pub fn admits(&self, slope_pct: f64, length_m: f64, rise_m: f64) -> bool {
+        slope_pct <= self.max_slope_pct
+            && self.max_length_m.is_none_or(|l| length_m <= l)
+            && self.max_rise_m.is_none_or(|r| rise_m <= r)
+    }
+
+    /// The rule in words: "8.3 % up to 2.0 m".
+    pub fn describe(&self) -> String {
+        let mut s = format!("{:.1} %", self.max_slope_pct);
+        if let Some(l) = self.max_length_m {
+            s.push_str(&format!(" up to {l:.1} m long"));
+        }
+        if let Some(r) = self.max_rise_m {
+            s.push_str(&format!(" up to {:.0} mm rise", r * 1000.0));
+        }
+        s
+    }
 }
 
 impl Profile {
+    /// Largest level change of an accessible entrance (m).
+    pub fn max_level_m(&self) -> f64 {
+        self.entrance.max_level_m.unwrap_or(self.step.min_height_m)
+    }
+
+    /// Smallest clear width of an accessible entrance (m).
+    pub fn min_clear_width_m(&self) -> f64 {
+        self.entrance
+            .min_clear_width_m
+            .unwrap_or(self.step.min_width_m)
+    }
+
     /// Loads a shipped profile by name, or a profile file by path.
     pub fn load(name_or_path: &str) -> Result<Profile> {
         if let Some((_, text)) = PROFILES.iter().find(|(n, _)| *n == name_or_path) {
@@ -87,6 +166,66 @@ impl Profile {
         }
         if s.max_height_m > 2.0 || s.min_width_m > 10.0 {
             return bad("step thresholds are out of any plausible range (metres expected)");
+        }
+        let e = &self.entrance;
+        for (k, v) in [
+            ("entrance.max_level_m", e.max_level_m),
+            ("entrance.bevelled_max_m", e.bevelled_max_m),
+            ("entrance.min_clear_width_m", e.min_clear_width_m),
+        ] {
+            if let Some(v) = v {
+                if !v.is_finite() || v < 0.0 {
+                    return bad(&format!("{k} must be a finite number ≥ 0, got {v}"));
+                }
+            }
+        }
+        if self.max_level_m() > s.max_height_m {
+            return bad("entrance.max_level_m must not exceed step.max_height_m");
+        }
+        if e.bevelled_max_m.is_some_and(|b| b < self.max_level_m()) {
+            return bad("entrance.bevelled_max_m must be at least entrance.max_level_m");
+        }
+        if self.min_clear_width_m() > 10.0 {
+            return bad(
+                "entrance.min_clear_width_m is out of any plausible range (metres expected)",
+            );
+        }
+        for (k, r) in self.ramp.iter().enumerate() {
+            let n = k + 1;
+            if !(r.max_slope_pct > 0.0 && r.max_slope_pct <= 100.0) {
+                return bad(&format!(
+                    "ramp rule {n}: max_slope_pct must be in (0, 100], got {}",
+                    r.max_slope_pct
+                ));
+            }
+            for (what, v) in [
+                ("max_length_m", r.max_length_m),
+                ("max_rise_m", r.max_rise_m),
+            ] {
+                if v.is_some_and(|v| !(v > 0.0 && v.is_finite())) {
+                    return bad(&format!("ramp rule {n}: {what} must be positive"));
+                }
+            }
+            if let Some(prev) = k.checked_sub(1).map(|j| &self.ramp[j]) {
+                if r.max_slope_pct >= prev.max_slope_pct {
+                    return bad(&format!(
+                        "ramp rules must be sorted steepest first: rule {n} ({} %) is not less steep than rule {k} ({} %)",
+                        r.max_slope_pct, prev.max_slope_pct
+                    ));
+                }
+                let shorter = |a: Option<f64>, b: Option<f64>| match (a, b) {
+                    (Some(a), Some(b)) => a < b,
+                    (Some(_), None) => true,
+                    _ => false,
+                };
+                if shorter(r.max_length_m, prev.max_length_m)
+                    || shorter(r.max_rise_m, prev.max_rise_m)
+                {
+                    return bad(&format!(
+                        "ramp rule {n} is less steep than rule {k} but allows a shorter ramp: gentler ramps must allow at least as long a run"
+                    ));
+                }
+            }
         }
         Ok(())
     }
@@ -184,6 +323,70 @@ pub struct PipelineConfig {
     pub steps: PaperStepParams,
     /// umbral's own step detector (`[umbral]`).
     pub umbral: UmbralParams,
+    /// Entrances: door openings, ramps, grouping (`[entrances]`).
+    pub entrances: EntranceParams,
+}
+
+/// Entrance search parameters (`[entrances]`); each key is explained in
+/// `config/default.toml`. Lengths in metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EntranceParams {
+    /// Along-façade bin of the door search.
+    pub bin_m: f64,
+    /// Bottom of the band above the ground where a door opening is recessed.
+    pub door_band_low_m: f64,
+    /// Top of the door band.
+    pub door_band_high_m: f64,
+    /// The wall the opening is recessed from is seen in this band above the
+    /// ground (above any door).
+    pub wall_band_low_m: f64,
+    /// Top of the wall band.
+    pub wall_band_high_m: f64,
+    /// Half-window (bins) of the median of the wall line.
+    pub wall_median_bins: usize,
+    /// An opening is at least this far behind the wall.
+    pub recess_min_m: f64,
+    /// Points farther behind the wall are ignored.
+    pub max_recess_m: f64,
+    /// Points farther in front of the wall are ignored (people, cars).
+    pub front_window_m: f64,
+    /// Points a band needs in one bin.
+    pub min_bin_points: usize,
+    /// Height slice of the sill search.
+    pub sill_slice_m: f64,
+    /// Bins without an opening tolerated inside one.
+    pub door_gap_bins: usize,
+    /// Openings narrower than this are not doors.
+    pub door_min_width_m: f64,
+    /// Openings wider than this are not doors.
+    pub door_max_width_m: f64,
+    /// A sill this much above what risers and ramp explain is no entrance.
+    pub sill_tolerance_m: f64,
+    /// A riser belongs to an opening overlapping this share of it.
+    pub riser_overlap_share: f64,
+    /// Across-façade cell of the ramp profile.
+    pub ramp_cell_m: f64,
+    /// Depth in front of the façade searched for a ramp.
+    pub ramp_depth_m: f64,
+    /// An inclined surface at least this steep.
+    pub ramp_min_slope_pct: f64,
+    /// And this much steeper than the sidewalk beyond it.
+    pub ramp_min_slope_change_pct: f64,
+    /// Rising at least this much.
+    pub ramp_min_rise_m: f64,
+    /// Over at least this length is a ramp.
+    pub ramp_min_length_m: f64,
+    /// Largest height jump between profile cells on a ramp (no riser).
+    pub ramp_max_jump_m: f64,
+    /// Ramp points (label 6) lie within this of the fitted surface.
+    pub ramp_label_tolerance_m: f64,
+    /// Depth in front of the façade where the foot density is measured.
+    pub density_band_m: f64,
+    /// Points kept for each entrance's side-profile picture.
+    pub profile_points: usize,
+    /// Pieces of one entrance across a stretch border this close are joined.
+    pub merge_gap_m: f64,
 }
 
 /// ROI isolation parameters (`[roi]`); each key is explained in

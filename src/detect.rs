@@ -32,6 +32,9 @@ impl std::str::FromStr for Method {
 /// [`crate::steps_umbral::detect`] for `umbral`). Labels are given for the
 /// owned points; steps carry the ids of all their points (owned and
 /// overlap) and are reported only when they hold at least one owned point.
+/// Then the entrance candidates of each side
+/// ([`crate::entrance::find::side_candidates`]: door openings, ramps, foot
+/// density), grouped into entrances after the cross-border merge.
 pub fn detect_stretch(
     stretch: &Stretch,
     cfg: &PipelineConfig,
@@ -41,13 +44,24 @@ pub fn detect_stretch(
     let mut labels = vec![label::OUTSIDE; stretch.owned];
     let mut steps = Vec::new();
     let mut sides = Vec::new();
+    let mut entrances = crate::entrance::StretchEntrances::default();
     for roi in crate::roi::isolate(stretch, &cfg.roi) {
-        let det = match method {
+        let mut det = match method {
             Method::Paper => crate::steps::detect(stretch, &roi, &cfg.steps, &profile.step),
             Method::Umbral => {
                 crate::steps_umbral::detect(stretch, &roi, &cfg.umbral, &profile.step)
             }
         };
+        // Entrance candidates (openings, ramps: label 6) at this side's foot.
+        let (cands, foot) = crate::entrance::find::side_candidates(
+            stretch,
+            &roi,
+            &det.steps,
+            &mut det.labels,
+            &cfg.entrances,
+        );
+        entrances.candidates.extend(cands);
+        entrances.sides.extend(foot);
         for (k, &i) in roi.idx.iter().enumerate() {
             if let Some(l) = labels.get_mut(i as usize) {
                 *l = det.labels[k];
@@ -63,5 +77,6 @@ pub fn detect_stretch(
         labels,
         steps,
         sides,
+        entrances,
     }
 }

@@ -343,4 +343,7 @@ pub struct StretchResult {
     pub steps: Vec<Step>,
     /// Per side.
     pub sides: Vec<SideReport>,
+    /// Entrance candidates and foot density per side, grouped into
+    /// entrances after the cross-border merge (`entrance::group`).
+    pub entrances: crate::entrance::StretchEntrances,
 }

@@ -243,6 +243,7 @@ mod tests {
 
     fn result(stretch: usize, steps: Vec<Step>) -> StretchResult {
         StretchResult {
+            entrances: Default::default(),
             stretch,
             labels: Vec::new(),
             steps,
