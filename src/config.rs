@@ -387,6 +387,9 @@ pub struct EntranceParams {
     pub profile_points: usize,
     /// Pieces of one entrance across a stretch border this close are joined.
     pub merge_gap_m: f64,
+    /// OSM `wheelchair=limited`: an inaccessible single step no higher
+    /// than this (the OSM convention: one step of at most 7 cm).
+    pub osm_limited_step_m: f64,
 }
 
 /// ROI isolation parameters (`[roi]`); each key is explained in

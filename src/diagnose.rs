@@ -134,6 +134,8 @@ pub struct DiagnoseReport {
     pub seconds: f64,
     /// Files written.
     pub files: Vec<PathBuf>,
+    /// The entrances and everything `report.html` shows.
+    pub entrances: crate::entrance::ReportInput,
 }
 
 fn lock_stage(times: &mut Vec<(String, f64)>, name: &str, t: Instant) -> Instant {
@@ -636,7 +638,30 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
     write_steps(&barriers, &geo, &profile.name, &a.out)?;
     files.push(a.out.join("steps.geojson"));
     files.push(a.out.join("steps.csv"));
-    let _ = lock_stage(&mut times, "write_steps", t);
+    t = lock_stage(&mut times, "write_steps", t);
+
+    // Entrances (src/entrance): grouping, verdicts, entrance files.
+    let ent = crate::entrance::run::diagnose_entrances(
+        &results,
+        &merged.steps,
+        &profile,
+        &cfg,
+        &geo,
+        &traj.points.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+        a.clouds
+            .iter()
+            .map(|c| {
+                c.file_name().map_or_else(
+                    || c.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", "),
+        &a.out,
+    )?;
+    files.extend(ent.files.iter().cloned());
+    let _ = lock_stage(&mut times, "entrances", t);
 
     let mut per_label = vec![0u64; 8];
     for f in &labels.files {
@@ -714,6 +739,7 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         "points_choice": a.points,
         "counts": counts,
         "sides": sides,
+        "entrances": ent.summary,
         "outputs": files.iter().map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned())).collect::<Vec<_>>(),
         "config": cfg,
         "profile": profile,
@@ -754,5 +780,6 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
         counts,
         seconds,
         files,
+        entrances: ent.report,
     })
 }

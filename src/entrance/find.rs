@@ -39,6 +39,8 @@ pub struct Candidate {
     pub span: [[f64; 3]; 2],
     /// Unit plan vector from the façade towards the street.
     pub outward: [f64; 2],
+    /// Station of the span's centre along the path (m), for ordering.
+    pub station_m: f64,
     /// A door opening (recess) was seen.
     pub opening: bool,
     /// Depth of the opening behind the wall (m), when seen.
@@ -319,6 +321,7 @@ pub fn side_candidates(
             side,
             span: [foot_world(a0), foot_world(a1)],
             outward,
+            station_m: stretch.frame.station_start + am,
             opening: recess.is_some(),
             recess_m: recess,
             door_rise_m: door_rise,

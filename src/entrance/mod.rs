@@ -2,8 +2,10 @@
 //! the verdict per entrance under a regulation profile.
 
 pub mod find;
+pub mod group;
 pub mod model;
 pub mod ramp;
+pub mod run;
 
 pub use find::{Candidate, SideFoot, StretchEntrances};
 

@@ -9,6 +9,7 @@ pub mod atomic;
 mod chunk;
 mod crs;
 pub mod csv_out;
+pub mod entrances_out;
 pub mod geo;
 pub mod geojson;
 mod guard;
