@@ -98,8 +98,9 @@ fn density(plan: Vec<[f64; 2]>) -> f64 {
     }
 }
 
-/// Door openings of one side: `(a0, a1, recess)` along the stretch frame.
-fn openings(stretch: &Stretch, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64, f64, f64)> {
+/// Door openings of one side: `(a0, a1, recess, wall)` along the stretch
+/// frame, `wall` the plan distance of the wall line beside the opening.
+fn openings(stretch: &Stretch, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64, f64, f64, f64)> {
     let Some(model) = &roi.model else {
         return Vec::new();
     };
@@ -139,8 +140,8 @@ fn openings(stretch: &Stretch, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64, f
         .collect();
     let k = p.wall_median_bins;
     let mut tmp = Vec::new();
-    // Open (Some(recess)), closed (Some(None)) or unknown (None), per bin.
-    let state: Vec<Option<Option<f64>>> = (0..nb)
+    // Open (Some((recess, wall))), closed (Some(None)) or unknown (None).
+    let state: Vec<Option<Option<(f64, f64)>>> = (0..nb)
         .map(|b| {
             tmp.clear();
             tmp.extend((b.saturating_sub(k)..(b + k + 1).min(nb)).filter_map(|j| raw[j]));
@@ -157,7 +158,7 @@ fn openings(stretch: &Stretch, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64, f
                 return None;
             }
             let r = percentile(&mut dv, 50.0) - wl;
-            Some((r >= p.recess_min_m).then_some(r))
+            Some((r >= p.recess_min_m).then_some((r, wl)))
         })
         .collect();
     let mut out = Vec::new();
@@ -168,14 +169,15 @@ fn openings(stretch: &Stretch, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64, f
             continue;
         }
         let (start, mut end, mut gap) = (b, b, 0);
-        let mut rs = Vec::new();
+        let (mut rs, mut ws) = (Vec::new(), Vec::new());
         let mut j = b;
         while j < nb {
             match state[j] {
-                Some(Some(r)) => {
+                Some(Some((r, w))) => {
                     end = j;
                     gap = 0;
                     rs.push(r);
+                    ws.push(w);
                 }
                 _ => {
                     gap += 1;
@@ -189,7 +191,7 @@ fn openings(stretch: &Stretch, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64, f
         let (s0, s1) = (a0 + start as f64 * p.bin_m, a0 + (end + 1) as f64 * p.bin_m);
         let w = s1 - s0;
         if w >= p.door_min_width_m && w <= p.door_max_width_m {
-            out.push((s0, s1, percentile(&mut rs, 50.0)));
+            out.push((s0, s1, percentile(&mut rs, 50.0), percentile(&mut ws, 50.0)));
         }
         b = end + 1;
     }
@@ -222,16 +224,18 @@ pub fn side_candidates(
     let fr = LocalFrame::of(stretch);
     let side = roi.report.side;
     let sign = if side == Side::Left { 1.0 } else { -1.0 };
-    let foot_world = |a: f64| {
-        let mut w = fr.world(a, sign * model.facade_at(a), 0.0);
+    let foot_world = |a: f64, wall: Option<f64>| {
+        let mut w = fr.world(a, sign * wall.unwrap_or_else(|| model.facade_at(a)), 0.0);
         w[2] = fr.origin[2] + model.ground_at(a);
         w
     };
     // Spans: openings, then steps that no opening holds (joined when they
     // overlap along the façade, as the risers of one stair do).
-    let mut spans: Vec<(f64, f64, Option<f64>)> = openings(stretch, roi, p)
+    // (a0, a1, recess, wall line) per span.
+    type Span = (f64, f64, Option<f64>, Option<f64>);
+    let mut spans: Vec<Span> = openings(stretch, roi, p)
         .into_iter()
-        .map(|(a, b, r)| (a, b, Some(r)))
+        .map(|(a, b, r, w)| (a, b, Some(r), Some(w)))
         .collect();
     let n_open = spans.len();
     for s in steps {
@@ -251,7 +255,7 @@ pub fn side_candidates(
                 o.0 = o.0.min(e.0);
                 o.1 = o.1.max(e.1);
             }
-            None => spans.push((e.0, e.1, None)),
+            None => spans.push((e.0, e.1, None, None)),
         }
     }
     spans.sort_by(|x, y| x.0.total_cmp(&y.0));
@@ -265,15 +269,38 @@ pub fn side_candidates(
         outward = [-outward[0], -outward[1]];
     }
     let mut out = Vec::new();
-    for (a0, a1, recess) in spans {
+    for (a0, a1, recess, wall) in spans {
         if overlap((a0, a1), owned) <= 0.0 {
             continue;
         }
         let inside: Vec<usize> = (0..roi.len())
             .filter(|&k| roi.a[k] >= a0 && roi.a[k] < a1)
             .collect();
-        let sec_pts: Vec<(f64, f64)> = inside.iter().map(|&k| (roi.d[k], roi.hg[k])).collect();
+        // Distance in front of this opening's wall line (the ROI's façade
+        // model may follow a wide door's plane instead of the wall).
+        let dd: Vec<f64> = inside
+            .iter()
+            .map(|&k| match wall {
+                Some(w) => roi.d[k] - (model.facade_at(roi.a[k]) - w),
+                None => roi.d[k],
+            })
+            .collect();
         let back = recess.unwrap_or(0.0) + p.ramp_cell_m;
+        // The cross-section from all the stretch's points of the span (the
+        // ROI's height band may cut the sidewalk off beyond a ramp).
+        let sec_pts: Vec<(f64, f64)> = (0..stretch.points.len())
+            .filter_map(|i| {
+                let pts = &stretch.points;
+                let (a, c, h) = fr.local(pts.x[i], pts.y[i], pts.z[i]);
+                if a < a0 || a >= a1 {
+                    return None;
+                }
+                let d = wall.unwrap_or_else(|| model.facade_at(a)) - sign * c;
+                let hg = h - model.ground_at(a);
+                (d >= -back && d < p.ramp_depth_m && hg.abs() <= p.door_band_low_m)
+                    .then_some((d, hg))
+            })
+            .collect();
         let sec = Section::build(&sec_pts, -back, p.ramp_depth_m, p);
         let (ramp, walk) = sec.ramp(p);
         let ref0 = walk.map_or(0.0, |l| l.a);
@@ -281,8 +308,8 @@ pub fn side_candidates(
             .level(-back + p.ramp_cell_m, p.ramp_cell_m, 75.0)
             .map(|l| l - ref0);
         if let Some(r) = &ramp {
-            for &k in &inside {
-                let (d, hg) = (roi.d[k], roi.hg[k]);
+            for (&k, &d) in inside.iter().zip(&dd) {
+                let hg = roi.hg[k];
                 if d >= 0.0
                     && d <= r.foot_d
                     && (hg - r.line.at(d)).abs() <= p.ramp_label_tolerance_m
@@ -305,21 +332,21 @@ pub fn side_candidates(
                 [stretch.points.x[i], stretch.points.y[i]]
             })
             .collect();
-        let step = (inside.len() / p.profile_points.max(1)).max(1);
-        let profile_points = inside
+        let step = (sec_pts.len() / p.profile_points.max(1)).max(1);
+        let profile_points = sec_pts
             .iter()
             .step_by(step)
             .take(p.profile_points)
-            .map(|&k| ProfilePoint {
-                across: roi.d[k] as f32,
-                up: (roi.hg[k] - ref0) as f32,
+            .map(|&(d, hg)| ProfilePoint {
+                across: d as f32,
+                up: (hg - ref0) as f32,
             })
             .collect();
         let am = 0.5 * (a0 + a1);
         out.push(Candidate {
             stretch: stretch.frame.index,
             side,
-            span: [foot_world(a0), foot_world(a1)],
+            span: [foot_world(a0, wall), foot_world(a1, wall)],
             outward,
             station_m: stretch.frame.station_start + am,
             opening: recess.is_some(),
@@ -347,7 +374,7 @@ pub fn side_candidates(
             [stretch.points.x[i], stretch.points.y[i]]
         })
         .collect();
-    let (f0, f1) = (foot_world(owned.0), foot_world(owned.1));
+    let (f0, f1) = (foot_world(owned.0, None), foot_world(owned.1, None));
     let foot = SideFoot {
         side,
         density_pts_m2: density(plan),

@@ -180,9 +180,11 @@ fn mm(v: f64) -> String {
     }
 }
 
-/// Verdict and reason of one entrance.
+/// Verdict and reason of one entrance: `risers` as (median, largest)
+/// height, `from_section` when the one riser was measured on the
+/// cross-section rather than by the step detector.
 #[allow(clippy::too_many_arguments)]
-fn verdict(
+pub fn verdict(
     kind: EntranceKind,
     risers: &[(f64, f64)],
     ramp: Option<&super::model::Ramp>,

@@ -6,9 +6,13 @@ pub mod group;
 pub mod model;
 pub mod ramp;
 pub mod run;
+pub mod score;
 
 pub use find::{Candidate, SideFoot, StretchEntrances};
 
 pub use model::{
     Entrance, EntranceKind, ProfilePoint, Ramp, ReportInput, Riser, StreetStats, Verdict,
 };
+
+#[cfg(test)]
+mod tests;

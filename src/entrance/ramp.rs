@@ -147,7 +147,9 @@ impl Profile {
         };
         let side = out.or(fallback);
         let slope = -inner.b * 100.0;
-        let side_slope = side.map_or(0.0, |o| -o.b * 100.0);
+        // A ramp reaching the end of the search has no sidewalk beyond it
+        // to compare with: its slope is compared with level ground.
+        let side_slope = out.map_or(0.0, |o| -o.b * 100.0);
         let foot = match out {
             Some(_) => 0.5 * (c[brk - 1].0 + c[brk].0),
             None => c[n - 1].0,

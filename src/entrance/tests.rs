@@ -1,0 +1,254 @@
+//! Entrances on hand-built shapes: a street along x, the scanner's path on
+//! y = 0, a façade on the left at y = 5 m, the sidewalk at z = 0 from a
+//! 120 mm kerb at y = 2 m (3 m out) to the façade; points every 2 cm on
+//! every surface seen from the street, with a ±2 mm deterministic jitter.
+
+use super::group::entrances;
+use super::model::{EntranceKind, Verdict};
+use crate::config::{PipelineConfig, Profile};
+use crate::detect::{detect_stretch, Method};
+use crate::detectability::Detectability;
+use crate::model::{label, Stretch, StretchFrame, StretchPoints};
+
+const F: f64 = 5.0;
+const SP: f64 = 0.02;
+const RECESS: f64 = 0.3;
+
+#[derive(Default)]
+struct Scene {
+    /// Door opening along x.
+    door: Option<(f64, f64)>,
+    /// Risers in front of the door: (edge y, top z), outermost first.
+    risers: Vec<(f64, f64)>,
+    /// Ramp up to the door: (length, rise).
+    ramp: Option<(f64, f64)>,
+    /// A plinth along the whole façade: (proud, height).
+    plinth: Option<(f64, f64)>,
+}
+
+fn jitter(i: usize) -> f64 {
+    ((i * 2_654_435_761) % 9) as f64 / 8.0 * 0.004 - 0.002
+}
+
+impl Scene {
+    fn in_door(&self, x: f64) -> bool {
+        self.door.is_some_and(|(a, b)| x >= a && x < b)
+    }
+
+    /// Height of the walkable surface at (x, y).
+    fn floor(&self, x: f64, y: f64) -> f64 {
+        if y < 2.0 {
+            return -0.12;
+        }
+        let mut z = 0.0;
+        if self.in_door(x) {
+            for &(e, top) in &self.risers {
+                if y >= e {
+                    z = top;
+                }
+            }
+            if let Some((len, rise)) = self.ramp {
+                let y0 = F - len;
+                if y >= y0 {
+                    z = rise * ((y - y0) / len).min(1.0);
+                }
+            }
+        }
+        z
+    }
+
+    fn build(&self) -> Stretch {
+        let mut p = StretchPoints::default();
+        let mut n = 0usize;
+        let mut push = |p: &mut StretchPoints, x: f64, y: f64, z: f64| {
+            n += 1;
+            p.push(x, y, z + jitter(n), f64::NAN, n as u64);
+        };
+        let nx = (6.0 / SP) as usize;
+        for i in 0..nx {
+            let x = -0.5 + i as f64 * SP;
+            // Walkable surfaces, the door recess included.
+            let y_end = if self.in_door(x) { F + RECESS } else { F };
+            let mut y = 1.0;
+            while y < y_end {
+                push(&mut p, x, y, self.floor(x, y));
+                y += SP;
+            }
+            // Kerb face.
+            let mut z = -0.12;
+            while z < 0.0 {
+                push(&mut p, x, 2.0, z);
+                z += SP;
+            }
+            // Riser faces.
+            if self.in_door(x) {
+                let mut lo = 0.0;
+                for &(e, top) in &self.risers {
+                    let mut z = lo;
+                    while z < top {
+                        push(&mut p, x, e, z);
+                        z += SP;
+                    }
+                    lo = top;
+                }
+            }
+            // Wall, door, plinth.
+            let sill = self.floor(x, F + RECESS - 0.01);
+            let (wall_from, door) = if self.in_door(x) {
+                (sill + 2.2, true)
+            } else {
+                (0.0, false)
+            };
+            let mut z = wall_from;
+            while z < 4.5 {
+                push(&mut p, x, F, z);
+                z += SP;
+            }
+            if door {
+                let mut z = sill;
+                while z < sill + 2.2 {
+                    push(&mut p, x, F + RECESS, z);
+                    z += SP;
+                }
+            }
+            if let Some((proud, h)) = self.plinth {
+                let mut z = 0.0;
+                while z < h {
+                    push(&mut p, x, F - proud, z);
+                    z += SP;
+                }
+            }
+        }
+        let owned = p.len();
+        Stretch {
+            frame: StretchFrame {
+                index: 0,
+                origin: [0.0, 0.0, 0.0],
+                end: [5.0, 0.0, 0.0],
+                v: [1.0, 0.0, 0.0],
+                w: [0.0, 1.0, 0.0],
+                u: [0.0, 0.0, 1.0],
+                station_start: 0.0,
+                station_end: 5.0,
+                t_enter: None,
+                t_exit: None,
+            },
+            points: p,
+            owned,
+        }
+    }
+}
+
+fn run(scene: &Scene, profile: &str) -> (Vec<super::Entrance>, Vec<u8>) {
+    let cfg = PipelineConfig::load(None).unwrap();
+    let profile = Profile::load(profile).unwrap();
+    let st = scene.build();
+    let r = detect_stretch(&st, &cfg, &profile, Method::Umbral);
+    let labels = r.labels.clone();
+    let results = vec![r];
+    let merged = crate::stream::merge_steps(&results, &profile, cfg.umbral.max_gap_m, |_| None);
+    let det = Detectability::load_default().unwrap();
+    (
+        entrances(&results, &merged.steps, &profile, &cfg.entrances, &det),
+        labels,
+    )
+}
+
+#[test]
+fn a_single_step_is_a_single_step() {
+    let s = Scene {
+        door: Some((2.0, 3.2)),
+        risers: vec![(F - 0.3, 0.045)],
+        ..Default::default()
+    };
+    let (e, _) = run(&s, "uk");
+    assert_eq!(e.len(), 1, "{e:#?}");
+    let e = &e[0];
+    assert_eq!(e.kind, EntranceKind::SingleStep, "{e:#?}");
+    assert!((e.risers[0].height_m - 0.045).abs() < 0.008, "{e:#?}");
+    assert!((e.width_m - 1.2).abs() < 0.25, "{e:#?}");
+    assert_eq!(e.verdict, Verdict::Inaccessible);
+    assert!(
+        e.reason.contains("single") && e.reason.contains("uk"),
+        "{}",
+        e.reason
+    );
+    assert!(
+        (e.centre[0] - 2.6).abs() < 0.2 && (e.centre[1] - F).abs() < 0.1,
+        "{e:#?}"
+    );
+}
+
+#[test]
+fn three_risers_are_stairs_with_three_heights() {
+    let s = Scene {
+        door: Some((1.5, 3.0)),
+        risers: vec![(F - 0.6, 0.15), (F - 0.3, 0.30), (F, 0.45)],
+        ..Default::default()
+    };
+    let (e, _) = run(&s, "paper");
+    assert_eq!(e.len(), 1, "{e:#?}");
+    let e = &e[0];
+    assert_eq!(e.kind, EntranceKind::Stairs, "{e:#?}");
+    assert_eq!(e.risers.len(), 3, "{e:#?}");
+    for r in &e.risers {
+        assert!((r.height_m - 0.15).abs() < 0.015, "{e:#?}");
+    }
+    // From the sidewalk inwards.
+    assert!(e.risers[0].offset_m > e.risers[1].offset_m);
+    assert!((e.total_rise_m - 0.45).abs() < 0.04, "{e:#?}");
+    assert_eq!(e.verdict, Verdict::Inaccessible);
+}
+
+#[test]
+fn an_8_percent_ramp_is_a_ramp_labelled_6() {
+    let s = Scene {
+        door: Some((2.0, 3.5)),
+        ramp: Some((1.2, 0.096)),
+        ..Default::default()
+    };
+    let (e, labels) = run(&s, "uk");
+    assert_eq!(e.len(), 1, "{e:#?}");
+    let e = &e[0];
+    assert_eq!(e.kind, EntranceKind::Ramp, "{e:#?}");
+    let r = e.ramp.as_ref().unwrap();
+    assert!((r.slope_pct - 8.0).abs() < 1.0, "{r:?}");
+    assert!((r.length_m - 1.2).abs() < 0.15, "{r:?}");
+    assert_eq!(e.verdict, Verdict::Accessible, "{}", e.reason);
+    assert!(labels.iter().filter(|&&l| l == label::RAMP).count() > 100);
+    assert!(!labels.contains(&label::BARRIER_STEP));
+}
+
+#[test]
+fn a_plinth_and_a_kerb_are_no_entrance() {
+    let s = Scene {
+        plinth: Some((0.02, 0.2)),
+        ..Default::default()
+    };
+    let (e, labels) = run(&s, "uk");
+    assert!(e.is_empty(), "{e:#?}");
+    assert!(!labels.contains(&label::BARRIER_STEP));
+}
+
+#[test]
+fn a_level_door_is_accessible_only_where_density_allows() {
+    let s = Scene {
+        door: Some((2.0, 3.0)),
+        ..Default::default()
+    };
+    let (e, _) = run(&s, "uk");
+    assert_eq!(e.len(), 1, "{e:#?}");
+    assert_eq!(e[0].kind, EntranceKind::Level, "{e:#?}");
+    // 2 cm spacing: 2,500 points/m², where 15 mm is about what can be told.
+    let det = Detectability::load_default().unwrap();
+    let md = det.min_detectable_m(e[0].density_pts_m2);
+    let want = if md > 0.015 {
+        Verdict::Undetermined
+    } else {
+        Verdict::Accessible
+    };
+    assert_eq!(e[0].verdict, want, "{}", e[0].reason);
+    // Under us-ada (6.4 mm) the same door cannot be called accessible.
+    let (e, _) = run(&s, "us-ada");
+    assert_eq!(e[0].verdict, Verdict::Undetermined, "{}", e[0].reason);
+}
