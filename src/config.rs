@@ -367,6 +367,9 @@ pub struct EntranceParams {
     pub riser_overlap_share: f64,
     /// Across-façade cell of the ramp profile.
     pub ramp_cell_m: f64,
+    /// A cell is a walkable surface when its lowest height cluster holds
+    /// this share of its points.
+    pub surface_min_share: f64,
     /// Depth in front of the façade searched for a ramp.
     pub ramp_depth_m: f64,
     /// An inclined surface at least this steep.

@@ -11,9 +11,9 @@
 //!   entrance whose span overlaps it most along the façade (at least
 //!   `riser_overlap_share` of the step's width): its risers, ordered from
 //!   the sidewalk inwards (offset from the façade, largest first).
-//! - An opening whose door stands higher above the sidewalk than any single
-//!   step (`step.max_height_m + sill_tolerance_m`) beyond what its risers
-//!   and ramp explain is not an entrance: a shop window on its base.
+//! - An opening without riser or ramp whose door stands higher above the
+//!   sidewalk than any single step (`step.max_height_m + sill_tolerance_m`)
+//!   is not an entrance: a shop window on its base.
 //! - Without a measured riser, a door level that the cross-section shows at
 //!   least the profile's level threshold (and at least the smallest
 //!   detectable height) above the sidewalk is one riser of that height
@@ -327,10 +327,12 @@ pub fn entrances(
             .iter()
             .map(|&(si, _)| (steps[si].height_median_m, steps[si].height_max_m))
             .collect();
-        let explained: f64 =
-            heights.iter().map(|h| h.0).sum::<f64>() + c.ramp.as_ref().map_or(0.0, |r| r.rise_m);
         let door = c.door_rise_m.unwrap_or(0.0);
-        if c.opening && door - explained > profile.step.max_height_m + p.sill_tolerance_m {
+        if c.opening
+            && rs.is_empty()
+            && c.ramp.is_none()
+            && door > profile.step.max_height_m + p.sill_tolerance_m
+        {
             continue; // a shop window base, not a door one can step up to
         }
         if !c.opening && !rs.iter().any(|&(si, _)| steps[si].barrier) {

@@ -6,7 +6,9 @@
 //! `ramp_cell_m` across the façade the *walkable surface* is the lowest
 //! cluster of heights (seeded by a low percentile, then the median of the
 //! points within a few centimetres of it): a pedestrian, a door face or a
-//! riser face above it do not move it.
+//! riser face above it do not move it; a cell where that cluster holds
+//! less than `surface_min_share` of the points is a vertical face, no
+//! surface.
 //!
 //! **Ramp.** From the façade out to `ramp_depth_m`, the surface profile is
 //! fitted by two lines joined at a break (least squares, every break tried):
@@ -174,7 +176,9 @@ impl Profile {
             length_m: length,
             rise_m: rise,
         });
-        (ramp, if is_ramp { out } else { side })
+        // Without a ramp the sidewalk is the outer half's line (the best
+        // break of a level profile is noise; its outer piece may be short).
+        (ramp, if is_ramp { out } else { fallback.or(side) })
     }
 }
 
@@ -189,8 +193,10 @@ fn lowest_surface(h: &mut [f64], p: &EntranceParams) -> f64 {
         .copied()
         .filter(|v| (v - seed).abs() <= p.ramp_label_tolerance_m)
         .collect();
-    if near.is_empty() {
-        return seed;
+    // A vertical face (a door, a riser) spreads its points over its
+    // height: no walkable surface in this cell.
+    if (near.len() as f64) < p.surface_min_share * h.len() as f64 || near.is_empty() {
+        return f64::NAN;
     }
     crate::roi::percentile(&mut near, 50.0)
 }
