@@ -279,6 +279,54 @@ mod tests {
     }
 
     #[test]
+    fn every_shipped_profile_loads_with_its_rules() {
+        for (name, _) in PROFILES {
+            let p = Profile::load(name).unwrap();
+            assert_eq!(&p.name, name);
+            assert!(p.max_level_m() <= p.step.max_height_m);
+        }
+        let uk = Profile::load("uk").unwrap();
+        assert_eq!(uk.max_level_m(), 0.015);
+        assert_eq!(uk.ramp.len(), 3);
+        assert!(uk.ramp[0].admits(8.0, 1.9, 0.15) && !uk.ramp[0].admits(8.0, 2.1, 0.17));
+        assert!(uk.ramp[1].admits(6.0, 4.0, 0.24));
+        let ada = Profile::load("us-ada").unwrap();
+        assert_eq!(ada.entrance.bevelled_max_m, Some(0.013));
+        assert!(!ada.ramp[0].admits(8.0, 10.0, 0.8));
+        // A profile with [step] only still loads: no ramp rule, defaults.
+        let paper = Profile::load("paper").unwrap();
+        assert!(paper.ramp.is_empty());
+        assert_eq!(paper.min_clear_width_m(), 0.8);
+    }
+
+    #[test]
+    fn bad_entrance_and_ramp_rules_are_refused_naming_the_file() {
+        let head = "name='x'\ndescription='y'\n[step]\nmin_height_m=0.015\nmax_height_m=0.2\nground_proximity_m=0.2\nmin_width_m=0.8\n";
+        let cases = [
+            ("[entrance]\nmax_level_m=-0.01\n", "entrance.max_level_m"),
+            ("[entrance]\nmax_level_m=0.3\n", "must not exceed"),
+            ("[entrance]\nmax_level_m=0.02\nbevelled_max_m=0.01\n", "bevelled_max_m"),
+            ("[[ramp]]\nmax_slope_pct=0\n", "ramp rule 1"),
+            ("[[ramp]]\nmax_slope_pct=8\nmax_length_m=-2\n", "max_length_m"),
+            (
+                "[[ramp]]\nmax_slope_pct=5\nmax_length_m=10\n[[ramp]]\nmax_slope_pct=8\nmax_length_m=2\n",
+                "steepest first",
+            ),
+            (
+                "[[ramp]]\nmax_slope_pct=8\nmax_length_m=5\n[[ramp]]\nmax_slope_pct=5\nmax_length_m=2\n",
+                "shorter ramp",
+            ),
+            ("[[ramp]]\nmax_slope_pct=8\nmax_going=2\n", "max_going"),
+        ];
+        for (tail, says) in cases {
+            let e = Profile::from_toml(&format!("{head}{tail}"), Path::new("mine.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("mine.toml") && e.contains(says), "{tail}: {e}");
+        }
+    }
+
+    #[test]
     fn pipeline_config_round_trips_and_takes_a_partial_user_file() {
         let c = PipelineConfig::load(None).unwrap();
         let back: PipelineConfig = toml::from_str(&c.to_toml().unwrap()).unwrap();
