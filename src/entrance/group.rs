@@ -11,6 +11,8 @@
 //!   entrance whose span overlaps it most along the façade (at least
 //!   `riser_overlap_share` of the step's width): its risers, ordered from
 //!   the sidewalk inwards (offset from the façade, largest first).
+//! - Without a door opening, an entrance needs a riser at least as high as
+//!   the smallest detectable step at its density.
 //! - An opening without riser or ramp whose door stands higher above the
 //!   sidewalk than any single step (`step.max_height_m + sill_tolerance_m`)
 //!   is not an entrance: a shop window on its base.
@@ -344,6 +346,12 @@ pub fn entrances(
             }
         }
         let min_det = det.min_detectable_m(c.density_pts_m2);
+        // Without a door opening the step alone makes the entrance: one
+        // lower than what can be told at this density is no evidence (the
+        // 8-12 mm level changes a 6.4 mm profile finds along plinths).
+        if !c.opening && !rs.iter().any(|&(si, _)| steps[si].height_max_m >= min_det) {
+            continue;
+        }
         let mut from_section = false;
         if risers.is_empty()
             && c.ramp.is_none()
