@@ -136,6 +136,8 @@ pub struct DiagnoseReport {
     pub seconds: f64,
     /// Files written.
     pub files: Vec<PathBuf>,
+    /// The entrances and everything `report.html` shows.
+    pub entrances: crate::entrance::ReportInput,
 }
 
 fn lock_stage(times: &mut Vec<(String, f64)>, name: &str, t: Instant) -> Instant {
@@ -433,7 +435,32 @@ pub fn run_with_progress(
         files.push(a.out.join("steps.geojson"));
     }
     files.push(a.out.join("steps.csv"));
-    let _ = lock_stage(&mut times, "write_steps", t);
+    t = lock_stage(&mut times, "write_steps", t);
+
+    // Entrances (src/entrance): grouping, verdicts, entrance files.
+    let ent = crate::entrance::run::diagnose_entrances(
+        &results,
+        &merged.steps,
+        &profile,
+        &cfg,
+        &geo,
+        &traj.points.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+        a.clouds
+            .iter()
+            .map(|c| {
+                c.file_name().map_or_else(
+                    || c.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", "),
+        &a.out,
+    )?;
+    files.extend(ent.files.iter().cloned());
+    t = lock_stage(&mut times, "entrances", t);
+    files.push(crate::report::write_report(&ent.report, &a.out)?);
+    let _ = lock_stage(&mut times, "report", t);
 
     let mut per_label = labels.per_label();
     per_label[0] = route.read - labels.len() as u64;
@@ -506,6 +533,7 @@ pub fn run_with_progress(
         "counts": counts,
         "engine": stats,
         "sides": sides,
+        "entrances": ent.summary,
         "outputs": files.iter().map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned())).collect::<Vec<_>>(),
         "config": cfg,
         "profile": profile,
@@ -550,5 +578,6 @@ pub fn run_with_progress(
         counts,
         seconds,
         files,
+        entrances: ent.report,
     })
 }
