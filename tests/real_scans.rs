@@ -201,10 +201,15 @@ fn lille_with_a_derived_axis_and_local_crs() {
 
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("steps.geojson"), "stale").unwrap();
+    std::fs::write(out.join("entrances.geojson"), "stale").unwrap();
     let r = run(&[&args[..], &["--crs", "local"]].concat());
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert!(!out.join("steps.geojson").exists());
+    assert!(!out.join("entrances.geojson").exists());
     assert!(out.join("steps.csv").exists());
+    assert!(out.join("entrances.csv").exists());
+    assert!(out.join("entrances-source.geojson").exists());
+    assert!(out.join("report.html").exists());
     let s = summary(&out);
     assert_eq!(s["crs"]["local"], Value::Bool(true));
     assert!(s["crs"]["note"].as_str().unwrap().contains("steps.geojson"));

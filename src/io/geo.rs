@@ -402,8 +402,9 @@ pub const LOCAL_CRS: &str = "local";
 
 /// Why a run in local coordinates has no `steps.geojson`.
 pub const LOCAL_NOTE: &str = "--crs local: the coordinates are local (no CRS), so no WGS84 \
-    position exists and steps.geojson (RFC 7946, WGS84 only) is not written; steps.csv holds \
-    the steps in the clouds' local coordinates";
+    position exists and steps.geojson and entrances.geojson (RFC 7946, WGS84 only) are not \
+    written; steps.csv, entrances.csv and entrances-source.geojson hold the results in the \
+    clouds' local coordinates";
 
 /// How outputs are placed on the Earth: through a [`ToWgs84`], or not at
 /// all for local coordinates (`--crs local`).
