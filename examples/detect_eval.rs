@@ -21,6 +21,10 @@ fn main() {
     let cfg = PipelineConfig::load(user.as_deref()).unwrap();
     let profile = Profile::load("paper").unwrap();
     let street = sim_eval::load(&dir, &cfg);
+    if std::env::var("DIAG").is_ok() {
+        diag(&dir, &street, &cfg, &profile);
+        return;
+    }
     if std::env::var("DEBUG").is_ok() {
         debug5(
             &street,
@@ -34,7 +38,10 @@ fn main() {
         (Method::Umbral, true),
         (Method::Paper, false),
         (Method::Paper, true),
-    ] {
+    ]
+    .into_iter()
+    .filter(|&(m, merge)| std::env::var("UMBRAL_ONLY").is_err() || (m == Method::Umbral && merge))
+    {
         let mut fpc = [0usize; 16];
         let s = sim_eval::score(&street, &cfg, &profile, m, merge, &mut fpc);
         println!(
@@ -193,5 +200,105 @@ fn debug5(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile, en
                 println!("stretch {si} {:?}: positives {total}, in roi {inroi}, FN by (d/5cm, hg/5cm, label) {:?}", roi.report.side, hist);
             }
         }
+    }
+}
+
+/// Per-entrance diagnostics of umbral's labels: for each entrance, TP, FN
+/// and FP, FPs by truth class, FNs by the label they got, and the height of
+/// FP/FN points relative to the entrance's true riser points (5 mm bins).
+fn diag(dir: &std::path::Path, street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile) {
+    use std::collections::BTreeMap;
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let kinds: BTreeMap<u16, String> = truth["entrances"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["id"].as_u64().unwrap() as u16,
+                format!(
+                    "{} {} st {:.1} w {:.2} h {:?} pb {} vis {:?}",
+                    e["kind"].as_str().unwrap(),
+                    e["side"].as_str().unwrap(),
+                    e["station"].as_f64().unwrap(),
+                    e["width"].as_f64().unwrap(),
+                    e["riser_heights"],
+                    e["paper_barrier"],
+                    e["riser_visible_fraction"]
+                ),
+            )
+        })
+        .collect();
+    #[derive(Default)]
+    struct Acc {
+        tp: usize,
+        fn_: usize,
+        fp: usize,
+        fp_cls: BTreeMap<u8, usize>,
+        fn_lab: BTreeMap<u8, usize>,
+        fp_dd: BTreeMap<i64, usize>,
+        fn_dd: BTreeMap<i64, usize>,
+    }
+    let mut per: BTreeMap<u16, Acc> = BTreeMap::new();
+    for (si, st) in street.stretches.iter().enumerate() {
+        let rois = umbral::roi::isolate(st, &cfg.roi);
+        for roi in &rois {
+            let det = umbral::steps_umbral::detect(st, roi, &cfg.umbral, &profile.step);
+            // Median d of the true riser points of each entrance in this ROI.
+            let mut rd: BTreeMap<u16, Vec<f64>> = BTreeMap::new();
+            for k in 0..roi.len() {
+                let i = roi.idx[k] as usize;
+                if i < st.owned && street.truth[si][i] == 5 {
+                    rd.entry(street.entrance[si][i]).or_default().push(roi.d[k]);
+                }
+            }
+            let rmed: BTreeMap<u16, f64> = rd
+                .into_iter()
+                .map(|(e, mut v)| (e, umbral::roi::percentile(&mut v, 50.0)))
+                .collect();
+            for (k, &l) in det.labels.iter().enumerate() {
+                let i = roi.idx[k] as usize;
+                if i >= st.owned {
+                    continue;
+                }
+                let e = street.entrance[si][i];
+                let pos = street.positive[si][i];
+                let dd = rmed
+                    .get(&e)
+                    .map_or(999, |m| ((roi.d[k] - m) * 200.0).round() as i64);
+                let a = per.entry(e).or_default();
+                match (l == 5, pos) {
+                    (true, true) => a.tp += 1,
+                    (true, false) => {
+                        if e == 0 && std::env::var("FP0").is_ok() {
+                            println!(
+                                "fp0 s{si} {:?} a {:.2} d {:.3} hg {:.3} cls {}",
+                                roi.report.side, roi.a[k], roi.d[k], roi.hg[k], street.truth[si][i]
+                            );
+                        }
+                        a.fp += 1;
+                        *a.fp_cls.entry(street.truth[si][i]).or_default() += 1;
+                        *a.fp_dd.entry(dd).or_default() += 1;
+                    }
+                    (false, true) => {
+                        a.fn_ += 1;
+                        *a.fn_lab.entry(l).or_default() += 1;
+                        *a.fn_dd.entry(dd).or_default() += 1;
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    for (e, a) in per {
+        if a.tp + a.fn_ + a.fp == 0 {
+            continue;
+        }
+        println!(
+            "ent {e} [{}]: TP {} FN {} FP {} fp_cls {:?} fn_lab {:?}\n    fp d-5mm {:?}\n    fn d-5mm {:?}",
+            kinds.get(&e).map_or("-", |s| s.as_str()),
+            a.tp, a.fn_, a.fp, a.fp_cls, a.fn_lab, a.fp_dd, a.fn_dd
+        );
     }
 }

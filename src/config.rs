@@ -300,6 +300,11 @@ pub struct UmbralParams {
     pub stair_link_m: f64,
     /// Narrow chains this close to the owned extent's ends are reported.
     pub border_margin_m: f64,
+    /// Floor of the measured noise scales (level and riser residuals).
+    pub min_noise_m: f64,
+    /// A riser point lies within this many noise scales of the riser plane
+    /// and nearer to it (in noise scales) than to either level.
+    pub riser_max_sigma: f64,
 }
 
 impl PipelineConfig {

@@ -70,6 +70,9 @@ struct Edge {
     d: f64,
     lower: f64,
     upper: f64,
+    /// Residual RMS of the lower and upper level's inliers.
+    s_lower: f64,
+    s_upper: f64,
 }
 
 impl Edge {
@@ -79,14 +82,14 @@ impl Edge {
 }
 
 /// Level of the surface in `pts` (sorted by d) within `[d0, d1)`:
-/// `Some(level)` when it is a walkable surface.
+/// `Some((level, residual RMS))` when it is a walkable surface.
 fn surface(
     pts: &[(f64, f64, u32)],
     d0: f64,
     d1: f64,
     up: &UmbralParams,
     hs: &mut Vec<f64>,
-) -> Option<f64> {
+) -> Option<(f64, f64)> {
     let i0 = pts.partition_point(|p| p.0 < d0);
     let i1 = pts.partition_point(|p| p.0 < d1);
     let w = &pts[i0..i1];
@@ -112,11 +115,12 @@ fn surface(
     }
     let med = hs[bi + 1 - best + (best - 1) / 2];
     let (mut n, mut sum, mut dmin, mut dmax) = (0usize, 0.0, f64::INFINITY, f64::NEG_INFINITY);
-    let (mut sd, mut sdd, mut sdh) = (0.0, 0.0, 0.0);
+    let (mut sd, mut sdd, mut sdh, mut shh) = (0.0, 0.0, 0.0, 0.0);
     for p in w {
         if (p.1 - med).abs() <= up.level_tolerance_m {
             n += 1;
             sum += p.1;
+            shh += p.1 * p.1;
             dmin = dmin.min(p.0);
             dmax = dmax.max(p.0);
             sd += p.0;
@@ -137,7 +141,8 @@ fn surface(
     if den > 0.0 && ((nf * sdh - sd * sum) / den).abs() > up.max_surface_slope {
         return None;
     }
-    Some(sum / n as f64)
+    let mean = sum / nf;
+    Some((mean, (shh / nf - mean * mean).max(0.0).sqrt()))
 }
 
 /// Edges of one cross-section (points sorted by d).
@@ -160,7 +165,7 @@ fn section_edges(
     let mut cand: Vec<Edge> = Vec::new();
     for s in 0..ns {
         let d = dlo + s as f64 * up.scan_step_m;
-        let (Some(upper), Some(lower)) = (
+        let (Some((upper, s_upper)), Some((lower, s_lower))) = (
             surface(pts, d - reach, d - up.gap_m, up, hs),
             surface(pts, d + up.gap_m, d + reach, up, hs),
         ) else {
@@ -172,6 +177,8 @@ fn section_edges(
                 d,
                 lower,
                 upper,
+                s_lower,
+                s_upper,
             });
         }
     }
@@ -198,7 +205,7 @@ fn section_edges(
         }
         // Ramp test: moving the windows apart must not raise the offset.
         let far = up.gap_m + up.window_m;
-        if let (Some(u2), Some(l2)) = (
+        if let (Some((u2, _)), Some((l2, _))) = (
             surface(pts, e.d - far - up.window_m, e.d - far, up, hs),
             surface(pts, e.d + far, e.d + far + up.window_m, up, hs),
         ) {
@@ -225,6 +232,74 @@ fn section_edges(
         }
         out.push(e);
     }
+}
+
+/// Noise scales of a chain's three surfaces (see `umbral.riser_max_sigma`).
+struct Scales {
+    lower: f64,
+    upper: f64,
+    riser: f64,
+}
+
+/// Measures a chain's noise scales: each level's from its fits' residual
+/// RMS (median over the chain), the riser plane's from the across-façade
+/// scatter (1.4826 x MAD) of the candidates at mid-height, more than two
+/// level scales from both levels. A riser too low to have such points keeps
+/// the band's own scale.
+fn chain_scales(
+    c: &Chain,
+    cands: &[(usize, f64, f64, f64, f64, f64)],
+    up: &UmbralParams,
+) -> Scales {
+    let mut tmp: Vec<f64> = c.edges.iter().map(|e| e.s_lower).collect();
+    let lower = percentile(&mut tmp, 50.0).max(up.min_noise_m);
+    tmp.clear();
+    tmp.extend(c.edges.iter().map(|e| e.s_upper));
+    let upper = percentile(&mut tmp, 50.0).max(up.min_noise_m);
+    tmp.clear();
+    tmp.extend(
+        cands
+            .iter()
+            .filter(|q| q.2 > q.4 + 2.0 * lower && q.2 < q.5 - 2.0 * upper)
+            .map(|q| q.1 - q.3),
+    );
+    let riser = if tmp.len() >= up.min_window_points {
+        let med = percentile(&mut tmp, 50.0);
+        for v in tmp.iter_mut() {
+            *v = (*v - med).abs();
+        }
+        (1.4826 * percentile(&mut tmp, 50.0)).max(up.min_noise_m)
+    } else {
+        up.riser_halfwidth_m / up.riser_max_sigma
+    };
+    Scales {
+        lower,
+        upper,
+        riser,
+    }
+}
+
+/// Whether the point `(pd, ph)` near an edge at `d0` between the levels
+/// `lo` and `hi` is nearer, in noise scales, to the riser (the vertical
+/// segment at `d0` from `lo` to `hi`) than to the upper level (behind the
+/// edge) and to the lower level (in front of it), and within
+/// `riser_max_sigma` of the riser plane.
+fn is_riser(pd: f64, ph: f64, d0: f64, lo: f64, hi: f64, sc: &Scales, up: &UmbralParams) -> bool {
+    let dx = (pd - d0) / sc.riser;
+    if dx.abs() > up.riser_max_sigma {
+        return false;
+    }
+    let over = if ph > hi {
+        (ph - hi) / sc.upper
+    } else if ph < lo {
+        (lo - ph) / sc.lower
+    } else {
+        0.0
+    };
+    let r_riser = dx.hypot(over);
+    let r_upper = ((ph - hi) / sc.upper).hypot(dx.max(0.0));
+    let r_lower = ((ph - lo) / sc.lower).hypot((-dx).max(0.0));
+    r_riser < r_upper && r_riser < r_lower
 }
 
 /// A chain of edges along the façade: one riser.
@@ -449,8 +524,13 @@ pub fn detect(
         tmp.clear();
         tmp.extend(c.edges.iter().map(|e| e.d));
         let dmed = percentile(&mut tmp, 50.0);
-        // Riser points, bin by bin; inside gaps the edge is interpolated.
-        let mut points = Vec::new();
+        // Riser point candidates, bin by bin (inside gaps the edge is
+        // interpolated): within the band around the edge and between the
+        // levels, widened only on the side where the other level does not
+        // continue (behind the edge the tread, in front of it the ground go
+        // on at their own level).
+        let m = up.riser_level_margin_m;
+        let mut cands: Vec<(usize, f64, f64, f64, f64, f64)> = Vec::new();
         for w in 0..c.edges.len() {
             let e = c.edges[w];
             let next = c.edges.get(w + 1).copied();
@@ -468,20 +548,22 @@ pub fn detect(
                     lerp(e.upper, nx.upper),
                 );
                 for p in &sec[start[b]..start[b + 1]] {
-                    // Behind the edge the tread, in front of it the ground,
-                    // continue at their own level: only the margin on the
-                    // far side of each level is kept.
-                    let m = up.riser_level_margin_m;
                     let (lo_m, hi_m) = if p.0 < d { (m, 0.0) } else { (0.0, m) };
                     if (p.0 - d).abs() <= up.riser_halfwidth_m
                         && p.1 >= lo - lo_m
                         && p.1 <= hi + hi_m
                     {
-                        points.push(p.2 as usize);
+                        cands.push((p.2 as usize, p.0, p.1, d, lo, hi));
                     }
                 }
             }
         }
+        let sc = chain_scales(c, &cands, up);
+        let mut points: Vec<usize> = cands
+            .iter()
+            .filter(|q| is_riser(q.1, q.2, q.3, q.4, q.5, &sc, up))
+            .map(|q| q.0)
+            .collect();
         if points.is_empty() {
             continue;
         }
