@@ -282,6 +282,12 @@ fn diag(dir: &std::path::Path, street: &sim_eval::Street, cfg: &PipelineConfig, 
                         *a.fp_dd.entry(dd).or_default() += 1;
                     }
                     (false, true) => {
+                        if std::env::var("FNE").is_ok_and(|v| v.parse() == Ok(e)) {
+                            println!(
+                                "fne s{si} {:?} a {:.2} d {:.3} hg {:.3} lab {l}",
+                                roi.report.side, roi.a[k], roi.d[k], roi.hg[k]
+                            );
+                        }
                         a.fn_ += 1;
                         *a.fn_lab.entry(l).or_default() += 1;
                         *a.fn_dd.entry(dd).or_default() += 1;

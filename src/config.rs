@@ -300,6 +300,8 @@ pub struct UmbralParams {
     pub stair_link_m: f64,
     /// Narrow chains this close to the owned extent's ends are reported.
     pub border_margin_m: f64,
+    /// Search half-width, along the façade, for a step's end face.
+    pub end_face_search_m: f64,
     /// Floor of the measured noise scales (level and riser residuals).
     pub min_noise_m: f64,
     /// A riser point lies within this many noise scales of the riser plane

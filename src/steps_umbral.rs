@@ -145,6 +145,26 @@ fn surface(
     Some((mean, (shh / nf - mean * mean).max(0.0).sqrt()))
 }
 
+/// Centre (median) and count of the densest slice `2 x half` thick of
+/// `v` (sorted in place); `None` when `v` is empty.
+fn densest_centre(v: &mut [f64], half: f64) -> Option<(f64, usize)> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_unstable_by(f64::total_cmp);
+    let (mut best, mut bi, mut j) = (0usize, 0usize, 0usize);
+    for i in 0..v.len() {
+        while v[j] < v[i] - 2.0 * half {
+            j += 1;
+        }
+        if i + 1 - j > best {
+            best = i + 1 - j;
+            bi = i;
+        }
+    }
+    Some((v[bi + 1 - best + (best - 1) / 2], best))
+}
+
 /// Edges of one cross-section (points sorted by d).
 fn section_edges(
     bin: usize,
@@ -239,6 +259,8 @@ struct Scales {
     lower: f64,
     upper: f64,
     riser: f64,
+    /// Median across-façade offset of the riser's points from the edges.
+    offset: f64,
 }
 
 /// Measures a chain's noise scales: each level's from its fits' residual
@@ -263,19 +285,23 @@ fn chain_scales(
             .filter(|q| q.2 > q.4 + 2.0 * lower && q.2 < q.5 - 2.0 * upper)
             .map(|q| q.1 - q.3),
     );
-    let riser = if tmp.len() >= up.min_window_points {
+    let (riser, offset) = if tmp.len() >= up.min_window_points {
         let med = percentile(&mut tmp, 50.0);
         for v in tmp.iter_mut() {
             *v = (*v - med).abs();
         }
-        (1.4826 * percentile(&mut tmp, 50.0)).max(up.min_noise_m)
+        (
+            (1.4826 * percentile(&mut tmp, 50.0)).max(up.min_noise_m),
+            med,
+        )
     } else {
-        up.riser_halfwidth_m / up.riser_max_sigma
+        (up.riser_halfwidth_m / up.riser_max_sigma, 0.0)
     };
     Scales {
         lower,
         upper,
         riser,
+        offset,
     }
 }
 
@@ -285,7 +311,7 @@ fn chain_scales(
 /// edge) and to the lower level (in front of it), and within
 /// `riser_max_sigma` of the riser plane.
 fn is_riser(pd: f64, ph: f64, d0: f64, lo: f64, hi: f64, sc: &Scales, up: &UmbralParams) -> bool {
-    let dx = (pd - d0) / sc.riser;
+    let dx = (pd - d0 - sc.offset) / sc.riser;
     if dx.abs() > up.riser_max_sigma {
         return false;
     }
@@ -498,6 +524,8 @@ pub fn detect(
         amin: f64,
         amax: f64,
         near: bool,
+        /// Levels (lower, upper) of the chain's first and last edge.
+        ends: [(f64, f64); 2],
     }
     let mut risers: Vec<Riser> = Vec::new();
     for c in &chains {
@@ -584,6 +612,13 @@ pub fn detect(
             amin,
             amax,
             near: lower <= rules.ground_proximity_m,
+            ends: [
+                (c.edges[0].lower, c.edges[0].upper),
+                (
+                    c.edges[c.edges.len() - 1].lower,
+                    c.edges[c.edges.len() - 1].upper,
+                ),
+            ],
         });
     }
     // Stairs: a riser standing on the tread of a near-ground riser in front
@@ -611,26 +646,43 @@ pub fn detect(
 
     // End faces: the vertical sides of a protruding step or stair, at the
     // ends of its risers, between the façade and the riser, from the ground
-    // to the riser's top.
+    // to the riser's top, both as measured at that end (on a grade the
+    // ground model's height of a level tread changes along the façade).
     for r in risers.iter_mut() {
         if !r.near || r.upper - r.lower < 2.0 * up.riser_level_margin_m {
             continue;
         }
         let mut extra = Vec::new();
-        for a_end in [r.amin, r.amax] {
-            let b0 = bin_of(a_end - up.end_face_m);
-            let b1 = bin_of(a_end + up.end_face_m);
-            for p in &sec[start[b0]..start[b1 + 1]] {
-                let k = p.2 as usize;
-                if (roi.a[k] - a_end).abs() <= up.end_face_m
-                    && p.0 >= 0.0
-                    && p.0 < r.d - up.riser_halfwidth_m
-                    && p.1 > up.riser_level_margin_m
-                    && p.1 < r.upper - up.riser_level_margin_m
-                {
-                    extra.push(k);
-                }
-            }
+        for (a_end, (lo, hi)) in [(r.amin, r.ends[0]), (r.amax, r.ends[1])] {
+            // Face candidates near the riser's end; the face itself is
+            // where they gather along the façade (the riser's measured end
+            // can fall a few centimetres short of it).
+            let reach = up.end_face_search_m.max(up.end_face_m);
+            let b0 = bin_of(a_end - reach);
+            let b1 = bin_of(a_end + reach);
+            let cand: Vec<usize> = sec[start[b0]..start[b1 + 1]]
+                .iter()
+                .filter(|p| {
+                    (roi.a[p.2 as usize] - a_end).abs() <= reach
+                        && p.0 >= 0.0
+                        && p.0 < r.d - up.riser_halfwidth_m
+                        && p.1 > lo.min(0.0) + up.riser_level_margin_m
+                        && p.1 < hi - up.riser_level_margin_m
+                })
+                .map(|p| p.2 as usize)
+                .collect();
+            let mut on: Vec<f64> = cand
+                .iter()
+                .filter(|&&k| roi.d[k] >= up.riser_halfwidth_m)
+                .map(|&k| roi.a[k])
+                .collect();
+            let a_face = densest_centre(&mut on, up.end_face_m)
+                .filter(|&(_, n)| n >= up.min_window_points)
+                .map_or(a_end, |(a, _)| a);
+            extra.extend(
+                cand.into_iter()
+                    .filter(|&k| (roi.a[k] - a_face).abs() <= up.end_face_m),
+            );
         }
         r.points.extend(extra);
         r.points.sort_unstable();
