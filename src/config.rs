@@ -302,6 +302,8 @@ pub struct UmbralParams {
     pub border_margin_m: f64,
     /// Search half-width, along the façade, for a step's end face.
     pub end_face_search_m: f64,
+    /// Share of the step height an end face's points must span (10-90 %).
+    pub end_face_min_span_share: f64,
     /// Floor of the measured noise scales (level and riser residuals).
     pub min_noise_m: f64,
     /// A riser point lies within this many noise scales of the riser plane

@@ -526,6 +526,8 @@ pub fn detect(
         near: bool,
         /// Levels (lower, upper) of the chain's first and last edge.
         ends: [(f64, f64); 2],
+        /// Noise scale of the lower level.
+        s_lower: f64,
     }
     let mut risers: Vec<Riser> = Vec::new();
     for c in &chains {
@@ -595,6 +597,7 @@ pub fn detect(
         if points.is_empty() {
             continue;
         }
+        let s_lower = sc.lower;
         extend_ends(c, &mut points, &sec, &start, roi, up);
         let (amin, amax) = points
             .iter()
@@ -612,6 +615,7 @@ pub fn detect(
             amin,
             amax,
             near: lower <= rules.ground_proximity_m,
+            s_lower,
             ends: [
                 (c.edges[0].lower, c.edges[0].upper),
                 (
@@ -658,6 +662,9 @@ pub fn detect(
             // where they gather along the façade (the riser's measured end
             // can fall a few centimetres short of it).
             let reach = up.end_face_search_m.max(up.end_face_m);
+            // Above the ground's noise, not only a fixed margin: the
+            // sidewalk beside a step's end is no face.
+            let floor = up.riser_level_margin_m.max(up.riser_max_sigma * r.s_lower);
             let b0 = bin_of(a_end - reach);
             let b1 = bin_of(a_end + reach);
             let cand: Vec<usize> = sec[start[b0]..start[b1 + 1]]
@@ -666,7 +673,7 @@ pub fn detect(
                     (roi.a[p.2 as usize] - a_end).abs() <= reach
                         && p.0 >= 0.0
                         && p.0 < r.d - up.riser_halfwidth_m
-                        && p.1 > lo.min(0.0) + up.riser_level_margin_m
+                        && p.1 > lo.min(0.0) + floor
                         && p.1 < hi - up.riser_level_margin_m
                 })
                 .map(|p| p.2 as usize)
@@ -679,10 +686,19 @@ pub fn detect(
             let a_face = densest_centre(&mut on, up.end_face_m)
                 .filter(|&(_, n)| n >= up.min_window_points)
                 .map_or(a_end, |(a, _)| a);
-            extra.extend(
-                cand.into_iter()
-                    .filter(|&k| (roi.a[k] - a_face).abs() <= up.end_face_m),
-            );
+            let face: Vec<usize> = cand
+                .into_iter()
+                .filter(|&k| (roi.a[k] - a_face).abs() <= up.end_face_m)
+                .collect();
+            // A face rises: its points spread over a good part of the step's
+            // height (stray points above the ground's noise do not).
+            let mut hs: Vec<f64> = face.iter().map(|&k| roi.hg[k]).collect();
+            if hs.len() >= up.min_window_points
+                && percentile(&mut hs, 90.0) - percentile(&mut hs, 10.0)
+                    >= up.end_face_min_span_share * (hi - lo)
+            {
+                extra.extend(face);
+            }
         }
         r.points.extend(extra);
         r.points.sort_unstable();
