@@ -57,7 +57,9 @@ fn barrier_entrances_are_found_and_measured_on_an_unseen_street() {
     assert!(err < 0.01, "heights within 10 mm on average: {e}");
     let p = &v["points"];
     let (precision, f1) = (p["precision"].as_f64().unwrap(), p["f1"].as_f64().unwrap());
-    assert!(precision >= 0.8 && f1 >= 0.7, "per-point scores: {p}");
+    // Measured on this street: precision 0.956, F1 0.888 (per stretch,
+    // tests/support/sim_eval.rs); bars with a margin.
+    assert!(precision >= 0.9 && f1 >= 0.82, "per-point scores: {p}");
     // The outputs a GIS user opens: one GeoJSON feature per barrier step.
     let gj: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(diag.join("steps.geojson")).unwrap())

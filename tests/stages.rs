@@ -328,7 +328,8 @@ fn small_step_on_a_sloped_street_is_found_by_umbral() {
     assert!((b[0].width_m - 1.2).abs() <= 0.06, "{}", b[0].width_m);
 }
 
-/// Simulated streets (seeds not used while developing: 2, 3, and sloped 2).
+/// Simulated streets, on seeds the detector was not developed on (its
+/// development used seeds 4-10; 101-199 are kept for `scripts/accuracy.sh`).
 #[test]
 fn simulated_streets_umbral_beats_paper() {
     let (cfg, prof) = cfg();
@@ -350,10 +351,14 @@ fn simulated_streets_umbral_beats_paper() {
             p.recall(),
             p.f1()
         );
-        results.push((kind, seed, u.f1(), p.f1()));
+        results.push((kind, seed, u.precision(), u.f1(), p.f1()));
     }
-    for (kind, seed, u, p) in results {
+    for (kind, seed, up, u, p) in results {
         assert!(u >= UMBRAL_MIN_F1, "{kind} seed {seed}: umbral F1 {u:.3}");
+        assert!(
+            up >= UMBRAL_MIN_PRECISION,
+            "{kind} seed {seed}: umbral precision {up:.3}"
+        );
         assert!(
             u >= p + 0.2,
             "{kind} seed {seed}: umbral {u:.3} vs paper {p:.3}"
@@ -361,7 +366,45 @@ fn simulated_streets_umbral_beats_paper() {
     }
 }
 
-/// What umbral honestly reaches on unseen seeds at default density (see the
-/// report; with the chain end extension: 0.82, 0.89, 0.80 on the three
-/// streets above); the target is 0.95.
-const UMBRAL_MIN_F1: f64 = 0.75;
+/// At a quarter of the default density the paper's 25-NN normals see
+/// almost no riser; umbral's level offsets still do.
+#[test]
+fn quarter_density_umbral_stays_well_above_paper() {
+    let (cfg, prof) = cfg();
+    let base = tempfile::tempdir().unwrap();
+    for (kind, seed) in [("straight", 3), ("narrow", 3)] {
+        let dir = base.path().join(format!("{kind}_{seed}_q"));
+        sim_eval::simulate(&dir, kind, 30.0, seed, 0.25);
+        let street = sim_eval::load(&dir, &cfg);
+        let mut fpc = [0usize; 16];
+        let u = sim_eval::score(&street, &cfg, &prof, Method::Umbral, true, &mut fpc);
+        let p = sim_eval::score(&street, &cfg, &prof, Method::Paper, true, &mut fpc);
+        println!(
+            "{kind} seed {seed} 0.25x: umbral P {:.3} R {:.3} F1 {:.3} | paper F1 {:.3}",
+            u.precision(),
+            u.recall(),
+            u.f1(),
+            p.f1()
+        );
+        assert!(
+            u.f1() >= UMBRAL_QUARTER_MIN_F1,
+            "{kind} seed {seed} 0.25x: umbral F1 {:.3}",
+            u.f1()
+        );
+        assert!(
+            u.f1() >= p.f1() + 0.4,
+            "{kind} seed {seed} 0.25x: umbral {:.3} vs paper {:.3}",
+            u.f1(),
+            p.f1()
+        );
+    }
+}
+
+/// What umbral reliably reaches on these unseen streets at default density
+/// (measured: F1 0.933, 0.906, 0.915; precision 0.933, 0.884, 0.958), with
+/// a margin; the target is 0.95 (see docs/accuracy.md).
+const UMBRAL_MIN_F1: f64 = 0.85;
+const UMBRAL_MIN_PRECISION: f64 = 0.85;
+/// ... and at a quarter of it (measured: F1 0.870 straight, 0.812 narrow;
+/// the paper's method 0.000 on both).
+const UMBRAL_QUARTER_MIN_F1: f64 = 0.7;
