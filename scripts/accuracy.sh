@@ -13,8 +13,10 @@
 # on stdout: one row per street, density and method, then the means per
 # density and method (mean of the per-street scores, and the pooled score
 # of all points). The simulated streets and the diagnoses are kept in DIR
-# (a new temporary directory by default). Takes ~1.5 min per seed and
-# street kind on 2 cores (100 m, both densities, both methods).
+# (a new temporary directory by default); a street already simulated there
+# is reused. Takes ~3 min per seed and street kind (100 m, both densities,
+# both methods, simulation included) on a shared 2-core machine: ~25 min
+# for --seeds 101,102.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seeds=101
