@@ -245,7 +245,7 @@ pub struct PaperStepParams {
     pub border_margin_m: f64,
 }
 
-/// umbral's detector parameters (`[umbral]`); see `src/steps_umbral.rs`.
+/// umbral's detector parameters (`[umbral]`); see `src/steps_umbral/`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct UmbralParams {

@@ -1,0 +1,196 @@
+//! Cross-sections: walkable levels fitted in windows, and the edges between
+//! them (steps 2 and 3 of the method, see the parent module).
+
+use super::UmbralParams;
+use crate::roi::percentile;
+
+/// One edge found in one cross-section.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Edge {
+    pub(super) bin: usize,
+    pub(super) d: f64,
+    pub(super) lower: f64,
+    pub(super) upper: f64,
+    /// Residual RMS of the lower and upper level's inliers.
+    pub(super) s_lower: f64,
+    pub(super) s_upper: f64,
+}
+
+impl Edge {
+    pub(super) fn delta(&self) -> f64 {
+        self.upper - self.lower
+    }
+}
+
+/// Level of the surface in `pts` (sorted by d) within `[d0, d1)`:
+/// `Some((level, residual RMS))` when it is a walkable surface.
+pub(super) fn surface(
+    pts: &[(f64, f64, u32)],
+    d0: f64,
+    d1: f64,
+    up: &UmbralParams,
+    hs: &mut Vec<f64>,
+) -> Option<(f64, f64)> {
+    let i0 = pts.partition_point(|p| p.0 < d0);
+    let i1 = pts.partition_point(|p| p.0 < d1);
+    let w = &pts[i0..i1];
+    if w.len() < up.min_window_points {
+        return None;
+    }
+    hs.clear();
+    hs.extend(w.iter().map(|p| p.1));
+    // Seed: the densest height slice of the window (a tread or the
+    // sidewalk), not the median: a door or a riser behind a shallow sill
+    // puts many points in the window, but spread over their height.
+    hs.sort_unstable_by(f64::total_cmp);
+    let span = 2.0 * up.level_tolerance_m;
+    let (mut best, mut bi, mut j) = (0usize, 0usize, 0usize);
+    for i in 0..hs.len() {
+        while hs[j] < hs[i] - span {
+            j += 1;
+        }
+        if i + 1 - j > best {
+            best = i + 1 - j;
+            bi = i;
+        }
+    }
+    let med = hs[bi + 1 - best + (best - 1) / 2];
+    let (mut n, mut sum, mut dmin, mut dmax) = (0usize, 0.0, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut sd, mut sdd, mut sdh, mut shh) = (0.0, 0.0, 0.0, 0.0);
+    for p in w {
+        if (p.1 - med).abs() <= up.level_tolerance_m {
+            n += 1;
+            sum += p.1;
+            shh += p.1 * p.1;
+            dmin = dmin.min(p.0);
+            dmax = dmax.max(p.0);
+            sd += p.0;
+            sdd += p.0 * p.0;
+            sdh += p.0 * p.1;
+        }
+    }
+    if n < up.min_window_points
+        || (n as f64) < up.min_inlier_share * w.len() as f64
+        || dmax - dmin < up.min_surface_extent_m
+    {
+        return None;
+    }
+    // A walkable surface is nearly level across the façade; the foot of a
+    // wall mixed with the ground in front of it is not.
+    let nf = n as f64;
+    let den = nf * sdd - sd * sd;
+    if den > 0.0 && ((nf * sdh - sd * sum) / den).abs() > up.max_surface_slope {
+        return None;
+    }
+    let mean = sum / nf;
+    Some((mean, (shh / nf - mean * mean).max(0.0).sqrt()))
+}
+
+/// Centre (median) and count of the densest slice `2 x half` thick of
+/// `v` (sorted in place); `None` when `v` is empty.
+pub(super) fn densest_centre(v: &mut [f64], half: f64) -> Option<(f64, usize)> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_unstable_by(f64::total_cmp);
+    let (mut best, mut bi, mut j) = (0usize, 0usize, 0usize);
+    for i in 0..v.len() {
+        while v[j] < v[i] - 2.0 * half {
+            j += 1;
+        }
+        if i + 1 - j > best {
+            best = i + 1 - j;
+            bi = i;
+        }
+    }
+    Some((v[bi + 1 - best + (best - 1) / 2], best))
+}
+
+/// Edges of one cross-section (points sorted by d).
+pub(super) fn section_edges(
+    bin: usize,
+    pts: &[(f64, f64, u32)],
+    up: &UmbralParams,
+    hs: &mut Vec<f64>,
+    out: &mut Vec<Edge>,
+) {
+    if pts.len() < 2 * up.min_window_points {
+        return;
+    }
+    let reach = up.gap_m + up.window_m;
+    let (dlo, dhi) = (pts[0].0 + reach, pts[pts.len() - 1].0 - reach);
+    if dhi <= dlo {
+        return;
+    }
+    let ns = ((dhi - dlo) / up.scan_step_m) as usize + 1;
+    let mut cand: Vec<Edge> = Vec::new();
+    for s in 0..ns {
+        let d = dlo + s as f64 * up.scan_step_m;
+        let (Some((upper, s_upper)), Some((lower, s_lower))) = (
+            surface(pts, d - reach, d - up.gap_m, up, hs),
+            surface(pts, d + up.gap_m, d + reach, up, hs),
+        ) else {
+            continue;
+        };
+        if upper - lower >= up.detect_min_m {
+            cand.push(Edge {
+                bin,
+                d,
+                lower,
+                upper,
+                s_lower,
+                s_upper,
+            });
+        }
+    }
+    // Non-maximum suppression across the façade.
+    cand.sort_by(|a, b| b.delta().total_cmp(&a.delta()));
+    let first = out.len();
+    for e in cand {
+        if out[first..].iter().any(|k| (k.d - e.d).abs() < reach) {
+            continue;
+        }
+        // Plinth test: a vertical face rising again right behind the edge.
+        let i0 = pts.partition_point(|p| p.0 < e.d - up.min_tread_m);
+        let i1 = pts.partition_point(|p| p.0 < e.d + up.gap_m);
+        let above = pts[i0..i1]
+            .iter()
+            .filter(|p| p.1 > e.upper + up.level_tolerance_m)
+            .count();
+        let on = pts[i0..i1]
+            .iter()
+            .filter(|p| (p.1 - e.upper).abs() <= up.level_tolerance_m)
+            .count();
+        if above >= up.min_window_points && above > on {
+            continue;
+        }
+        // Ramp test: moving the windows apart must not raise the offset.
+        let far = up.gap_m + up.window_m;
+        if let (Some((u2, _)), Some((l2, _))) = (
+            surface(pts, e.d - far - up.window_m, e.d - far, up, hs),
+            surface(pts, e.d + far, e.d + far + up.window_m, up, hs),
+        ) {
+            let grow = (u2 - l2) - e.delta();
+            if grow > up.detect_min_m.max(0.5 * e.delta()) {
+                continue;
+            }
+        }
+        // Refine the edge on the riser's own points (strictly between the
+        // two levels), when the riser is tall enough to have them.
+        let m = up.riser_level_margin_m;
+        let i0 = pts.partition_point(|p| p.0 < e.d - reach);
+        let i1 = pts.partition_point(|p| p.0 < e.d + reach);
+        hs.clear();
+        hs.extend(
+            pts[i0..i1]
+                .iter()
+                .filter(|p| p.1 > e.lower + m && p.1 < e.upper - m)
+                .map(|p| p.0),
+        );
+        let mut e = e;
+        if hs.len() >= up.min_window_points {
+            e.d = percentile(hs, 50.0);
+        }
+        out.push(e);
+    }
+}

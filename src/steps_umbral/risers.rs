@@ -1,0 +1,178 @@
+//! Riser points of an edge chain: noise scales, the nearest-surface test,
+//! and the riser followed beyond the chain's ends (step 5 of the method).
+
+use super::edges::Edge;
+use super::UmbralParams;
+use crate::roi::{percentile, SideRoi};
+
+/// Noise scales of a chain's three surfaces (see `umbral.riser_max_sigma`).
+pub(super) struct Scales {
+    pub(super) lower: f64,
+    pub(super) upper: f64,
+    pub(super) riser: f64,
+    /// Median across-façade offset of the riser's points from the edges.
+    pub(super) offset: f64,
+}
+
+/// Measures a chain's noise scales: each level's from its fits' residual
+/// RMS (median over the chain), the riser plane's from the across-façade
+/// scatter (1.4826 x MAD) of the candidates at mid-height, more than two
+/// level scales from both levels. A riser too low to have such points keeps
+/// the band's own scale.
+pub(super) fn chain_scales(
+    c: &Chain,
+    cands: &[(usize, f64, f64, f64, f64, f64)],
+    up: &UmbralParams,
+) -> Scales {
+    let mut tmp: Vec<f64> = c.edges.iter().map(|e| e.s_lower).collect();
+    let lower = percentile(&mut tmp, 50.0).max(up.min_noise_m);
+    tmp.clear();
+    tmp.extend(c.edges.iter().map(|e| e.s_upper));
+    let upper = percentile(&mut tmp, 50.0).max(up.min_noise_m);
+    tmp.clear();
+    tmp.extend(
+        cands
+            .iter()
+            .filter(|q| q.2 > q.4 + 2.0 * lower && q.2 < q.5 - 2.0 * upper)
+            .map(|q| q.1 - q.3),
+    );
+    let (riser, offset) = if tmp.len() >= up.min_window_points {
+        let med = percentile(&mut tmp, 50.0);
+        for v in tmp.iter_mut() {
+            *v = (*v - med).abs();
+        }
+        (
+            (1.4826 * percentile(&mut tmp, 50.0)).max(up.min_noise_m),
+            med,
+        )
+    } else {
+        (up.riser_halfwidth_m / up.riser_max_sigma, 0.0)
+    };
+    Scales {
+        lower,
+        upper,
+        riser,
+        offset,
+    }
+}
+
+/// Whether the point `(pd, ph)` near an edge at `d0` between the levels
+/// `lo` and `hi` is nearer, in noise scales, to the riser (the vertical
+/// segment at `d0` from `lo` to `hi`) than to the upper level (behind the
+/// edge) and to the lower level (in front of it), and within
+/// `riser_max_sigma` of the riser plane.
+pub(super) fn is_riser(
+    pd: f64,
+    ph: f64,
+    d0: f64,
+    lo: f64,
+    hi: f64,
+    sc: &Scales,
+    up: &UmbralParams,
+) -> bool {
+    let dx = (pd - d0 - sc.offset) / sc.riser;
+    if dx.abs() > up.riser_max_sigma {
+        return false;
+    }
+    let over = if ph > hi {
+        (ph - hi) / sc.upper
+    } else if ph < lo {
+        (lo - ph) / sc.lower
+    } else {
+        0.0
+    };
+    let r_riser = dx.hypot(over);
+    let r_upper = ((ph - hi) / sc.upper).hypot(dx.max(0.0));
+    let r_lower = ((ph - lo) / sc.lower).hypot((-dx).max(0.0));
+    r_riser < r_upper && r_riser < r_lower
+}
+
+/// A chain of edges along the façade: one riser.
+pub(super) struct Chain {
+    pub(super) edges: Vec<Edge>,
+}
+
+impl Chain {
+    /// Upper level expected at `bin`, extrapolated from the trend of the
+    /// chain's last edges (a variable step's top is a line along the façade:
+    /// across a gap of a few bins it changes by more than `link_level_m`).
+    pub(super) fn upper_at(&self, bin: usize) -> f64 {
+        let n = self.edges.len();
+        let l = self.edges[n - 1];
+        let f = self.edges[n.saturating_sub(4)];
+        if f.bin >= l.bin {
+            return l.upper;
+        }
+        let slope = (l.upper - f.upper) / (l.bin - f.bin) as f64;
+        l.upper + slope * (bin as f64 - l.bin as f64)
+    }
+}
+
+/// Follows a chain's riser point by point into the bin beyond each of its
+/// ends (see `umbral.end_gap_factor`), adding the riser points found there.
+pub(super) fn extend_ends(
+    c: &Chain,
+    points: &mut Vec<usize>,
+    sec: &[(f64, f64, u32)],
+    start: &[usize],
+    roi: &SideRoi,
+    up: &UmbralParams,
+) {
+    let nb = start.len() - 1;
+    let mut a: Vec<f64> = points.iter().map(|&k| roi.a[k]).collect();
+    if a.len() < 2 {
+        return;
+    }
+    a.sort_unstable_by(f64::total_cmp);
+    let (amin, amax) = (a[0], a[a.len() - 1]);
+    let first = c.edges[0];
+    let last = c.edges[c.edges.len() - 1];
+    // The riser's mean point spacing: its points spread over its area
+    // (width x height), or along its width alone when it is lower than that.
+    let mut hs: Vec<f64> = c.edges.iter().map(|e| e.delta()).collect();
+    let height = percentile(&mut hs, 50.0).max(0.0);
+    let (w, np) = ((amax - amin).max(0.0), a.len() as f64);
+    let spacing = (w * height / np).sqrt().max(w / np);
+    let max_gap = up.end_gap_factor * spacing;
+    for (e, dir, from) in [(first, -1.0f64, amin), (last, 1.0, amax)] {
+        let b = if dir < 0.0 {
+            match e.bin.checked_sub(1) {
+                Some(b) => b,
+                None => continue,
+            }
+        } else if e.bin + 1 < nb {
+            e.bin + 1
+        } else {
+            continue;
+        };
+        let rise = e.lower + up.end_min_rise_share * e.delta();
+        // Points on the riser line beyond the end, outwards.
+        let mut line: Vec<(f64, bool, usize)> = sec[start[b]..start[b + 1]]
+            .iter()
+            .filter(|p| (p.0 - e.d).abs() <= up.riser_halfwidth_m)
+            .filter_map(|p| {
+                let k = p.2 as usize;
+                let t = dir * (roi.a[k] - from);
+                if t <= 0.0 {
+                    return None;
+                }
+                if p.1 > e.upper + up.level_tolerance_m {
+                    Some((t, false, k))
+                } else if p.1 > rise && p.1 <= e.upper + up.riser_level_margin_m {
+                    Some((t, true, k))
+                } else {
+                    None
+                }
+            })
+            .collect();
+        line.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+        let mut reach = 0.0;
+        for (t, riser, k) in line {
+            if !riser || t - reach > max_gap {
+                break;
+            }
+            reach = t;
+            points.push(k);
+        }
+    }
+}
