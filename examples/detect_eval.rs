@@ -1,6 +1,14 @@
 //! Development harness: simulate (or reuse) a street, run both detectors on
 //! every stretch, print per-point scores of label 5 against barrier risers.
 //! `cargo run --release --example detect_eval -- DIR KIND LENGTH SEED [DENSITY]`
+//!
+//! Environment: `UMBRAL_ONLY=1` scores umbral (with border merging) only;
+//! `DIAG=1` prints per-entrance TP/FN/FP, FPs by truth class, FNs by the
+//! label they got, and their across-façade offset from the entrance's true
+//! riser (5 mm bins); with `FP0=1` also every false positive outside any
+//! entrance, with `FNE=ID` every miss of entrance ID (stretch, side, a, d,
+//! height above the ground model). `UCFG=FILE` lays a configuration over
+//! the defaults. Use development seeds only (not 101-199).
 
 #[path = "../tests/support/sim_eval.rs"]
 mod sim_eval;
