@@ -502,7 +502,7 @@ pub struct PaperStepParams {
     pub border_margin_m: f64,
 }
 
-/// umbral's detector parameters (`[umbral]`); see `src/steps_umbral.rs`.
+/// umbral's detector parameters (`[umbral]`); see `src/steps_umbral/`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct UmbralParams {
@@ -557,6 +557,15 @@ pub struct UmbralParams {
     pub stair_link_m: f64,
     /// Narrow chains this close to the owned extent's ends are reported.
     pub border_margin_m: f64,
+    /// Search half-width, along the façade, for a step's end face.
+    pub end_face_search_m: f64,
+    /// Share of the step height an end face's points must span (10-90 %).
+    pub end_face_min_span_share: f64,
+    /// Floor of the measured noise scales (level and riser residuals).
+    pub min_noise_m: f64,
+    /// A riser point lies within this many noise scales of the riser plane
+    /// and nearer to it (in noise scales) than to either level.
+    pub riser_max_sigma: f64,
 }
 
 impl PipelineConfig {

@@ -44,11 +44,14 @@
 //!    the surface tests, more so at low density) while the gaps stay within
 //!    `end_gap_factor` times the riser's measured mean point spacing and
 //!    until a wall rises above the tread on the riser line; riser points:
-//!    within `riser_halfwidth_m` of the edge
-//!    and between the two levels, widened by `riser_level_margin_m` only on
-//!    the side where the other level does not continue (below the lower
-//!    level behind the edge, above the upper level in front of it), plus the
-//!    end faces of protruding steps (`end_face_m`).
+//!    of the band within `riser_halfwidth_m` of the edge and between the two
+//!    levels (widened by `riser_level_margin_m` only on the side where the
+//!    other level does not continue), those nearer, in units of each
+//!    surface's measured noise, to the riser plane than to either level and
+//!    within `riser_max_sigma` of the plane; plus the end faces of
+//!    protruding steps (`end_face_m`, found where their candidates gather
+//!    within `end_face_search_m` of the riser's end, and kept when they
+//!    rise over `end_face_min_span_share` of the step).
 //! 6. **Verdict** under the profile: a riser whose bottom is within
 //!    `ground_proximity_m` of the local ground, or which sits on the tread of
 //!    such a riser (a stair: `stair_link_m`), with height in
@@ -58,264 +61,15 @@
 //!    higher than the maximum (a shop-window base, a wall) or away from the
 //!    ground: not a step (its points keep label 3, vertical).
 
+mod edges;
+mod risers;
+
 use crate::config::{StepRules, UmbralParams};
 use crate::model::{label, Step, Stretch};
 use crate::roi::{percentile, LocalFrame, SideRoi};
 use crate::steps::{base_labels, touches_border, SideDetection};
-
-/// One edge found in one cross-section.
-#[derive(Debug, Clone, Copy)]
-struct Edge {
-    bin: usize,
-    d: f64,
-    lower: f64,
-    upper: f64,
-}
-
-impl Edge {
-    fn delta(&self) -> f64 {
-        self.upper - self.lower
-    }
-}
-
-/// Level of the surface in `pts` (sorted by d) within `[d0, d1)`:
-/// `Some(level)` when it is a walkable surface.
-fn surface(
-    pts: &[(f64, f64, u32)],
-    d0: f64,
-    d1: f64,
-    up: &UmbralParams,
-    hs: &mut Vec<f64>,
-) -> Option<f64> {
-    let i0 = pts.partition_point(|p| p.0 < d0);
-    let i1 = pts.partition_point(|p| p.0 < d1);
-    let w = &pts[i0..i1];
-    if w.len() < up.min_window_points {
-        return None;
-    }
-    hs.clear();
-    hs.extend(w.iter().map(|p| p.1));
-    // Seed: the densest height slice of the window (a tread or the
-    // sidewalk), not the median: a door or a riser behind a shallow sill
-    // puts many points in the window, but spread over their height.
-    hs.sort_unstable_by(f64::total_cmp);
-    let span = 2.0 * up.level_tolerance_m;
-    let (mut best, mut bi, mut j) = (0usize, 0usize, 0usize);
-    for i in 0..hs.len() {
-        while hs[j] < hs[i] - span {
-            j += 1;
-        }
-        if i + 1 - j > best {
-            best = i + 1 - j;
-            bi = i;
-        }
-    }
-    let med = hs[bi + 1 - best + (best - 1) / 2];
-    let (mut n, mut sum, mut dmin, mut dmax) = (0usize, 0.0, f64::INFINITY, f64::NEG_INFINITY);
-    let (mut sd, mut sdd, mut sdh) = (0.0, 0.0, 0.0);
-    for p in w {
-        if (p.1 - med).abs() <= up.level_tolerance_m {
-            n += 1;
-            sum += p.1;
-            dmin = dmin.min(p.0);
-            dmax = dmax.max(p.0);
-            sd += p.0;
-            sdd += p.0 * p.0;
-            sdh += p.0 * p.1;
-        }
-    }
-    if n < up.min_window_points
-        || (n as f64) < up.min_inlier_share * w.len() as f64
-        || dmax - dmin < up.min_surface_extent_m
-    {
-        return None;
-    }
-    // A walkable surface is nearly level across the façade; the foot of a
-    // wall mixed with the ground in front of it is not.
-    let nf = n as f64;
-    let den = nf * sdd - sd * sd;
-    if den > 0.0 && ((nf * sdh - sd * sum) / den).abs() > up.max_surface_slope {
-        return None;
-    }
-    Some(sum / n as f64)
-}
-
-/// Edges of one cross-section (points sorted by d).
-fn section_edges(
-    bin: usize,
-    pts: &[(f64, f64, u32)],
-    up: &UmbralParams,
-    hs: &mut Vec<f64>,
-    out: &mut Vec<Edge>,
-) {
-    if pts.len() < 2 * up.min_window_points {
-        return;
-    }
-    let reach = up.gap_m + up.window_m;
-    let (dlo, dhi) = (pts[0].0 + reach, pts[pts.len() - 1].0 - reach);
-    if dhi <= dlo {
-        return;
-    }
-    let ns = ((dhi - dlo) / up.scan_step_m) as usize + 1;
-    let mut cand: Vec<Edge> = Vec::new();
-    for s in 0..ns {
-        let d = dlo + s as f64 * up.scan_step_m;
-        let (Some(upper), Some(lower)) = (
-            surface(pts, d - reach, d - up.gap_m, up, hs),
-            surface(pts, d + up.gap_m, d + reach, up, hs),
-        ) else {
-            continue;
-        };
-        if upper - lower >= up.detect_min_m {
-            cand.push(Edge {
-                bin,
-                d,
-                lower,
-                upper,
-            });
-        }
-    }
-    // Non-maximum suppression across the façade.
-    cand.sort_by(|a, b| b.delta().total_cmp(&a.delta()));
-    let first = out.len();
-    for e in cand {
-        if out[first..].iter().any(|k| (k.d - e.d).abs() < reach) {
-            continue;
-        }
-        // Plinth test: a vertical face rising again right behind the edge.
-        let i0 = pts.partition_point(|p| p.0 < e.d - up.min_tread_m);
-        let i1 = pts.partition_point(|p| p.0 < e.d + up.gap_m);
-        let above = pts[i0..i1]
-            .iter()
-            .filter(|p| p.1 > e.upper + up.level_tolerance_m)
-            .count();
-        let on = pts[i0..i1]
-            .iter()
-            .filter(|p| (p.1 - e.upper).abs() <= up.level_tolerance_m)
-            .count();
-        if above >= up.min_window_points && above > on {
-            continue;
-        }
-        // Ramp test: moving the windows apart must not raise the offset.
-        let far = up.gap_m + up.window_m;
-        if let (Some(u2), Some(l2)) = (
-            surface(pts, e.d - far - up.window_m, e.d - far, up, hs),
-            surface(pts, e.d + far, e.d + far + up.window_m, up, hs),
-        ) {
-            let grow = (u2 - l2) - e.delta();
-            if grow > up.detect_min_m.max(0.5 * e.delta()) {
-                continue;
-            }
-        }
-        // Refine the edge on the riser's own points (strictly between the
-        // two levels), when the riser is tall enough to have them.
-        let m = up.riser_level_margin_m;
-        let i0 = pts.partition_point(|p| p.0 < e.d - reach);
-        let i1 = pts.partition_point(|p| p.0 < e.d + reach);
-        hs.clear();
-        hs.extend(
-            pts[i0..i1]
-                .iter()
-                .filter(|p| p.1 > e.lower + m && p.1 < e.upper - m)
-                .map(|p| p.0),
-        );
-        let mut e = e;
-        if hs.len() >= up.min_window_points {
-            e.d = percentile(hs, 50.0);
-        }
-        out.push(e);
-    }
-}
-
-/// A chain of edges along the façade: one riser.
-struct Chain {
-    edges: Vec<Edge>,
-}
-
-impl Chain {
-    /// Upper level expected at `bin`, extrapolated from the trend of the
-    /// chain's last edges (a variable step's top is a line along the façade:
-    /// across a gap of a few bins it changes by more than `link_level_m`).
-    fn upper_at(&self, bin: usize) -> f64 {
-        let n = self.edges.len();
-        let l = self.edges[n - 1];
-        let f = self.edges[n.saturating_sub(4)];
-        if f.bin >= l.bin {
-            return l.upper;
-        }
-        let slope = (l.upper - f.upper) / (l.bin - f.bin) as f64;
-        l.upper + slope * (bin as f64 - l.bin as f64)
-    }
-}
-
-/// Follows a chain's riser point by point into the bin beyond each of its
-/// ends (see `umbral.end_gap_factor`), adding the riser points found there.
-fn extend_ends(
-    c: &Chain,
-    points: &mut Vec<usize>,
-    sec: &[(f64, f64, u32)],
-    start: &[usize],
-    roi: &SideRoi,
-    up: &UmbralParams,
-) {
-    let nb = start.len() - 1;
-    let mut a: Vec<f64> = points.iter().map(|&k| roi.a[k]).collect();
-    if a.len() < 2 {
-        return;
-    }
-    a.sort_unstable_by(f64::total_cmp);
-    let (amin, amax) = (a[0], a[a.len() - 1]);
-    let first = c.edges[0];
-    let last = c.edges[c.edges.len() - 1];
-    // The riser's mean point spacing: its points spread over its area
-    // (width x height), or along its width alone when it is lower than that.
-    let mut hs: Vec<f64> = c.edges.iter().map(|e| e.delta()).collect();
-    let height = percentile(&mut hs, 50.0).max(0.0);
-    let (w, np) = ((amax - amin).max(0.0), a.len() as f64);
-    let spacing = (w * height / np).sqrt().max(w / np);
-    let max_gap = up.end_gap_factor * spacing;
-    for (e, dir, from) in [(first, -1.0f64, amin), (last, 1.0, amax)] {
-        let b = if dir < 0.0 {
-            match e.bin.checked_sub(1) {
-                Some(b) => b,
-                None => continue,
-            }
-        } else if e.bin + 1 < nb {
-            e.bin + 1
-        } else {
-            continue;
-        };
-        let rise = e.lower + up.end_min_rise_share * e.delta();
-        // Points on the riser line beyond the end, outwards.
-        let mut line: Vec<(f64, bool, usize)> = sec[start[b]..start[b + 1]]
-            .iter()
-            .filter(|p| (p.0 - e.d).abs() <= up.riser_halfwidth_m)
-            .filter_map(|p| {
-                let k = p.2 as usize;
-                let t = dir * (roi.a[k] - from);
-                if t <= 0.0 {
-                    return None;
-                }
-                if p.1 > e.upper + up.level_tolerance_m {
-                    Some((t, false, k))
-                } else if p.1 > rise && p.1 <= e.upper + up.riser_level_margin_m {
-                    Some((t, true, k))
-                } else {
-                    None
-                }
-            })
-            .collect();
-        line.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
-        let mut reach = 0.0;
-        for (t, riser, k) in line {
-            if !riser || t - reach > max_gap {
-                break;
-            }
-            reach = t;
-            points.push(k);
-        }
-    }
-}
+use edges::{densest_centre, section_edges};
+use risers::{chain_scales, extend_ends, is_riser, Chain};
 
 /// Runs umbral's detector on one side's ROI.
 pub fn detect(
@@ -423,6 +177,10 @@ pub fn detect(
         amin: f64,
         amax: f64,
         near: bool,
+        /// Levels (lower, upper) of the chain's first and last edge.
+        ends: [(f64, f64); 2],
+        /// Noise scale of the lower level.
+        s_lower: f64,
     }
     let mut risers: Vec<Riser> = Vec::new();
     for c in &chains {
@@ -449,8 +207,13 @@ pub fn detect(
         tmp.clear();
         tmp.extend(c.edges.iter().map(|e| e.d));
         let dmed = percentile(&mut tmp, 50.0);
-        // Riser points, bin by bin; inside gaps the edge is interpolated.
-        let mut points = Vec::new();
+        // Riser point candidates, bin by bin (inside gaps the edge is
+        // interpolated): within the band around the edge and between the
+        // levels, widened only on the side where the other level does not
+        // continue (behind the edge the tread, in front of it the ground go
+        // on at their own level).
+        let m = up.riser_level_margin_m;
+        let mut cands: Vec<(usize, f64, f64, f64, f64, f64)> = Vec::new();
         for w in 0..c.edges.len() {
             let e = c.edges[w];
             let next = c.edges.get(w + 1).copied();
@@ -468,23 +231,26 @@ pub fn detect(
                     lerp(e.upper, nx.upper),
                 );
                 for p in &sec[start[b]..start[b + 1]] {
-                    // Behind the edge the tread, in front of it the ground,
-                    // continue at their own level: only the margin on the
-                    // far side of each level is kept.
-                    let m = up.riser_level_margin_m;
                     let (lo_m, hi_m) = if p.0 < d { (m, 0.0) } else { (0.0, m) };
                     if (p.0 - d).abs() <= up.riser_halfwidth_m
                         && p.1 >= lo - lo_m
                         && p.1 <= hi + hi_m
                     {
-                        points.push(p.2 as usize);
+                        cands.push((p.2 as usize, p.0, p.1, d, lo, hi));
                     }
                 }
             }
         }
+        let sc = chain_scales(c, &cands, up);
+        let mut points: Vec<usize> = cands
+            .iter()
+            .filter(|q| is_riser(q.1, q.2, q.3, q.4, q.5, &sc, up))
+            .map(|q| q.0)
+            .collect();
         if points.is_empty() {
             continue;
         }
+        let s_lower = sc.lower;
         extend_ends(c, &mut points, &sec, &start, roi, up);
         let (amin, amax) = points
             .iter()
@@ -502,6 +268,14 @@ pub fn detect(
             amin,
             amax,
             near: lower <= rules.ground_proximity_m,
+            s_lower,
+            ends: [
+                (c.edges[0].lower, c.edges[0].upper),
+                (
+                    c.edges[c.edges.len() - 1].lower,
+                    c.edges[c.edges.len() - 1].upper,
+                ),
+            ],
         });
     }
     // Stairs: a riser standing on the tread of a near-ground riser in front
@@ -529,25 +303,54 @@ pub fn detect(
 
     // End faces: the vertical sides of a protruding step or stair, at the
     // ends of its risers, between the façade and the riser, from the ground
-    // to the riser's top.
+    // to the riser's top, both as measured at that end (on a grade the
+    // ground model's height of a level tread changes along the façade).
     for r in risers.iter_mut() {
         if !r.near || r.upper - r.lower < 2.0 * up.riser_level_margin_m {
             continue;
         }
         let mut extra = Vec::new();
-        for a_end in [r.amin, r.amax] {
-            let b0 = bin_of(a_end - up.end_face_m);
-            let b1 = bin_of(a_end + up.end_face_m);
-            for p in &sec[start[b0]..start[b1 + 1]] {
-                let k = p.2 as usize;
-                if (roi.a[k] - a_end).abs() <= up.end_face_m
-                    && p.0 >= 0.0
-                    && p.0 < r.d - up.riser_halfwidth_m
-                    && p.1 > up.riser_level_margin_m
-                    && p.1 < r.upper - up.riser_level_margin_m
-                {
-                    extra.push(k);
-                }
+        for (a_end, (lo, hi)) in [(r.amin, r.ends[0]), (r.amax, r.ends[1])] {
+            // Face candidates near the riser's end; the face itself is
+            // where they gather along the façade (the riser's measured end
+            // can fall a few centimetres short of it).
+            let reach = up.end_face_search_m.max(up.end_face_m);
+            // Above the ground's noise, not only a fixed margin: the
+            // sidewalk beside a step's end is no face.
+            let floor = up.riser_level_margin_m.max(up.riser_max_sigma * r.s_lower);
+            let b0 = bin_of(a_end - reach);
+            let b1 = bin_of(a_end + reach);
+            let cand: Vec<usize> = sec[start[b0]..start[b1 + 1]]
+                .iter()
+                .filter(|p| {
+                    (roi.a[p.2 as usize] - a_end).abs() <= reach
+                        && p.0 >= 0.0
+                        && p.0 < r.d - up.riser_halfwidth_m
+                        && p.1 > lo.min(0.0) + floor
+                        && p.1 < hi - up.riser_level_margin_m
+                })
+                .map(|p| p.2 as usize)
+                .collect();
+            let mut on: Vec<f64> = cand
+                .iter()
+                .filter(|&&k| roi.d[k] >= up.riser_halfwidth_m)
+                .map(|&k| roi.a[k])
+                .collect();
+            let a_face = densest_centre(&mut on, up.end_face_m)
+                .filter(|&(_, n)| n >= up.min_window_points)
+                .map_or(a_end, |(a, _)| a);
+            let face: Vec<usize> = cand
+                .into_iter()
+                .filter(|&k| (roi.a[k] - a_face).abs() <= up.end_face_m)
+                .collect();
+            // A face rises: its points spread over a good part of the step's
+            // height (stray points above the ground's noise do not).
+            let mut hs: Vec<f64> = face.iter().map(|&k| roi.hg[k]).collect();
+            if hs.len() >= up.min_window_points
+                && percentile(&mut hs, 90.0) - percentile(&mut hs, 10.0)
+                    >= up.end_face_min_span_share * (hi - lo)
+            {
+                extra.extend(face);
             }
         }
         r.points.extend(extra);
