@@ -20,6 +20,13 @@
 //! when the file is opened for LAS, and for LAZ at open when the chunk table
 //! shows it or else at the point where decoding breaks.
 //!
+//! The pages of the map behind the read position are given back as reading
+//! advances (`madvise(MADV_DONTNEED)` on Unix, see [`SharedMap::release`]),
+//! so the resident size of the map stays bounded however large the file:
+//! the compressed bytes of LAZ chunks are copied out by the decompressor
+//! before they are decoded, and LAS records are decoded before the next
+//! read, so nothing ahead of the released prefix is still being read.
+//!
 //! Memory-mapping means that a file truncated by another process while it is
 //! being read can still crash the process (SIGBUS); files being written must
 //! not be read.
@@ -46,9 +53,43 @@ const MAX_BATCH_BYTES: usize = 64 << 20;
 /// stored raw, and the smallest point item has 20 bytes).
 const MIN_CHUNK_BYTES: u64 = 20;
 
+/// Bytes of the map released at once, at least (a multiple of every page
+/// size in use, 4 KiB to 64 KiB, so that released ranges are page-aligned).
+const RELEASE_STEP: usize = 1 << 20;
+
 /// The memory map, shareable with the LAZ decompressor's cursor.
 #[derive(Clone)]
 struct SharedMap(Arc<Mmap>);
+
+impl SharedMap {
+    /// Gives the resident pages of bytes `released .. upto` of the map back
+    /// to the kernel, in whole steps of [`RELEASE_STEP`], and moves
+    /// `released` to the end of what was given back. Pages touched again
+    /// later (a VLR payload, say) are simply read again from the file.
+    fn release(&self, released: &mut usize, upto: usize) {
+        let end = upto.min(self.0.len()) / RELEASE_STEP * RELEASE_STEP;
+        if end <= *released {
+            return;
+        }
+        #[cfg(unix)]
+        {
+            // SAFETY: the map is read-only and never written through, so
+            // dropping its pages loses nothing: a later access faults them
+            // in again from the file with the same bytes (the file does not
+            // change while mapped, as the module docs require). The range
+            // is page-aligned and inside the map. Failure only means the
+            // pages stay resident.
+            let _ = unsafe {
+                self.0.unchecked_advise_range(
+                    memmap2::UncheckedAdvice::DontNeed,
+                    *released,
+                    end - *released,
+                )
+            };
+        }
+        *released = end;
+    }
+}
 
 impl AsRef<[u8]> for SharedMap {
     fn as_ref(&self) -> &[u8] {
@@ -93,6 +134,9 @@ struct LazReader {
     batch: usize,
     /// Why the chunk table is not used, when it is not (for messages).
     no_table: Option<String>,
+    /// The map, and how much of its start has been released.
+    map: SharedMap,
+    released: usize,
 }
 
 enum Backend {
@@ -100,6 +144,8 @@ enum Backend {
     Las {
         map: SharedMap,
         data_start: usize,
+        /// How much of the start of the map has been released.
+        released: usize,
     },
     Laz(Box<LazReader>),
     /// No points.
@@ -267,6 +313,7 @@ impl LasSource {
             Backend::Las {
                 map: map.clone(),
                 data_start: header.offset_to_point_data as usize,
+                released: 0,
             }
         };
         Ok(LasSource {
@@ -390,7 +437,11 @@ fn read_records(
 ) -> Result<(), String> {
     match backend {
         Backend::Empty => Ok(()),
-        Backend::Las { map, data_start } => {
+        Backend::Las {
+            map,
+            data_start,
+            released,
+        } => {
             let start = usize::try_from(first)
                 .ok()
                 .and_then(|f| f.checked_mul(len))
@@ -401,7 +452,11 @@ fn read_records(
             let records = records.ok_or_else(|| {
                 format!("points {first} and on lie outside the file, which was checked when it was opened; was it changed since?")
             })?;
-            emit(records, first)
+            emit(records, first)?;
+            // The records are decoded (or copied): their pages can go.
+            let end = start.unwrap_or(0) + records.len();
+            map.release(released, end);
+            Ok(())
         }
         Backend::Laz(laz) => {
             let remaining = count - first;
@@ -543,6 +598,8 @@ impl LazReader {
                     pos: 0,
                     batch: batch_for(typical),
                     no_table: None,
+                    map: map.clone(),
+                    released: 0,
                 })
             }
             Err(why) => {
@@ -567,6 +624,8 @@ impl LazReader {
                     pos: 0,
                     batch: (MAX_BATCH_BYTES / header.record_length.max(1)).clamp(1, 65_536),
                     no_table: Some(why),
+                    map: map.clone(),
+                    released: 0,
                 })
             }
         }
@@ -585,7 +644,7 @@ impl LazReader {
         let bytes = n.checked_mul(record_len).ok_or("read request too large")?;
         self.buf.resize(bytes, 0);
         let last = first + n as u64 - 1;
-        match &mut self.decompressor {
+        let result = match &mut self.decompressor {
             Decompressor::Parallel(dec) => {
                 let buf = &mut self.buf;
                 match guarded(|| dec.decompress_many(buf)) {
@@ -624,7 +683,17 @@ impl LazReader {
                     )),
                 }
             }
-        }
+        };
+        // Every compressed byte before the source position has been copied
+        // out by the decompressor (the parallel one reads whole chunks into
+        // its own buffer before decoding them): those pages can go.
+        let read_to = match &mut self.decompressor {
+            Decompressor::Parallel(dec) => dec.get_mut().position(),
+            Decompressor::Sequential(dec) => dec.get_mut().0.position(),
+        };
+        let read_to = usize::try_from(read_to).unwrap_or(usize::MAX);
+        self.map.release(&mut self.released, read_to);
+        result
     }
 }
 
