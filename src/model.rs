@@ -94,6 +94,36 @@ impl PointColumns {
         self.point_source_id.reserve(n);
         self.index.reserve(n);
     }
+
+    /// Appends the points of `other` (same extra fields, by position; the
+    /// first append into empty columns takes `other`'s extra field names).
+    pub fn append(&mut self, other: &PointColumns) {
+        self.x.extend_from_slice(&other.x);
+        self.y.extend_from_slice(&other.y);
+        self.z.extend_from_slice(&other.z);
+        self.gps_time.extend_from_slice(&other.gps_time);
+        self.intensity.extend_from_slice(&other.intensity);
+        self.classification.extend_from_slice(&other.classification);
+        self.return_number.extend_from_slice(&other.return_number);
+        self.number_of_returns
+            .extend_from_slice(&other.number_of_returns);
+        self.point_source_id
+            .extend_from_slice(&other.point_source_id);
+        self.index.extend_from_slice(&other.index);
+        if self.extra.is_empty() {
+            self.extra = other
+                .extra
+                .iter()
+                .map(|e| ExtraColumn {
+                    name: e.name.clone(),
+                    values: Vec::new(),
+                })
+                .collect();
+        }
+        for (a, e) in self.extra.iter_mut().zip(&other.extra) {
+            a.values.extend_from_slice(&e.values);
+        }
+    }
 }
 
 /// An axis-aligned 3-D box, metres.

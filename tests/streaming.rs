@@ -43,29 +43,7 @@ fn read_all(path: &Path) -> PointColumns {
     let mut all = PointColumns::default();
     let mut c = PointColumns::default();
     while src.read_chunk(1 << 20, &mut c).unwrap() > 0 {
-        all.x.extend(&c.x);
-        all.y.extend(&c.y);
-        all.z.extend(&c.z);
-        all.gps_time.extend(&c.gps_time);
-        all.intensity.extend(&c.intensity);
-        all.classification.extend(&c.classification);
-        all.return_number.extend(&c.return_number);
-        all.number_of_returns.extend(&c.number_of_returns);
-        all.point_source_id.extend(&c.point_source_id);
-        all.index.extend(&c.index);
-        if all.extra.is_empty() {
-            all.extra = c
-                .extra
-                .iter()
-                .map(|e| ExtraColumn {
-                    name: e.name.clone(),
-                    values: Vec::new(),
-                })
-                .collect();
-        }
-        for (a, e) in all.extra.iter_mut().zip(&c.extra) {
-            a.values.extend(&e.values);
-        }
+        all.append(&c);
     }
     all
 }

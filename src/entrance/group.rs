@@ -37,15 +37,7 @@ use super::model::{Entrance, EntranceKind, Riser, StreetStats, Verdict};
 use crate::config::{EntranceParams, Profile};
 use crate::detectability::Detectability;
 use crate::model::{Side, Step, StretchResult};
-use crate::stream::merge::segment_distance;
-
-fn find(parent: &mut [usize], mut i: usize) -> usize {
-    while parent[i] != i {
-        parent[i] = parent[parent[i]];
-        i = parent[i];
-    }
-    i
-}
+use crate::stream::merge::{join_groups, segment_distance};
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 2] {
     [a[0] - b[0], a[1] - b[1]]
@@ -121,31 +113,12 @@ pub fn join_candidates(results: &[StretchResult], p: &EntranceParams) -> Vec<Can
         .flat_map(|r| r.entrances.candidates.iter())
         .collect();
     let n = all.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    for a in 0..n {
-        for b in a + 1..n {
-            let (ca, cb) = (all[a], all[b]);
-            if ca.side != cb.side || cb.stretch != ca.stretch + 1 {
-                continue;
-            }
-            if segment_distance(ca.span, cb.span) <= p.merge_gap_m {
-                let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-                if ra != rb {
-                    parent[ra.max(rb)] = ra.min(rb);
-                }
-            }
-        }
-    }
-    let mut groups: Vec<Vec<usize>> = Vec::new();
-    let mut slot = vec![usize::MAX; n];
-    for i in 0..n {
-        let r = find(&mut parent, i);
-        if slot[r] == usize::MAX {
-            slot[r] = groups.len();
-            groups.push(Vec::new());
-        }
-        groups[slot[r]].push(i);
-    }
+    let groups = join_groups(n, |a, b| {
+        let (ca, cb) = (all[a], all[b]);
+        ca.side == cb.side
+            && cb.stretch == ca.stretch + 1
+            && segment_distance(ca.span, cb.span) <= p.merge_gap_m
+    });
     groups
         .iter()
         .map(|g| {

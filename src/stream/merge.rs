@@ -42,6 +42,35 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
     i
 }
 
+/// Groups `0..n` into the connected sets of the relation `linked(a, b)`
+/// (asked for every pair a < b); groups come in order of their smallest
+/// member, members in increasing order. Shared by the cross-border joins
+/// of steps and of entrance candidates.
+pub fn join_groups(n: usize, mut linked: impl FnMut(usize, usize) -> bool) -> Vec<Vec<usize>> {
+    let mut parent: Vec<usize> = (0..n).collect();
+    for a in 0..n {
+        for b in a + 1..n {
+            if linked(a, b) {
+                let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+                if ra != rb {
+                    parent[ra.max(rb)] = ra.min(rb);
+                }
+            }
+        }
+    }
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut slot = vec![usize::MAX; n];
+    for i in 0..n {
+        let r = find(&mut parent, i);
+        if slot[r] == usize::MAX {
+            slot[r] = groups.len();
+            groups.push(Vec::new());
+        }
+        groups[slot[r]].push(i);
+    }
+    groups
+}
+
 fn plan_dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
@@ -92,32 +121,14 @@ pub fn merge_steps(
         .iter()
         .map(|s| s.point_ids.iter().copied().collect())
         .collect();
-    let mut parent: Vec<usize> = (0..n).collect();
-    for a in 0..n {
-        for b in a + 1..n {
-            let (pa, pb) = (pieces[a], pieces[b]);
-            if pb.stretch != pa.stretch + 1 || pa.side != pb.side {
-                continue;
-            }
-            let shares = pb.point_ids.iter().any(|id| sets[a].contains(id));
-            if shares || segment_distance(pa.edge, pb.edge) <= link_m {
-                let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-                if ra != rb {
-                    parent[ra.max(rb)] = ra.min(rb);
-                }
-            }
+    let groups = join_groups(n, |a, b| {
+        let (pa, pb) = (pieces[a], pieces[b]);
+        if pb.stretch != pa.stretch + 1 || pa.side != pb.side {
+            return false;
         }
-    }
-    let mut groups: Vec<Vec<usize>> = Vec::new();
-    let mut slot = vec![usize::MAX; n];
-    for i in 0..n {
-        let r = find(&mut parent, i);
-        if slot[r] == usize::MAX {
-            slot[r] = groups.len();
-            groups.push(Vec::new());
-        }
-        groups[slot[r]].push(i);
-    }
+        let shares = pb.point_ids.iter().any(|id| sets[a].contains(id));
+        shares || segment_distance(pa.edge, pb.edge) <= link_m
+    });
     let mut out = MergeOutcome::default();
     let mut relabel = Vec::new();
     for g in &groups {
