@@ -5,15 +5,21 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo fmt --all -- --check
 cargo clippy --all-targets --locked -- -D warnings
-# On a fresh target directory, cargo's rustc target probe right after the
-# clippy build has been seen here to fail (rustc compiled a stray diagnostic
-# text as its stdin source), and cargo caches that failure in
-# target/.rustc_info.json for every later run. A real build error fails the
-# second attempt too; a failed probe does not.
-if ! cargo test --locked --all-targets --no-run; then
-  echo "scripts/test.sh: test build failed; clearing cargo's rustc probe cache and trying once more" >&2
+# On a fresh target directory, cargo's rustc target probe for the test
+# build has been seen here to fail now and then (rustc compiled a stray
+# diagnostic text as its stdin source; twice in a row once), and cargo
+# caches that failure in target/.rustc_info.json. Clear it and try again,
+# up to five times; a real build error fails every attempt.
+for attempt in 1 2 3 4 5; do
+  if cargo test --locked --all-targets --no-run; then
+    break
+  fi
+  if [ "$attempt" = 5 ]; then
+    exit 1
+  fi
+  echo "scripts/test.sh: test build failed (attempt $attempt); clearing cargo's rustc probe cache and trying again" >&2
   rm -f target/.rustc_info.json
-  cargo test --locked --all-targets --no-run
-fi
+  sleep 2
+done
 cargo test --locked --all-targets
 cargo test --locked --doc
