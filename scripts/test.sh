@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# The test command (README "Test"): formatting, lints, then every test.
+# The test command (README "Test"): formatting, every test, then lints.
 # Real third-party data is read from ../shared/data beside the checkout.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo fmt --all -- --check
-cargo clippy --all-targets --locked -- -D warnings
-# On a fresh target directory, cargo's rustc target probe for the test
-# build has been seen here to fail now and then (rustc compiled a stray
+# The tests build before clippy: on a fresh target directory, cargo's
+# rustc target probe for the test build failed here in most runs that
+# came right after a clippy build, and never before one. It has also been
+# seen to fail now and then (rustc compiled a stray
 # diagnostic text as its stdin source; twice in a row once), and cargo
 # caches that failure in target/.rustc_info.json. Clear it and try again,
 # up to five times; a real build error fails every attempt.
@@ -23,3 +24,4 @@ for attempt in 1 2 3 4 5; do
 done
 cargo test --locked --all-targets
 cargo test --locked --doc
+cargo clippy --all-targets --locked -- -D warnings
