@@ -35,8 +35,24 @@ impl AtomicFile {
     /// Starts writing `path` by creating (or truncating) `path.tmp` in the
     /// same directory. Errors name `path` (a missing or unwritable directory,
     /// a `path` whose name is empty).
+    ///
+    /// A `path` that exists and is not a regular file or a directory (a
+    /// device such as `/dev/null` or `/dev/stdout`, a FIFO) is written to
+    /// directly: renaming over it would replace the device with a regular
+    /// file, for every other program on the machine.
     pub fn create(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
+        if is_special(&path) {
+            let file = std::fs::OpenOptions::new()
+                .write(true)
+                .open(&path)
+                .map_err(|e| Error::io(&path, e))?;
+            return Ok(AtomicFile {
+                path,
+                tmp: PathBuf::new(),
+                out: Some(BufWriter::with_capacity(64 * 1024, file)),
+            });
+        }
         let tmp = temp_path(&path)?;
         let file = File::create(&tmp).map_err(|e| Error::io(&path, e))?;
         Ok(AtomicFile {
@@ -65,6 +81,10 @@ impl AtomicFile {
         let file = out
             .into_inner()
             .map_err(|e| Error::io(&self.path, e.into_error()))?;
+        if self.tmp.as_os_str().is_empty() {
+            // Written in place (a device or FIFO): nothing to rename.
+            return Ok(());
+        }
         file.sync_all().map_err(|e| Error::io(&self.path, e))?;
         drop(file);
         std::fs::rename(&self.tmp, &self.path).map_err(|e| Error::io(&self.path, e))?;
@@ -114,6 +134,13 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
     let mut f = AtomicFile::create(path)?;
     f.write_all(bytes).map_err(|e| Error::io(f.path(), e))?;
     f.commit()
+}
+
+/// True when `path` exists and is neither a regular file nor a directory
+/// (a character or block device, a FIFO, a socket), following symlinks.
+/// Such a path must never be the target of a rename.
+pub fn is_special(path: &Path) -> bool {
+    std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir())
 }
 
 /// `dir/NAME` → `dir/NAME.tmp`.
@@ -208,6 +235,36 @@ mod tests {
         assert!(e.to_string().contains("taken"), "{e}");
         assert!(!dir.path().join("taken.tmp").exists());
         assert!(path.join("keep").exists());
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_fifo_is_written_in_place_not_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("pipe");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::read(fifo).unwrap())
+        };
+        write_atomic(&fifo, b"through the pipe").unwrap();
+        assert_eq!(reader.join().unwrap(), b"through the pipe");
+        let t = std::fs::metadata(&fifo).unwrap().file_type();
+        assert!(t.is_fifo(), "the FIFO was replaced by a {t:?}");
+        assert!(!dir.path().join("pipe.tmp").exists());
+    }
+
+    #[test]
+    fn devices_are_special_files_and_dirs_are_not() {
+        assert!(is_special(Path::new("/dev/null")));
+        assert!(!is_special(Path::new("/")));
+        assert!(!is_special(Path::new("Cargo.toml")));
+        assert!(!is_special(Path::new("no such file")));
     }
 
     #[test]

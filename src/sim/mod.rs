@@ -655,19 +655,7 @@ fn write_trajectory(path: &Path, scanner: &Scanner, street: &street::Street) -> 
     write_atomic(path, text.as_bytes())
 }
 
-/// Writes `bytes` to `path.tmp` and renames it to `path`.
+/// Writes `bytes` atomically ([`crate::io::atomic::write_atomic`]).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".tmp");
-    let tmp = path.with_file_name(name);
-    let res = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()
-    })();
-    if let Err(e) = res {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(&tmp, e));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    crate::io::atomic::write_atomic(path, bytes)
 }

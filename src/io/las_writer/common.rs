@@ -27,6 +27,12 @@ impl TmpLasFile {
         header: las::Header,
         format: las::point::Format,
     ) -> Result<Self> {
+        if crate::io::atomic::is_special(path) {
+            return Err(Error::bad_input(
+                path,
+                "a LAS/LAZ file cannot be written to a device or pipe (it is patched after writing); give a file name",
+            ));
+        }
         let transforms = *header.transforms();
         let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
         tmp_name.push(".tmp");
