@@ -39,7 +39,6 @@ use scanner::Scanner;
 use scene::{Block, SceneGen};
 use serde::Serialize;
 use std::collections::{HashMap, VecDeque};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use truth::{class as C, DistractorTruth, EntranceTruth, Side};
 
