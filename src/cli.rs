@@ -42,6 +42,30 @@ pub enum Command {
     /// Derive a street axis (a path without time for `diagnose
     /// --traj-no-time`) from point clouds that ship without a trajectory.
     Axis(AxisArgs),
+    /// Split a campaign along its trajectory into shards for a cluster
+    /// (plan.json and a Slurm job array), from headers and trajectory only.
+    Plan(PlanArgs),
+}
+
+/// `umbral plan`.
+#[derive(Debug, Args, Clone)]
+pub struct PlanArgs {
+    /// The diagnose options every shard runs with; `--out` is the plan
+    /// directory.
+    #[command(flatten)]
+    pub diagnose: DiagnoseArgs,
+    /// Number of shards (at most one per stretch).
+    #[arg(long, value_name = "N")]
+    pub shards: Option<usize>,
+    /// Path length per shard, metres (instead of --shards).
+    #[arg(long = "shard-length", value_name = "M")]
+    pub shard_length_m: Option<f64>,
+    /// Slurm requests (TOML) instead of the shipped config/cluster.toml.
+    #[arg(long, value_name = "FILE")]
+    pub cluster_config: Option<PathBuf>,
+    /// The umbral binary the batch script runs (default: this one).
+    #[arg(long, value_name = "FILE")]
+    pub umbral: Option<PathBuf>,
 }
 
 /// `umbral axis`.
@@ -210,5 +234,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Diagnose(a) => crate::diagnose::run_with_progress(&a, false, progress).map(|_| ()),
         Command::Evaluate(a) => crate::eval::run(&a),
         Command::Axis(a) => crate::axis::run(&a),
+        Command::Plan(a) => crate::plan::run(&a),
     }
 }

@@ -40,7 +40,7 @@ mod outputs;
 use outputs::{write_points, write_steps};
 
 /// Which points `points.laz` holds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum PointsChoice {
     /// Points in some ROI (label ≠ 0).
@@ -246,19 +246,19 @@ fn check_time(traj: &Trajectory, passes: &[CloudPass]) -> Result<(f64, Option<St
 }
 
 /// Everything a run needs before it reads the points.
-struct Setup {
-    cfg: PipelineConfig,
-    profile: Profile,
-    infos: Vec<CloudInfo>,
-    geo: Georef,
-    traj: Trajectory,
-    seg: Segmentation,
-    index: StretchIndex,
+pub(crate) struct Setup {
+    pub(crate) cfg: PipelineConfig,
+    pub(crate) profile: Profile,
+    pub(crate) infos: Vec<CloudInfo>,
+    pub(crate) geo: Georef,
+    pub(crate) traj: Trajectory,
+    pub(crate) seg: Segmentation,
+    pub(crate) index: StretchIndex,
 }
 
 /// Configuration, inputs, CRS, trajectory and segmentation: every check
 /// that can fail before the long pass.
-fn prepare(a: &DiagnoseArgs) -> Result<Setup> {
+pub(crate) fn prepare(a: &DiagnoseArgs) -> Result<Setup> {
     let cfg = PipelineConfig::load(a.config.as_deref())?;
     let profile = Profile::load(&a.profile)?;
     let mut infos = Vec::new();

@@ -16,6 +16,7 @@ pub mod inspect;
 pub mod inspect_text;
 pub mod io;
 pub mod model;
+pub mod plan;
 pub mod report;
 pub mod roi;
 pub mod sim;

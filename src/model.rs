@@ -124,6 +124,35 @@ impl PointColumns {
             a.values.extend_from_slice(&e.values);
         }
     }
+
+    /// The points at `idx` (in that order) as a cloud of their own: every
+    /// column picked, `index` renumbered from 0 as in a file of just these
+    /// points. Panics on an index out of range (a caller's bug).
+    pub fn select(&self, idx: &[usize]) -> PointColumns {
+        fn pick<T: Copy>(v: &[T], idx: &[usize]) -> Vec<T> {
+            idx.iter().map(|&i| v[i]).collect()
+        }
+        PointColumns {
+            x: pick(&self.x, idx),
+            y: pick(&self.y, idx),
+            z: pick(&self.z, idx),
+            gps_time: pick(&self.gps_time, idx),
+            intensity: pick(&self.intensity, idx),
+            classification: pick(&self.classification, idx),
+            return_number: pick(&self.return_number, idx),
+            number_of_returns: pick(&self.number_of_returns, idx),
+            point_source_id: pick(&self.point_source_id, idx),
+            index: (0..idx.len() as u64).collect(),
+            extra: self
+                .extra
+                .iter()
+                .map(|e| ExtraColumn {
+                    name: e.name.clone(),
+                    values: pick(&e.values, idx),
+                })
+                .collect(),
+        }
+    }
 }
 
 /// An axis-aligned 3-D box, metres.

@@ -1,0 +1,588 @@
+//! `umbral plan`: splits a campaign along its trajectory into contiguous
+//! shards for a cluster, from the headers and the trajectory alone.
+//!
+//! A shard is a run of consecutive stretches. Every stretch is diagnosed
+//! from its own points plus the overlap buffers of its neighbours, so a
+//! shard that reads every point within reach of its stretches (its box
+//! grown by the path distance and the overlap) computes each of them
+//! exactly as a single run would; steps cut by a shard border are joined
+//! afterwards by the same border merge that joins them across stretch
+//! borders in one run. Nothing is lost or counted twice at a shard border
+//! because each stretch is owned by exactly one shard.
+//!
+//! The plan directory holds `plan.json` (the manifest: the diagnose
+//! options, the inputs' identity, the configuration hash and, per shard,
+//! its stretches, stations, time span, box, input files and point
+//! estimate), `umbral-array.sbatch` (a Slurm job array, one task per
+//! shard, from `scripts/slurm/umbral-array.sbatch.in` with the
+//! requests of `config/cluster.toml`) and an empty `logs/`.
+
+use crate::cli::{DiagnoseArgs, PlanArgs};
+use crate::error::{Error, Result};
+use crate::io::CloudInfo;
+use crate::model::StretchFrame;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The shipped cluster defaults.
+pub const CLUSTER_TOML: &str = include_str!("../config/cluster.toml");
+/// The Slurm array template.
+pub const SBATCH_TEMPLATE: &str = include_str!("../scripts/slurm/umbral-array.sbatch.in");
+/// Format tag of `plan.json`.
+pub const PLAN_FORMAT: &str = "umbral-plan/1";
+
+/// `config/cluster.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClusterConfig {
+    /// `[slurm]`.
+    pub slurm: SlurmConfig,
+}
+
+/// What each array task asks Slurm for; see `config/cluster.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlurmConfig {
+    /// Cores per task.
+    pub cpus_per_task: u32,
+    /// Memory per task, MB.
+    pub mem_per_task_mb: u64,
+    /// Throughput per core, points per second, for the time limit.
+    pub points_per_cpu_second: f64,
+    /// Factor on the estimated run time.
+    pub time_safety_factor: f64,
+    /// Smallest time limit, minutes.
+    pub min_time_minutes: u64,
+}
+
+impl ClusterConfig {
+    /// The shipped configuration, or the file at `path` instead.
+    pub fn load(path: Option<&Path>) -> Result<Self> {
+        let (text, origin) = match path {
+            None => (CLUSTER_TOML.to_string(), Path::new("config/cluster.toml")),
+            Some(p) => (std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?, p),
+        };
+        let c: ClusterConfig = toml::from_str(&text).map_err(|e| {
+            Error::bad_input(
+                origin,
+                format!("invalid cluster configuration: {}", e.message()),
+            )
+        })?;
+        let s = &c.slurm;
+        let bad = |what: &str| Err(Error::bad_input(origin, what.to_string()));
+        if s.cpus_per_task == 0 {
+            return bad("[slurm] cpus_per_task must be at least 1");
+        }
+        if s.mem_per_task_mb < 64 {
+            return bad("[slurm] mem_per_task_mb must be at least 64");
+        }
+        if !(s.points_per_cpu_second.is_finite() && s.points_per_cpu_second > 0.0) {
+            return bad("[slurm] points_per_cpu_second must be a positive number");
+        }
+        if !(s.time_safety_factor.is_finite() && s.time_safety_factor >= 1.0) {
+            return bad("[slurm] time_safety_factor must be at least 1");
+        }
+        Ok(c)
+    }
+}
+
+/// Identity of an input file, so a shard run can tell the file changed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputFile {
+    /// Absolute path.
+    pub path: PathBuf,
+    /// Size in bytes.
+    pub size: u64,
+    /// Points the header announces (None without a header).
+    pub points: Option<u64>,
+}
+
+/// The `diagnose` options every shard runs with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlannedDiagnose {
+    /// Absolute path of the trajectory.
+    pub trajectory: PathBuf,
+    /// Detector.
+    pub method: crate::detect::Method,
+    /// Profile name or absolute path of a profile file.
+    pub profile: String,
+    /// Absolute path of the pipeline configuration file, if any.
+    pub config: Option<PathBuf>,
+    /// Which points go to the point file.
+    pub points: crate::diagnose::PointsChoice,
+    /// `--traj-columns`.
+    pub traj_columns: Option<String>,
+    /// `--traj-no-time`.
+    pub traj_no_time: bool,
+    /// `--crs`.
+    pub crs: Option<String>,
+}
+
+/// One shard: a run of consecutive stretches.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Shard {
+    /// Shard id, 0-based, in travel order (the Slurm array index).
+    pub id: usize,
+    /// Stretches owned: `[first, end)`.
+    pub stretches: [usize; 2],
+    /// Stations (arc length along the path) of the owned stretches, m.
+    pub station_m: [f64; 2],
+    /// When the scanner was in them (trajectory time), if it has time.
+    pub time_s: Option<[f64; 2]>,
+    /// Plan box of every point the shard needs: the owned stretches grown
+    /// by the path distance, the overlap and one vector length,
+    /// `[min_x, min_y, max_x, max_y]`.
+    pub bbox: [f64; 4],
+    /// Indices into the plan's `inputs` of the files whose header box
+    /// meets `bbox` (files without a header box are always listed).
+    pub inputs: Vec<usize>,
+    /// Points in reach, estimated from the header boxes and counts
+    /// (uniform density within each file's box).
+    pub estimated_points: u64,
+}
+
+/// `plan.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// [`PLAN_FORMAT`].
+    pub format: String,
+    /// umbral's version that made the plan.
+    pub umbral_version: String,
+    /// Inputs, in command-line order.
+    pub inputs: Vec<InputFile>,
+    /// Options of every shard's diagnose.
+    pub diagnose: PlannedDiagnose,
+    /// Hash of the effective configuration, profile and method
+    /// ([`config_hash`]): shards made with another one are refused.
+    pub config_hash: String,
+    /// Stretches of the whole campaign.
+    pub stretches: usize,
+    /// Path length, m.
+    pub length_m: f64,
+    /// The shards.
+    pub shards: Vec<Shard>,
+    /// The Slurm requests written into the batch script.
+    pub slurm: SlurmRequest,
+}
+
+/// Requests of each array task.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SlurmRequest {
+    /// Batch script file name in the plan directory.
+    pub script: String,
+    /// `--cpus-per-task`.
+    pub cpus_per_task: u32,
+    /// `--mem`, MB.
+    pub mem_mb: u64,
+    /// `--time`, as Slurm writes it.
+    pub time_limit: String,
+}
+
+/// FNV-1a, 64 bits: a stable hash (the same on every machine and version),
+/// enough to tell two configurations apart; not a security measure.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// Hash of what decides a shard's results: the effective pipeline
+/// configuration, the profile and the method, as their TOML/JSON text.
+pub fn config_hash(
+    cfg: &crate::config::PipelineConfig,
+    profile: &crate::config::Profile,
+    method: crate::detect::Method,
+) -> Result<String> {
+    let mut text = cfg.to_toml()?;
+    text.push('\n');
+    text.push_str(
+        &toml::to_string(profile)
+            .map_err(|e| Error::Internal(format!("cannot write the profile as TOML: {e}")))?,
+    );
+    text.push('\n');
+    text.push_str(&serde_json::to_string(&method).unwrap_or_default());
+    Ok(format!("{:016x}", fnv1a64(text.as_bytes())))
+}
+
+/// Splits `n` stretches into `shards` contiguous runs as even as possible;
+/// `[first, end)` per shard.
+pub fn split_even(n: usize, shards: usize) -> Vec<[usize; 2]> {
+    let k = shards.clamp(1, n.max(1));
+    (0..k).map(|i| [i * n / k, (i + 1) * n / k]).collect()
+}
+
+/// Splits the stretches into shards of about `length_m` of path each (the
+/// last shard takes the remainder).
+pub fn split_by_length(frames: &[StretchFrame], length_m: f64) -> Vec<[usize; 2]> {
+    let total: f64 = frames.iter().map(StretchFrame::length_m).sum();
+    let k = (total / length_m).round().max(1.0) as usize;
+    split_even(frames.len(), k)
+}
+
+fn grow(b: &mut [f64; 4], x: f64, y: f64) {
+    b[0] = b[0].min(x);
+    b[1] = b[1].min(y);
+    b[2] = b[2].max(x);
+    b[3] = b[3].max(y);
+}
+
+/// Plan box of the owned stretches `[a, e)` grown by `margin`.
+fn shard_bbox(frames: &[StretchFrame], a: usize, e: usize, margin: f64) -> [f64; 4] {
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for f in &frames[a..e] {
+        grow(&mut b, f.origin[0], f.origin[1]);
+        grow(&mut b, f.end[0], f.end[1]);
+    }
+    [b[0] - margin, b[1] - margin, b[2] + margin, b[3] + margin]
+}
+
+/// Points of `info` inside `bbox` if they fill the header box evenly;
+/// `None` when the file meets the box not at all.
+fn points_in(info: &CloudInfo, bbox: &[f64; 4]) -> Option<u64> {
+    let Some(b) = info.bounds.filter(|b| !b.is_empty()) else {
+        return Some(info.point_count.unwrap_or(0));
+    };
+    let ix = (b.max[0].min(bbox[2]) - b.min[0].max(bbox[0])).max(0.0);
+    let iy = (b.max[1].min(bbox[3]) - b.min[1].max(bbox[1])).max(0.0);
+    let meets =
+        b.min[0] <= bbox[2] && bbox[0] <= b.max[0] && b.min[1] <= bbox[3] && bbox[1] <= b.max[1];
+    if !meets {
+        return None;
+    }
+    let area = (b.max[0] - b.min[0]) * (b.max[1] - b.min[1]);
+    let n = info.point_count.unwrap_or(0) as f64;
+    let share = if area > 0.0 {
+        (ix * iy / area).min(1.0)
+    } else {
+        1.0
+    };
+    Some((n * share).round() as u64)
+}
+
+/// Slurm's `[D-]HH:MM:SS` for `minutes`.
+pub fn slurm_time(minutes: u64) -> String {
+    let (d, rem) = (minutes / 1440, minutes % 1440);
+    let (h, m) = (rem / 60, rem % 60);
+    if d > 0 {
+        format!("{d}-{h:02}:{m:02}:00")
+    } else {
+        format!("{h:02}:{m:02}:00")
+    }
+}
+
+/// Refuses paths a batch script cannot carry unquoted (Slurm reads
+/// `#SBATCH --output=` lines without shell quoting).
+fn script_safe(p: &Path, what: &str) -> Result<String> {
+    let s = p.to_string_lossy().into_owned();
+    if s.chars()
+        .any(|c| c.is_whitespace() || c.is_control() || "'\"`$\\;&|<>*?!#%".contains(c))
+    {
+        return Err(Error::bad_input(
+            p,
+            format!("{what}: the path has a space, a quote or a shell character; the Slurm script cannot carry it (choose a plain path)"),
+        ));
+    }
+    Ok(s)
+}
+
+fn absolute(p: &Path) -> Result<PathBuf> {
+    std::path::absolute(p).map_err(|e| Error::io(p, e))
+}
+
+/// Builds the plan of `a` (without writing it).
+pub fn make_plan(a: &PlanArgs, cluster: &ClusterConfig) -> Result<Plan> {
+    let d = &a.diagnose;
+    let setup = crate::diagnose::prepare(d)?;
+    let frames = setup.seg.stretches();
+    if frames.is_empty() {
+        return Err(Error::bad_input(
+            &d.trajectory,
+            "the trajectory makes no stretch: nothing to plan",
+        ));
+    }
+    let runs = match (a.shards, a.shard_length_m) {
+        (Some(n), None) if n >= 1 => split_even(frames.len(), n),
+        (None, Some(l)) if l.is_finite() && l > 0.0 => split_by_length(frames, l),
+        (Some(_), None) => return Err(Error::Usage("--shards must be at least 1".into())),
+        (None, Some(_)) => {
+            return Err(Error::Usage(
+                "--shard-length must be a positive length in metres".into(),
+            ))
+        }
+        _ => {
+            return Err(Error::Usage(
+                "give exactly one of --shards N and --shard-length M".into(),
+            ))
+        }
+    };
+    let params = setup.seg.params();
+    let margin = params.max_distance_m + params.overlap_m + params.vector_length_m;
+    let mut shards = Vec::with_capacity(runs.len());
+    for (id, &[s, e]) in runs.iter().enumerate() {
+        let bbox = shard_bbox(frames, s, e, margin);
+        let mut inputs = Vec::new();
+        let mut estimated = 0u64;
+        for (k, info) in setup.infos.iter().enumerate() {
+            if let Some(n) = points_in(info, &bbox) {
+                inputs.push(k);
+                estimated += n;
+            }
+        }
+        let time_s = match (frames[s].t_enter, frames[e - 1].t_exit) {
+            (Some(t0), Some(t1)) => Some([
+                frames[s..e]
+                    .iter()
+                    .filter_map(|f| f.t_enter)
+                    .fold(t0, f64::min),
+                frames[s..e]
+                    .iter()
+                    .filter_map(|f| f.t_exit)
+                    .fold(t1, f64::max),
+            ]),
+            _ => None,
+        };
+        shards.push(Shard {
+            id,
+            stretches: [s, e],
+            station_m: [frames[s].station_start, frames[e - 1].station_end],
+            time_s,
+            bbox,
+            inputs,
+            estimated_points: estimated,
+        });
+    }
+    let sl = &cluster.slurm;
+    let most = shards.iter().map(|s| s.estimated_points).max().unwrap_or(0);
+    let seconds = most as f64 / (sl.points_per_cpu_second * f64::from(sl.cpus_per_task));
+    let minutes = ((seconds * sl.time_safety_factor / 60.0).ceil() as u64).max(sl.min_time_minutes);
+    let mut inputs = Vec::new();
+    for (c, info) in d.clouds.iter().zip(&setup.infos) {
+        inputs.push(InputFile {
+            path: absolute(c)?,
+            size: info.file_size,
+            points: info.point_count,
+        });
+    }
+    let profile = if Path::new(&d.profile).is_file() {
+        absolute(Path::new(&d.profile))?
+            .to_string_lossy()
+            .into_owned()
+    } else {
+        d.profile.clone()
+    };
+    Ok(Plan {
+        format: PLAN_FORMAT.into(),
+        umbral_version: env!("CARGO_PKG_VERSION").into(),
+        inputs,
+        diagnose: PlannedDiagnose {
+            trajectory: absolute(&d.trajectory)?,
+            method: d.method,
+            profile,
+            config: d.config.as_deref().map(absolute).transpose()?,
+            points: d.points,
+            traj_columns: d.traj_columns.clone(),
+            traj_no_time: d.traj_no_time,
+            crs: d.crs.clone(),
+        },
+        config_hash: config_hash(&setup.cfg, &setup.profile, d.method)?,
+        stretches: frames.len(),
+        length_m: setup.seg.length_m(),
+        shards,
+        slurm: SlurmRequest {
+            script: "umbral-array.sbatch".into(),
+            cpus_per_task: sl.cpus_per_task,
+            mem_mb: sl.mem_per_task_mb,
+            time_limit: slurm_time(minutes),
+        },
+    })
+}
+
+/// The batch script of `plan` in `dir`, running `umbral`.
+pub fn sbatch_script(plan: &Plan, dir: &Path, umbral: &Path) -> Result<String> {
+    let dir_s = script_safe(dir, "plan directory")?;
+    let bin_s = script_safe(umbral, "umbral binary")?;
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "plan".into());
+    let job: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    Ok(SBATCH_TEMPLATE
+        .replace("@PLAN_DIR@", &dir_s)
+        .replace("@UMBRAL@", &bin_s)
+        .replace("@JOB_NAME@", &format!("umbral-{job}"))
+        .replace("@LAST_SHARD@", &(plan.shards.len() - 1).to_string())
+        .replace("@CPUS@", &plan.slurm.cpus_per_task.to_string())
+        .replace("@MEM_MB@", &plan.slurm.mem_mb.to_string())
+        .replace("@TIME_LIMIT@", &plan.slurm.time_limit))
+}
+
+/// Reads and checks `DIR/plan.json`.
+pub fn read_plan(dir: &Path) -> Result<Plan> {
+    let path = dir.join("plan.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let plan: Plan = serde_json::from_str(&text)
+        .map_err(|e| Error::bad_input(&path, format!("not an umbral plan: {e}")))?;
+    if plan.format != PLAN_FORMAT {
+        return Err(Error::bad_input(
+            &path,
+            format!(
+                "plan format {:?}, this umbral reads {PLAN_FORMAT:?}",
+                plan.format
+            ),
+        ));
+    }
+    Ok(plan)
+}
+
+impl Plan {
+    /// The `diagnose` arguments of shard runs (output directory `out`).
+    pub fn diagnose_args(&self, out: PathBuf) -> DiagnoseArgs {
+        let d = &self.diagnose;
+        DiagnoseArgs {
+            clouds: self.inputs.iter().map(|i| i.path.clone()).collect(),
+            trajectory: d.trajectory.clone(),
+            out,
+            method: d.method,
+            profile: d.profile.clone(),
+            config: d.config.clone(),
+            points: d.points,
+            traj_columns: d.traj_columns.clone(),
+            traj_no_time: d.traj_no_time,
+            crs: d.crs.clone(),
+        }
+    }
+}
+
+/// `umbral plan`.
+pub fn run(a: &PlanArgs) -> Result<()> {
+    let cluster = ClusterConfig::load(a.cluster_config.as_deref())?;
+    let plan = make_plan(a, &cluster)?;
+    let dir = absolute(&a.diagnose.out)?;
+    let umbral = match &a.umbral {
+        Some(p) => absolute(p)?,
+        None => std::env::current_exe().map_err(|e| Error::io("umbral", e))?,
+    };
+    let script = sbatch_script(&plan, &dir, &umbral)?;
+    std::fs::create_dir_all(dir.join("logs")).map_err(|e| Error::io(dir.join("logs"), e))?;
+    let json = serde_json::to_string_pretty(&plan)
+        .map_err(|e| Error::Internal(format!("cannot write plan.json: {e}")))?;
+    crate::io::atomic::write_atomic(dir.join("plan.json"), format!("{json}\n").as_bytes())?;
+    let script_path = dir.join(&plan.slurm.script);
+    crate::io::atomic::write_atomic(&script_path, script.as_bytes())?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&script_path, std::fs::Permissions::from_mode(0o755))
+            .map_err(|e| Error::io(&script_path, e))?;
+    }
+    println!(
+        "planned {} stretches ({:.0} m) in {} shards into {}",
+        plan.stretches,
+        plan.length_m,
+        plan.shards.len(),
+        dir.display()
+    );
+    for s in &plan.shards {
+        println!(
+            "  shard {}: stretches {}..{} ({:.0}-{:.0} m), {} input file(s), ~{} points",
+            s.id,
+            s.stretches[0],
+            s.stretches[1],
+            s.station_m[0],
+            s.station_m[1],
+            s.inputs.len(),
+            s.estimated_points
+        );
+    }
+    println!(
+        "  submit: sbatch {}   (each task: {} CPUs, {} MB, {})",
+        script_path.display(),
+        plan.slurm.cpus_per_task,
+        plan.slurm.mem_mb,
+        plan.slurm.time_limit
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn even_split_covers_every_stretch_once() {
+        for n in [1usize, 2, 7, 20, 101] {
+            for k in [1usize, 2, 3, 4, 50, 200] {
+                let runs = split_even(n, k);
+                assert_eq!(runs.len(), k.min(n));
+                assert_eq!(runs[0][0], 0);
+                assert_eq!(runs.last().unwrap()[1], n);
+                for w in runs.windows(2) {
+                    assert_eq!(w[0][1], w[1][0]);
+                }
+                let sizes: Vec<usize> = runs.iter().map(|r| r[1] - r[0]).collect();
+                let (lo, hi) = (sizes.iter().min().unwrap(), sizes.iter().max().unwrap());
+                assert!(hi - lo <= 1 && *lo >= 1, "{n} in {k}: {sizes:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn slurm_time_format() {
+        assert_eq!(slurm_time(10), "00:10:00");
+        assert_eq!(slurm_time(125), "02:05:00");
+        assert_eq!(slurm_time(1440 + 61), "1-01:01:00");
+    }
+
+    #[test]
+    fn fnv_is_stable() {
+        // Reference values of FNV-1a 64.
+        assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
+    }
+
+    #[test]
+    fn shipped_cluster_config_loads_and_bad_values_are_refused() {
+        let c = ClusterConfig::load(None).unwrap();
+        assert!(c.slurm.cpus_per_task >= 1);
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("c.toml");
+        std::fs::write(
+            &p,
+            CLUSTER_TOML.replace("cpus_per_task = 2", "cpus_per_task = 0"),
+        )
+        .unwrap();
+        let e = ClusterConfig::load(Some(&p)).unwrap_err();
+        assert!(
+            e.to_string().contains("cpus_per_task") && e.to_string().contains("c.toml"),
+            "{e}"
+        );
+        std::fs::write(&p, format!("{CLUSTER_TOML}\nnodes = 3\n")).unwrap();
+        assert!(ClusterConfig::load(Some(&p)).is_err());
+    }
+
+    #[test]
+    fn unsafe_paths_are_refused_for_the_script() {
+        assert!(script_safe(Path::new("/data/plan-1"), "d").is_ok());
+        for bad in ["/data/my plan", "/data/it's", "/data/$HOME", "/a\nb"] {
+            let e = script_safe(Path::new(bad), "plan directory").unwrap_err();
+            assert_eq!(e.exit_code(), 2);
+        }
+    }
+}

@@ -1,0 +1,205 @@
+//! `umbral plan`: shards along the trajectory, the input files each one
+//! needs, and the Slurm batch script, on a simulated street cut into tiles.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+use umbral::io::las_writer::LasWriter;
+use umbral::io::open_cloud;
+use umbral::io::trajectory::{read_trajectory, TrajectoryOptions};
+use umbral::model::PointColumns;
+
+const BIN: &str = env!("CARGO_BIN_EXE_umbral");
+const LENGTH_M: f64 = 150.0;
+
+fn sim_config() -> umbral::sim::SimConfig {
+    let mut cfg = umbral::sim::SimConfig {
+        seed: 11,
+        ..Default::default()
+    };
+    cfg.street.length = LENGTH_M;
+    cfg.scanner.density_scale = 0.03;
+    cfg
+}
+
+/// The street and its cloud cut into three 50 m tiles across the street's
+/// length (tile k holds the points whose along-street coordinate is in
+/// [50k, 50(k+1)) m). Made once.
+fn street() -> &'static (PathBuf, Vec<PathBuf>, u64) {
+    static S: OnceLock<(PathBuf, Vec<PathBuf>, u64)> = OnceLock::new();
+    S.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap().keep();
+        let _ = umbral::sim::run(&sim_config(), &dir, false).unwrap();
+        let mut src = open_cloud(&dir.join("cloud.laz")).unwrap();
+        let mut all = PointColumns::default();
+        let mut c = PointColumns::default();
+        while src.read_chunk(1 << 20, &mut c).unwrap() > 0 {
+            all.append(&c);
+        }
+        let traj =
+            read_trajectory(&dir.join("trajectory.csv"), &TrajectoryOptions::default()).unwrap();
+        let (a, b) = (&traj.points[0], traj.points.last().unwrap());
+        let (dx, dy) = (b.x - a.x, b.y - a.y);
+        let len = dx.hypot(dy);
+        let mut tiles = Vec::new();
+        for k in 0..3 {
+            let lo = if k == 0 {
+                f64::NEG_INFINITY
+            } else {
+                50.0 * k as f64
+            };
+            let hi = if k == 2 {
+                f64::INFINITY
+            } else {
+                50.0 * (k + 1) as f64
+            };
+            let idx: Vec<usize> = (0..all.len())
+                .filter(|&i| {
+                    let s = ((all.x[i] - a.x) * dx + (all.y[i] - a.y) * dy) / len;
+                    (lo..hi).contains(&s)
+                })
+                .collect();
+            let p = dir.join(format!("tile-{k}.laz"));
+            let mut w =
+                LasWriter::create(&p, &umbral::sim::cloud_writer_config(&sim_config())).unwrap();
+            w.write(&all.select(&idx)).unwrap();
+            let _ = w.finish().unwrap();
+            tiles.push(p);
+        }
+        (dir, tiles, all.len() as u64)
+    })
+}
+
+fn plan(out: &Path, extra: &[&str]) -> std::process::Output {
+    let (dir, tiles, _) = street();
+    Command::new(BIN)
+        .arg("plan")
+        .args(tiles)
+        .arg("-t")
+        .arg(dir.join("trajectory.csv"))
+        .arg("-o")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn read_json(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+#[test]
+fn four_shards_cover_every_stretch_once_and_name_their_tiles() {
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("plan-a");
+    let o = plan(&out, &["--shards", "3", "--profile", "uk"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p = read_json(&out.join("plan.json"));
+    assert_eq!(p["format"], "umbral-plan/1");
+    let n = p["stretches"].as_u64().unwrap();
+    assert_eq!(n, (LENGTH_M / 5.0) as u64, "5 m stretches over 150 m");
+    let shards = p["shards"].as_array().unwrap();
+    assert_eq!(shards.len(), 3);
+    // Contiguous, in order, every stretch owned once.
+    let mut next = 0;
+    let mut last_time = f64::NEG_INFINITY;
+    for (k, s) in shards.iter().enumerate() {
+        assert_eq!(s["id"].as_u64().unwrap(), k as u64);
+        let r = s["stretches"].as_array().unwrap();
+        assert_eq!(r[0].as_u64().unwrap(), next);
+        next = r[1].as_u64().unwrap();
+        let t = s["time_s"].as_array().unwrap();
+        assert!(t[0].as_f64().unwrap() >= last_time);
+        last_time = t[1].as_f64().unwrap();
+    }
+    assert_eq!(next, n);
+    // 50 m shards and 50 m tiles: with the path distance (25 m), the
+    // overlap and a vector length as margin, the first and last shards
+    // reach their neighbouring tile only, the middle one all three.
+    let inputs = |k: usize| -> Vec<u64> {
+        shards[k]["inputs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .collect()
+    };
+    assert_eq!(inputs(0), vec![0, 1]);
+    assert_eq!(inputs(1), vec![0, 1, 2]);
+    assert_eq!(inputs(2), vec![1, 2]);
+    // The estimates cover every point at least once.
+    let total: u64 = shards
+        .iter()
+        .map(|s| s["estimated_points"].as_u64().unwrap())
+        .sum();
+    assert!(total >= street().2, "{total} < {}", street().2);
+    // The options every shard runs with.
+    assert_eq!(p["diagnose"]["profile"], "uk");
+    assert_eq!(p["config_hash"].as_str().unwrap().len(), 16);
+    assert_eq!(p["inputs"].as_array().unwrap().len(), 3);
+
+    // The batch script: an array over the shards, valid bash, one log per task.
+    let script = std::fs::read_to_string(out.join("umbral-array.sbatch")).unwrap();
+    assert!(script.contains("#SBATCH --array=0-2\n"), "{script}");
+    assert!(script.contains("#SBATCH --cpus-per-task=2\n"));
+    assert!(script.contains("#SBATCH --mem=2048M\n"));
+    assert!(script.contains(&format!("--output={}/logs/shard-%a.out", out.display())));
+    assert!(script.contains("--shard \"$SLURM_ARRAY_TASK_ID\""));
+    assert!(!script.contains('@'), "a placeholder was left: {script}");
+    let syntax = Command::new("bash")
+        .arg("-n")
+        .arg(out.join("umbral-array.sbatch"))
+        .status()
+        .unwrap();
+    assert!(syntax.success());
+    assert!(out.join("logs").is_dir());
+}
+
+#[test]
+fn shard_length_and_config_hash_follow_the_options() {
+    let work = tempfile::tempdir().unwrap();
+    let a = work.path().join("by-length");
+    let o = plan(&a, &["--shard-length", "40"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let pa = read_json(&a.join("plan.json"));
+    // 150 m in about 40 m shards: 4 shards (150 / 40 rounds to 4).
+    assert_eq!(pa["shards"].as_array().unwrap().len(), 4);
+    let b = work.path().join("other-profile");
+    assert!(plan(&b, &["--shards", "2", "--profile", "us-ada"])
+        .status
+        .success());
+    let pb = read_json(&b.join("plan.json"));
+    assert_ne!(pa["config_hash"], pb["config_hash"]);
+    let c = work.path().join("same-as-a");
+    assert!(plan(&c, &["--shards", "7"]).status.success());
+    assert_eq!(
+        read_json(&c.join("plan.json"))["config_hash"],
+        pa["config_hash"]
+    );
+}
+
+#[test]
+fn bad_plan_options_are_clear_errors() {
+    let work = tempfile::tempdir().unwrap();
+    for (args, says) in [
+        (
+            &["--shards", "2", "--shard-length", "10"][..],
+            "exactly one of",
+        ),
+        (&[][..], "exactly one of"),
+        (&["--shards", "0"][..], "--shards"),
+        (&["--shard-length=-5"][..], "--shard-length"),
+    ] {
+        let o = plan(&work.path().join("p"), args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!err.contains("panicked"));
+    }
+    let spaced = work.path().join("my plan");
+    let o = plan(&spaced, &["--shards", "2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("my plan"));
+    assert!(!spaced.join("plan.json").exists());
+}
