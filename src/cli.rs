@@ -93,6 +93,11 @@ pub struct DiagnoseArgs {
     /// so no steps.geojson; steps.csv only).
     #[arg(long, value_name = "CRS")]
     pub crs: Option<String>,
+    /// Skip input clouds that cannot be used (and use a truncated one up to
+    /// its break) instead of stopping; they are reported on stderr and in
+    /// summary.json "skipped", and the exit code is 3.
+    #[arg(long)]
+    pub keep_going: bool,
 }
 
 fn parse_method(s: &str) -> std::result::Result<crate::detect::Method, String> {
@@ -191,8 +196,18 @@ pub struct DemoArgs {
     pub seed: u64,
 }
 
+/// Exit code of a run that finished but skipped input (`diagnose
+/// --keep-going`).
+pub const EXIT_SKIPPED: i32 = 3;
+
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    run_status(cli).map(|_| ())
+}
+
+/// Runs a parsed command line; returns the exit code of a finished run:
+/// 0, or [`EXIT_SKIPPED`] when `diagnose --keep-going` skipped input.
+pub fn run_status(cli: Cli) -> Result<i32> {
     if let Some(n) = cli.threads {
         if n == 0 {
             return Err(Error::Usage("--threads must be at least 1".into()));
@@ -204,11 +219,17 @@ pub fn run(cli: Cli) -> Result<()> {
     }
     let progress = !cli.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr());
     match cli.command {
-        Command::Info(a) => crate::inspect::run_info(&a),
-        Command::Simulate(a) => crate::commands::simulate(&a, progress),
-        Command::Demo(a) => crate::commands::demo(&a, progress),
-        Command::Diagnose(a) => crate::diagnose::run_with_progress(&a, false, progress).map(|_| ()),
-        Command::Evaluate(a) => crate::eval::run(&a),
-        Command::Axis(a) => crate::axis::run(&a),
+        Command::Info(a) => crate::inspect::run_info(&a).map(|()| 0),
+        Command::Simulate(a) => crate::commands::simulate(&a, progress).map(|()| 0),
+        Command::Demo(a) => crate::commands::demo(&a, progress).map(|()| 0),
+        Command::Diagnose(a) => crate::diagnose::run_with_progress(&a, false, progress).map(|r| {
+            if r.skipped.is_empty() {
+                0
+            } else {
+                EXIT_SKIPPED
+            }
+        }),
+        Command::Evaluate(a) => crate::eval::run(&a).map(|()| 0),
+        Command::Axis(a) => crate::axis::run(&a).map(|()| 0),
     }
 }

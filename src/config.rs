@@ -141,8 +141,9 @@ impl Profile {
 
     /// Parses and validates a profile; errors name `origin`.
     pub fn from_toml(text: &str, origin: &Path) -> Result<Profile> {
-        let p: Profile = toml::from_str(text)
-            .map_err(|e| Error::bad_input(origin, format!("invalid profile: {}", e.message())))?;
+        let p: Profile = toml::from_str(text).map_err(|e| {
+            Error::bad_input(origin, format!("invalid profile: {}", toml_error(text, &e)))
+        })?;
         p.validate(origin)?;
         Ok(p)
     }
@@ -248,6 +249,26 @@ fn merge(base: &mut toml::Value, overlay: toml::Value) {
     }
 }
 
+/// A TOML parse error of `text` as one line: `line L: message` (the
+/// parser's message joined onto one line).
+pub fn toml_error(text: &str, e: &toml::de::Error) -> String {
+    let msg = e
+        .message()
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ");
+    match e.span() {
+        Some(span) => {
+            let before = text.get(..span.start).unwrap_or(text);
+            let line = before.matches('\n').count() + 1;
+            format!("line {line}: {msg}")
+        }
+        None => msg,
+    }
+}
+
 /// Parses the default configuration with an optional user file laid over it,
 /// into any deserialisable configuration type (strict: unknown keys refused).
 pub fn load_layered<T: serde::de::DeserializeOwned>(user: Option<&Path>) -> Result<T> {
@@ -256,12 +277,13 @@ pub fn load_layered<T: serde::de::DeserializeOwned>(user: Option<&Path>) -> Resu
     if let Some(p) = user {
         let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
         let v: toml::Value = toml::from_str(&text)
-            .map_err(|e| Error::bad_input(p, format!("invalid TOML: {}", e.message())))?;
+            .map_err(|e| Error::bad_input(p, format!("invalid TOML: {}", toml_error(&text, &e))))?;
         merge(&mut base, v);
     }
     let origin = user.unwrap_or_else(|| Path::new("config/default.toml"));
     base.try_into().map_err(|e: toml::de::Error| {
-        Error::bad_input(origin, format!("invalid configuration: {}", e.message()))
+        let msg = e.message().lines().collect::<Vec<_>>().join("; ");
+        Error::bad_input(origin, format!("invalid configuration: {msg}"))
     })
 }
 
@@ -571,7 +593,12 @@ pub struct UmbralParams {
 impl PipelineConfig {
     /// The defaults, or the defaults with `user` laid over them.
     pub fn load(user: Option<&Path>) -> Result<PipelineConfig> {
-        load_layered(user)
+        let cfg: PipelineConfig = load_layered(user)?;
+        let origin = user.unwrap_or_else(|| Path::new("config/default.toml"));
+        cfg.segmentation.validate().map_err(|e| {
+            Error::bad_input(origin, format!("invalid configuration: [segmentation] {e}"))
+        })?;
+        Ok(cfg)
     }
 
     /// The configuration as TOML text (what a run writes as `config.toml`).

@@ -22,6 +22,16 @@
 //! - **Profile**: `config.toml` holds the pipeline parameters (loadable by
 //!   `--config`), `profile.toml` the regulation profile (loadable by
 //!   `--profile`); both are also in `summary.json`.
+//! - **Bad input** stops the run before any output is written (exit 2).
+//!   With `--keep-going` an input cloud that cannot be used is skipped,
+//!   a truncated one is used up to the break, both are listed under
+//!   `skipped` in `summary.json` and on stderr, and the exit code is 3.
+//! - **A trajectory that covers only part of the cloud** (in time) is not an
+//!   error: the covered part is diagnosed, the rest is dropped and counted,
+//!   and a warning says so (stderr and `summary.json` `warnings`). Time gaps
+//!   in the trajectory are warned about the same way.
+//! - **A failure while writing** (a full disk) removes the outputs this run
+//!   had already written, so the directory never holds a mix of runs.
 
 use crate::cli::DiagnoseArgs;
 use crate::config::{PipelineConfig, Profile};
@@ -127,9 +137,27 @@ impl From<&RouteCounts> for Dropped {
     }
 }
 
+/// An input cloud `--keep-going` skipped, or read only up to a break.
+#[derive(Debug, Clone, Serialize)]
+pub struct Skipped {
+    /// The file.
+    pub path: PathBuf,
+    /// What is wrong with it.
+    pub reason: String,
+    /// Points of it that were used (those before the break).
+    pub points_read: u64,
+    /// Points its header announces that were not used, when it says.
+    pub points_lost: Option<u64>,
+}
+
 /// What `diagnose` did, for the caller (`demo`) and the terminal.
 #[derive(Debug, Clone)]
 pub struct DiagnoseReport {
+    /// Inputs skipped or cut short (`--keep-going`); not empty means exit
+    /// code 3.
+    pub skipped: Vec<Skipped>,
+    /// Warnings (also on stderr and in `summary.json`).
+    pub warnings: Vec<String>,
     /// The counts.
     pub counts: Counts,
     /// Total wall time, seconds.
@@ -203,7 +231,12 @@ fn path_to_bounds(t: &Trajectory, info: &CloudInfo) -> Option<f64> {
 
 /// Checks that cloud and trajectory overlap in time (after reconciling the
 /// bases) and returns the shift to add to trajectory times and a note.
-fn check_time(traj: &Trajectory, passes: &[CloudPass]) -> Result<(f64, Option<String>)> {
+fn check_time(
+    traj: &Trajectory,
+    passes: &[CloudPass],
+    route: &RouteCounts,
+    warnings: &mut Vec<String>,
+) -> Result<(f64, Option<String>)> {
     let Some((t0, t1)) = traj.time_range() else {
         return Ok((0.0, None));
     };
@@ -228,6 +261,20 @@ fn check_time(traj: &Trajectory, passes: &[CloudPass]) -> Result<(f64, Option<St
                 ),
             ));
         }
+        if cr[0] < a || b < cr[1] {
+            warnings.push(format!(
+                "{}: the trajectory does not cover all of {} in time (cloud GPS time {:.3} to {:.3}, trajectory {:.3} to {:.3}{}): the points not covered are dropped; over all inputs {} points lie before the start of the path and {} after its end",
+                traj.path.display(),
+                p.info.path.display(),
+                cr[0],
+                cr[1],
+                a,
+                b,
+                if r.converted { " after conversion" } else { "" },
+                route.before_start,
+                route.after_end
+            ));
+        }
         match shift {
             None => {
                 shift = Some(r.shift_s);
@@ -247,6 +294,10 @@ fn check_time(traj: &Trajectory, passes: &[CloudPass]) -> Result<(f64, Option<St
 
 /// Everything a run needs before it reads the points.
 struct Setup {
+    /// The input clouds used (all of them, unless `--keep-going` skipped some).
+    clouds: Vec<PathBuf>,
+    skipped: Vec<Skipped>,
+    warnings: Vec<String>,
     cfg: PipelineConfig,
     profile: Profile,
     infos: Vec<CloudInfo>,
@@ -256,17 +307,74 @@ struct Setup {
     index: StretchIndex,
 }
 
+/// Opens a cloud and checks that it holds points.
+fn open_input(path: &std::path::Path) -> Result<CloudInfo> {
+    let info = open_cloud(path)?.info().clone();
+    if info.point_count == Some(0) {
+        return Err(Error::bad_input(
+            path,
+            "holds no points (its header says 0)",
+        ));
+    }
+    Ok(info)
+}
+
+/// Keeps the inputs for which `check` passes; with `keep_going` the others
+/// are skipped (and recorded), else the first failure is the error.
+fn keep_usable(
+    a: &DiagnoseArgs,
+    inputs: Vec<(PathBuf, CloudInfo)>,
+    skipped: &mut Vec<Skipped>,
+    mut check: impl FnMut(&CloudInfo) -> Result<()>,
+) -> Result<Vec<(PathBuf, CloudInfo)>> {
+    let mut kept = Vec::new();
+    for (c, info) in inputs {
+        match check(&info) {
+            Ok(()) => kept.push((c, info)),
+            Err(e) if a.keep_going => skipped.push(Skipped {
+                path: c,
+                reason: stream::producer::reason(&e),
+                points_read: 0,
+                points_lost: info.point_count,
+            }),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(kept)
+}
+
 /// Configuration, inputs, CRS, trajectory and segmentation: every check
 /// that can fail before the long pass.
 fn prepare(a: &DiagnoseArgs) -> Result<Setup> {
     let cfg = PipelineConfig::load(a.config.as_deref())?;
     let profile = Profile::load(&a.profile)?;
-    let mut infos = Vec::new();
+    let mut skipped = Vec::new();
+    let mut inputs = Vec::new();
     for c in &a.clouds {
-        infos.push(open_cloud(c)?.info().clone());
+        match open_input(c) {
+            Ok(info) => inputs.push((c.clone(), info)),
+            Err(e) if a.keep_going => skipped.push(Skipped {
+                path: c.clone(),
+                reason: stream::producer::reason(&e),
+                points_read: 0,
+                points_lost: None,
+            }),
+            Err(e) => return Err(e),
+        }
     }
-    let first = &infos[0];
-    for i in &infos[1..] {
+    let none_left = |skipped: &[Skipped]| match skipped.first() {
+        Some(s) => Error::bad_input(
+            &s.path,
+            format!(
+                "no input cloud is usable (--keep-going skipped all {}); this one: {}",
+                skipped.len(),
+                s.reason
+            ),
+        ),
+        None => Error::Usage("no input cloud given".into()),
+    };
+    let first = inputs.first().ok_or_else(|| none_left(&skipped))?.1.clone();
+    let inputs = keep_usable(a, inputs, &mut skipped, |i| {
         if i.crs.epsg != first.crs.epsg && a.crs.is_none() {
             return Err(Error::bad_input(
                 &i.path,
@@ -278,29 +386,51 @@ fn prepare(a: &DiagnoseArgs) -> Result<Setup> {
                 ),
             ));
         }
-    }
+        Ok(())
+    })?;
     // `--crs local`: local coordinates, nothing is placed in WGS84.
     let geo = Georef::resolve(a.crs.as_deref(), &first.crs, &first.path)?;
     if !a.trajectory.exists() {
         return Err(Error::bad_input(&a.trajectory, "trajectory file not found"));
     }
     let traj = load_trajectory(a)?;
-    let seg = segment_path(&traj, 0.0, &cfg)?;
-    for i in &infos {
-        if let Some(d) = path_to_bounds(&traj, i) {
-            if d > FAR_APART_M {
-                return Err(Error::bad_input(
-                    &i.path,
-                    format!(
-                        "the cloud lies {d:.0} m from the trajectory {}: are they in the same CRS?",
-                        traj.path.display()
-                    ),
-                ));
-            }
+    // Before the segmentation: a path in another CRS fails there with a
+    // less telling message.
+    let inputs = keep_usable(a, inputs, &mut skipped, |i| {
+        match path_to_bounds(&traj, i) {
+            Some(d) if d > FAR_APART_M => Err(Error::bad_input(
+                &i.path,
+                format!(
+                    "the cloud lies {d:.0} m from the trajectory {}: are they in the same CRS?",
+                    traj.path.display()
+                ),
+            )),
+            _ => Ok(()),
         }
+    })?;
+    if inputs.is_empty() {
+        return Err(none_left(&skipped));
+    }
+    let seg = segment_path(&traj, 0.0, &cfg)?;
+    let mut warnings = Vec::new();
+    if let Some(g) = traj.gaps.first() {
+        warnings.push(format!(
+            "{}: the trajectory has {} time gap(s) longer than {} s, the first of {:.3} s before line {} (GPS time {:.3} to {:.3}); the path is taken as straight across a gap",
+            traj.path.display(),
+            traj.gaps.len(),
+            TrajectoryOptions::default().max_gap_s,
+            g.end - g.start,
+            g.line,
+            g.start,
+            g.end
+        ));
     }
     let index = StretchIndex::new(&seg);
+    let (clouds, infos) = inputs.into_iter().unzip();
     Ok(Setup {
+        clouds,
+        skipped,
+        warnings,
         cfg,
         profile,
         infos,
@@ -315,7 +445,7 @@ fn prepare(a: &DiagnoseArgs) -> Result<Setup> {
 /// every stretch diagnosed once the stream has passed it.
 fn stream_pass(a: &DiagnoseArgs, s: &Setup, progress: &mut Progress) -> Result<EngineOutput> {
     let input = stream::EngineInput {
-        clouds: &a.clouds,
+        clouds: &s.clouds,
         infos: &s.infos,
         frames: s.seg.stretches(),
         index: &s.index,
@@ -325,6 +455,7 @@ fn stream_pass(a: &DiagnoseArgs, s: &Setup, progress: &mut Progress) -> Result<E
         profile: &s.profile,
         method: a.method,
         spill_dir: Some(a.out.join(format!(".umbral-spill-{}", std::process::id()))),
+        keep_going: a.keep_going,
     };
     stream::engine::run(&input, progress)
 }
@@ -378,11 +509,64 @@ pub fn run_with_progress(
     progress: bool,
 ) -> Result<DiagnoseReport> {
     let started = Instant::now();
+    let since = std::time::SystemTime::now();
     let mut times: Vec<(String, f64)> = Vec::new();
-    let mut t = Instant::now();
+    let t = Instant::now();
     let setup = prepare(a)?;
+    let t = lock_stage(&mut times, "setup", t);
+    let done = run_prepared(a, setup, started, times, t, quiet_stdout, progress);
+    if done.is_err() {
+        remove_outputs_since(&a.out, since);
+    }
+    done
+}
+
+/// Output files of a run: what [`remove_outputs_since`] may remove.
+fn is_output_name(name: &str) -> bool {
+    const FIXED: &[&str] = &[
+        "steps.geojson",
+        "steps.csv",
+        "report.html",
+        "config.toml",
+        "profile.toml",
+        "summary.json",
+    ];
+    FIXED.contains(&name)
+        || (name.starts_with("points") && name.ends_with(".laz"))
+        || (name.starts_with("entrances") && (name.ends_with(".geojson") || name.ends_with(".csv")))
+}
+
+/// After a failed run: removes the output files of `out` written since
+/// `since` (by this run), so that the directory holds no mix of this run's
+/// and an earlier run's results. Best effort: what cannot be removed stays.
+fn remove_outputs_since(out: &std::path::Path, since: std::time::SystemTime) {
+    let Ok(dir) = std::fs::read_dir(out) else {
+        return;
+    };
+    for e in dir.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let fresh = e
+            .metadata()
+            .and_then(|m| m.modified())
+            .is_ok_and(|m| m >= since);
+        if fresh && is_output_name(&name) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+/// The run after [`prepare`]: the streaming pass, the checks that need the
+/// points, and the outputs.
+fn run_prepared(
+    a: &DiagnoseArgs,
+    setup: Setup,
+    started: Instant,
+    mut times: Vec<(String, f64)>,
+    mut t: Instant,
+    quiet_stdout: bool,
+    progress: bool,
+) -> Result<DiagnoseReport> {
     let method = a.method;
-    t = lock_stage(&mut times, "setup", t);
 
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let total: Option<u64> = setup.infos.iter().map(|i| i.point_count).sum();
@@ -390,6 +574,9 @@ pub fn run_with_progress(
     let engine = stream_pass(a, &setup, &mut bar)?;
     t = lock_stage(&mut times, "stream", t);
     let Setup {
+        clouds,
+        mut skipped,
+        mut warnings,
         cfg,
         profile,
         geo,
@@ -407,8 +594,19 @@ pub fn run_with_progress(
         shifts,
     } = engine;
 
+    for p in &passes {
+        if let Some(why) = &p.broken {
+            skipped.push(Skipped {
+                path: p.info.path.clone(),
+                reason: why.clone(),
+                points_read: p.points,
+                points_lost: p.info.point_count.map(|n| n.saturating_sub(p.points)),
+            });
+        }
+    }
+
     // Time base.
-    let (shift, time_note) = check_time(&traj, &passes)?;
+    let (shift, time_note) = check_time(&traj, &passes, &route, &mut warnings)?;
     check_shifts(&passes, &shifts, shift)?;
 
     let merged = merge_stage(&results, &mut labels, &cfg, &profile, method);
@@ -426,7 +624,7 @@ pub fn run_with_progress(
 
     // Outputs.
     bar.phase("writing points");
-    let (mut files, written) = write_points(&a.clouds, &passes, &labels, a.points, &a.out, &bar)?;
+    let (mut files, written) = write_points(&clouds, &passes, &labels, a.points, &a.out, &bar)?;
     bar.finish();
     t = lock_stage(&mut times, "write_points", t);
     let barriers: Vec<&Step> = merged.steps.iter().filter(|s| s.barrier).collect();
@@ -445,7 +643,7 @@ pub fn run_with_progress(
         &cfg,
         &geo,
         &traj.points.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
-        a.clouds
+        clouds
             .iter()
             .map(|c| {
                 c.file_name().map_or_else(
@@ -514,6 +712,8 @@ pub fn run_with_progress(
         "format": "umbral-diagnose-summary/1",
         "umbral_version": env!("CARGO_PKG_VERSION"),
         "inputs": inputs,
+        "skipped": skipped,
+        "warnings": warnings,
         "trajectory": {
             "path": traj.path,
             "samples": traj.points.len(),
@@ -574,7 +774,27 @@ pub fn run_with_progress(
             println!("  {}", crate::io::geo::LOCAL_NOTE);
         }
     }
+    for w in &warnings {
+        eprintln!("umbral: warning: {w}");
+    }
+    for s in &skipped {
+        match s.points_lost {
+            Some(lost) if s.points_read > 0 => eprintln!(
+                "umbral: warning: {}: used the first {} points, lost {lost} after the break (--keep-going): {}",
+                s.path.display(),
+                s.points_read,
+                s.reason
+            ),
+            _ => eprintln!(
+                "umbral: warning: skipped {} (--keep-going): {}",
+                s.path.display(),
+                s.reason
+            ),
+        }
+    }
     Ok(DiagnoseReport {
+        skipped,
+        warnings,
         counts,
         seconds,
         files,

@@ -1,5 +1,6 @@
 //! The `umbral` binary: parses the command line, runs the library, and turns
-//! an error into one line on stderr and an exit code (2 bad input, 1 internal).
+//! an error into one line on stderr and an exit code (2 bad input, 1 internal;
+//! 3 when `diagnose --keep-going` finished but skipped input).
 
 use clap::Parser;
 
@@ -12,8 +13,9 @@ fn main() {
         let _ = libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = umbral::cli::Cli::parse();
-    match umbral::cli::run(cli) {
-        Ok(()) => {}
+    match umbral::cli::run_status(cli) {
+        Ok(0) => {}
+        Ok(code) => std::process::exit(code),
         Err(err) => {
             eprintln!("umbral: error: {err}");
             std::process::exit(err.exit_code());

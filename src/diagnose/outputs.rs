@@ -84,6 +84,9 @@ pub(super) fn write_points(
                 own.insert(LabelledLasWriter::create(&name(k), layout, true)?)
             };
             let len = layout.record_len;
+            // Only the points the streaming pass read (a truncated input
+            // under --keep-going ends at its break).
+            let limit = passes.get(k).map_or(0, |p| p.points);
             let mut at = 0usize;
             // Nothing of this file is kept: no need to decode it again.
             let any = choice == PointsChoice::All || file_labels.any(|l| choice.keeps(l));
@@ -91,7 +94,13 @@ pub(super) fn write_points(
                 if !any {
                     break;
                 }
-                let n = src.read_raw_chunk(stream::producer::CHUNK, &mut records)?;
+                let want = limit
+                    .saturating_sub(at as u64)
+                    .min(stream::producer::CHUNK as u64);
+                if want == 0 {
+                    break;
+                }
+                let n = src.read_raw_chunk(want as usize, &mut records)?;
                 if n == 0 {
                     break;
                 }
@@ -113,7 +122,8 @@ pub(super) fn write_points(
                 let _ = w.finish()?;
             }
         } else {
-            total += write_columns(c, &name(k), &mut file_labels, choice, progress)?;
+            let limit = passes.get(k).map_or(0, |p| p.points);
+            total += write_columns(c, &name(k), &mut file_labels, choice, limit, progress)?;
             files.push(name(k));
         }
     }
@@ -129,6 +139,7 @@ fn write_columns(
     dest: &Path,
     labels: &mut FileLabels<'_>,
     choice: PointsChoice,
+    limit: u64,
     progress: &Progress,
 ) -> Result<u64> {
     let mut src = open_cloud(cloud)?;
@@ -160,11 +171,17 @@ fn write_columns(
     let mut w = LasWriter::create(dest, &cfg)?;
     let mut cols = PointColumns::default();
     let mut sel = PointColumns::default();
+    let mut at = 0u64;
     loop {
-        let n = src.read_chunk(stream::producer::CHUNK, &mut cols)?;
+        let want = limit.saturating_sub(at).min(stream::producer::CHUNK as u64);
+        if want == 0 {
+            break;
+        }
+        let n = src.read_chunk(want as usize, &mut cols)?;
         if n == 0 {
             break;
         }
+        at += n as u64;
         progress.points(n);
         sel.clear();
         sel.extra = cfg.extra_fields[..cfg.extra_fields.len() - 1]

@@ -134,6 +134,9 @@ struct LazReader {
     batch: usize,
     /// Why the chunk table is not used, when it is not (for messages).
     no_table: Option<String>,
+    /// A break in the data found by the last refill, after the records
+    /// left in `buf`: the error of the next refill.
+    broken: Option<String>,
     /// The map, and how much of its start has been released.
     map: SharedMap,
     released: usize,
@@ -379,14 +382,15 @@ impl LasSource {
         })
     }
 
-    /// Reads the next `min(max, points left)` points with `read` (which
-    /// leaves its output empty when it fails) and advances past them; returns
-    /// how many. A failure is sticky: it is returned again by every later
-    /// read.
+    /// Reads up to `min(max, points left)` points with `read` (which
+    /// returns how many it read, fewer only when the data breaks after them,
+    /// and leaves its output empty when it fails) and advances past them;
+    /// returns how many. A failure is sticky: it is returned again by every
+    /// later read.
     fn read_sticky(
         &mut self,
         max: usize,
-        read: impl FnOnce(&mut Self, usize) -> Result<(), String>,
+        read: impl FnOnce(&mut Self, usize) -> Result<usize, String>,
     ) -> Result<usize> {
         if let Some(f) = &self.failure {
             return Err(bad(self.path(), f.clone()));
@@ -396,9 +400,9 @@ impl LasSource {
             return Ok(0);
         }
         match read(self, want) {
-            Ok(()) => {
-                self.next += want as u64;
-                Ok(want)
+            Ok(got) => {
+                self.next += got as u64;
+                Ok(got)
             }
             Err(what) => {
                 self.failure = Some(what.clone());
@@ -407,8 +411,9 @@ impl LasSource {
         }
     }
 
-    /// Reads the next `want` points (all of which exist per the header).
-    fn read_points(&mut self, want: usize, out: &mut PointColumns) -> Result<(), String> {
+    /// Reads the next `want` points (all of which exist per the header), or
+    /// those before a break in the data; returns how many.
+    fn read_points(&mut self, want: usize, out: &mut PointColumns) -> Result<usize, String> {
         let decoder = &self.decoder;
         read_records(
             &mut self.backend,
@@ -426,7 +431,8 @@ impl LasSource {
 
 /// Hands the raw records of points `first .. first + want` (all of which
 /// exist per the header) to `emit`, in one or more runs, each with the index
-/// of its first point.
+/// of its first point; returns how many. Fewer than `want` means that the
+/// LAZ data breaks after them: the next call returns the error.
 fn read_records(
     backend: &mut Backend,
     len: usize,
@@ -434,9 +440,9 @@ fn read_records(
     count: u64,
     want: usize,
     mut emit: impl FnMut(&[u8], u64) -> Result<(), String>,
-) -> Result<(), String> {
+) -> Result<usize, String> {
     match backend {
-        Backend::Empty => Ok(()),
+        Backend::Empty => Ok(0),
         Backend::Las {
             map,
             data_start,
@@ -456,13 +462,21 @@ fn read_records(
             // The records are decoded (or copied): their pages can go.
             let end = start.unwrap_or(0) + records.len();
             map.release(released, end);
-            Ok(())
+            Ok(want)
         }
         Backend::Laz(laz) => {
             let remaining = count - first;
             let mut done = 0usize;
             while done < want {
                 if laz.pos >= laz.buf.len() {
+                    if let Some(broke) = laz.broken.take() {
+                        // The points before the break have been handed out.
+                        if done > 0 {
+                            laz.broken = Some(broke);
+                            return Ok(done);
+                        }
+                        return Err(broke);
+                    }
                     // The buffer never grows beyond one batch, however
                     // many points are asked for.
                     let n = (laz.batch as u64).min(remaining - done as u64) as usize;
@@ -476,7 +490,7 @@ fn read_records(
                 laz.pos = end;
                 done += take;
             }
-            Ok(())
+            Ok(done)
         }
     }
 }
@@ -580,6 +594,30 @@ impl LazReader {
                         format!("header says {count} points but {how}: the file is truncated or its header is wrong"),
                     ));
                 }
+                // Chunks beyond those the header's count needs hold points
+                // it does not count (a fixed-size table lists whole chunks).
+                let needed = if variable {
+                    total
+                } else {
+                    let per = u64::from(laz_vlr.chunk_size()).max(1);
+                    (table.len() as u64).saturating_sub(1).saturating_mul(per)
+                };
+                if (variable && total > count) || (!variable && needed >= count) {
+                    let how = if variable {
+                        format!("its chunk table holds {total} points")
+                    } else {
+                        format!(
+                            "its chunk table lists {} chunks of {} points, at least {} points",
+                            table.len(),
+                            laz_vlr.chunk_size(),
+                            needed + 1
+                        )
+                    };
+                    return Err(bad(
+                        path,
+                        format!("header says {count} points but {how}, more than the header counts: its header is wrong (the extra points would be left out)"),
+                    ));
+                }
                 let typical = table.iter().map(|e| e.point_count).max().unwrap_or(1);
                 let mut cursor = Cursor::new(map.clone());
                 cursor.set_position(data_start);
@@ -598,6 +636,7 @@ impl LazReader {
                     pos: 0,
                     batch: batch_for(typical),
                     no_table: None,
+                    broken: None,
                     map: map.clone(),
                     released: 0,
                 })
@@ -624,6 +663,7 @@ impl LazReader {
                     pos: 0,
                     batch: (MAX_BATCH_BYTES / header.record_length.max(1)).clamp(1, 65_536),
                     no_table: Some(why),
+                    broken: None,
                     map: map.clone(),
                     released: 0,
                 })
@@ -673,10 +713,23 @@ impl LazReader {
                 let why = self.no_table.as_deref().unwrap_or("no chunk table");
                 match result {
                     Ok(Ok(())) => Ok(()),
-                    Ok(Err(e)) => Err(format!(
-                        "LAZ decoding stopped at point {at} of the {count} the header announces: \
-                         the file is truncated or corrupt ({e}; decoded without the chunk table because {why})"
-                    )),
+                    Ok(Err(e)) => {
+                        let msg = format!(
+                            "LAZ decoding stopped at point {at} of the {count} the header announces: \
+                             the file is truncated or corrupt ({e}; decoded without the chunk table because {why})"
+                        );
+                        // The records decoded before the break are good
+                        // (each is decoded whole or not at all): keep them
+                        // and report the break on the next refill.
+                        let good = usize::try_from(at - first).unwrap_or(0);
+                        if good > 0 {
+                            self.buf.truncate(good * step);
+                            self.broken = Some(msg);
+                            Ok(())
+                        } else {
+                            Err(msg)
+                        }
+                    }
                     Err(p) => Err(format!(
                         "the LAZ decoder crashed at point {at} of the {count} the header announces: \
                          the compressed data is corrupt (laz crate panic: {p}; decoded without the chunk table because {why})"

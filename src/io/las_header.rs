@@ -213,8 +213,27 @@ impl LasHeader {
                     format!("the {axis} scale factor is {s}, so no coordinate can be decoded"),
                 ));
             }
+            if *s < 0.0 {
+                return Err(bad(
+                    path,
+                    format!("the {axis} scale factor is {s}; a scale factor must be positive"),
+                ));
+            }
             if !o.is_finite() {
                 return Err(bad(path, format!("the {axis} offset is {o}")));
+            }
+            // Coordinates are offset + scale × (32-bit integer): the largest
+            // must be finite, and one step of the scale must still change a
+            // coordinate near the offset (else every point collapses onto it).
+            let reach = o.abs() + s * f64::from(u32::MAX);
+            if !reach.is_finite() || o.abs() * f64::EPSILON > *s {
+                return Err(bad(
+                    path,
+                    format!(
+                        "the {axis} offset {o} is too large for its scale factor {s}: \
+                         coordinates overflow or cannot be told apart at that resolution"
+                    ),
+                ));
             }
         }
 
@@ -357,12 +376,34 @@ impl LasHeader {
             .find(|v| v.user_id == user_id && v.record_id == record_id)
     }
 
-    /// Checks that the uncompressed point records fit in the file.
+    /// Checks that the uncompressed point records fit in the file, and that
+    /// the file does not hold more whole records than the header counts
+    /// (points that would be silently left out).
     pub fn check_uncompressed_size(&self, path: &Path, file_size: u64) -> Result<()> {
         let n = self.point_count;
         let m = self.record_length as u64;
         let o = self.offset_to_point_data;
         let needs = u128::from(n) * u128::from(m);
+        // The point data ends where the EVLRs start, when there are any.
+        let evlrs = self
+            .vlrs
+            .iter()
+            .filter(|v| v.extended)
+            .map(|v| v.data.start as u64);
+        let data_end = evlrs
+            .min()
+            .map_or(file_size, |s| s.saturating_sub(EVLR_HEADER).max(o));
+        let in_data = u128::from(data_end.saturating_sub(o)) / u128::from(m.max(1));
+        if in_data > u128::from(n) {
+            return Err(bad(
+                path,
+                format!(
+                    "header says {n} points but the point data holds {in_data} whole records of \
+                     {m} bytes, {} more: its header is wrong (the extra points would be left out)",
+                    in_data - u128::from(n)
+                ),
+            ));
+        }
         let available = u128::from(file_size.saturating_sub(o));
         if needs > available {
             let whole = available / u128::from(m.max(1));

@@ -68,6 +68,8 @@ pub struct EngineInput<'a> {
     pub method: Method,
     /// Where to spill open stretches past the point budget (None: never).
     pub spill_dir: Option<PathBuf>,
+    /// A read error ends that input only (`--keep-going`).
+    pub keep_going: bool,
 }
 
 /// Points (owned and overlap copies, 40 bytes each) the router may hold
@@ -380,7 +382,7 @@ pub fn run(input: &EngineInput<'_>, progress: &mut Progress) -> Result<EngineOut
     let clouds = input.clouds;
     std::thread::scope(|ts| {
         let order = &order;
-        let producer = ts.spawn(move || produce(clouds, order, &tx));
+        let producer = ts.spawn(move || produce(clouds, order, input.keep_going, &tx));
         let out = rayon::in_place_scope(|rs| d.drive(rx, rs, progress));
         let joined = producer.join();
         out?;

@@ -24,6 +24,9 @@ pub struct CloudPass {
     pub points: u64,
     /// Smallest and largest finite GPS time, when the points carry time.
     pub time_range: Option<[f64; 2]>,
+    /// Why reading stopped before the end of the file (`--keep-going`):
+    /// `points` holds the points before the break.
+    pub broken: Option<String>,
 }
 
 /// The GPS times of one chunk.
@@ -90,23 +93,49 @@ pub enum Msg {
 
 /// Reads the inputs `paths` in `order` and sends their chunks, then a
 /// [`Msg::Done`] per file, to `tx`; stops at the first error (sent as
-/// [`Msg::Failed`]) or when the receiver has gone.
-pub fn produce(paths: &[PathBuf], order: &[usize], tx: &Sender<Msg>) {
-    if let Err(e) = produce_all(paths, order, tx) {
+/// [`Msg::Failed`]) or when the receiver has gone. With `keep_going`, a
+/// read error ends that file only: its [`CloudPass`] says why, and holds
+/// the points read before the break.
+pub fn produce(paths: &[PathBuf], order: &[usize], keep_going: bool, tx: &Sender<Msg>) {
+    if let Err(e) = produce_all(paths, order, keep_going, tx) {
         let _ = tx.send(Msg::Failed(e));
     }
 }
 
-fn produce_all(paths: &[PathBuf], order: &[usize], tx: &Sender<Msg>) -> Result<()> {
+/// The sentence of an error without the file name (the caller names it).
+pub fn reason(e: &Error) -> String {
+    match e {
+        Error::BadInput { what, .. } => what.clone(),
+        Error::Io { source, .. } => source.to_string(),
+        other => other.to_string(),
+    }
+}
+
+fn produce_all(
+    paths: &[PathBuf],
+    order: &[usize],
+    keep_going: bool,
+    tx: &Sender<Msg>,
+) -> Result<()> {
     let gone = || Error::Internal("the router stopped".into());
     for &k in order {
-        let p = &paths[k];
+        let p = paths
+            .get(k)
+            .ok_or_else(|| Error::Internal("read order".into()))?;
         let mut src = open_cloud(p)?;
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         let mut n = 0u64;
+        let mut broken = None;
         loop {
             let mut cols = PointColumns::default();
-            let got = src.read_chunk(CHUNK, &mut cols)?;
+            let got = match src.read_chunk(CHUNK, &mut cols) {
+                Ok(got) => got,
+                Err(e) if keep_going => {
+                    broken = Some(reason(&e));
+                    break;
+                }
+                Err(e) => return Err(e),
+            };
             if got == 0 {
                 break;
             }
@@ -127,6 +156,7 @@ fn produce_all(paths: &[PathBuf], order: &[usize], tx: &Sender<Msg>) -> Result<(
             info: src.info().clone(),
             points: n,
             time_range: (lo <= hi).then_some([lo, hi]),
+            broken,
         };
         tx.send(Msg::Done { file: k, pass }).map_err(|_| gone())?;
     }

@@ -90,8 +90,12 @@ impl TmpLasFile {
             .writer
             .take()
             .ok_or_else(|| Error::Internal("finish called twice".into()))?;
-        finish_file(w, &self.tmp, &self.dest)?;
-        Ok(self.written)
+        let done = finish_file(w, &self.tmp, &self.dest);
+        if done.is_err() {
+            // The writer is gone, so `Drop` will not remove the temp file.
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+        done.map(|()| self.written)
     }
 }
 
@@ -102,8 +106,14 @@ impl TmpLasFile {
 /// fits, but R15 requires them to be zero for point formats 6–10 (which
 /// cannot be read by legacy readers anyway); strict readers and validators
 /// (lasinfo, PDAL's writers.las conformance) flag a non-zero value.
-fn finish_file(w: las::Writer<BufWriter<File>>, tmp: &Path, dest: &Path) -> Result<()> {
+fn finish_file(mut w: las::Writer<BufWriter<File>>, tmp: &Path, dest: &Path) -> Result<()> {
     use std::io::{Read, Seek, SeekFrom, Write};
+    // Close first: a writer whose close failed (a full disk) closes again
+    // when dropped and panics then, so it is leaked instead.
+    if let Err(e) = w.close() {
+        std::mem::forget(w);
+        return Err(las_err(dest, e));
+    }
     let buf = w.into_inner().map_err(|e| las_err(tmp, e))?;
     let mut file = buf
         .into_inner()
@@ -144,7 +154,9 @@ impl Drop for TmpLasFile {
 /// An error of the `las` crate, naming the file.
 fn las_err(path: &Path, e: las::Error) -> Error {
     match e {
-        las::Error::Io(io) => Error::io(path, io),
+        las::Error::Io(io) | las::Error::LasZipError(laz::LasZipError::IoError(io)) => {
+            Error::io(path, io)
+        }
         other => Error::bad_input(path, format!("LAS writer: {other}")),
     }
 }
