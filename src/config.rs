@@ -6,6 +6,8 @@
 //! defaults) and unknown keys are refused. A run writes its effective
 //! configuration next to its results, so it can be repeated exactly.
 
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
+
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -207,7 +209,7 @@ impl Profile {
                     return bad(&format!("ramp rule {n}: {what} must be positive"));
                 }
             }
-            if let Some(prev) = k.checked_sub(1).map(|j| &self.ramp[j]) {
+            if let Some(prev) = k.checked_sub(1).and_then(|j| self.ramp.get(j)) {
                 if r.max_slope_pct >= prev.max_slope_pct {
                     return bad(&format!(
                         "ramp rules must be sorted steepest first: rule {n} ({} %) is not less steep than rule {k} ({} %)",

@@ -8,6 +8,8 @@
 //! recognises the base from the values and converts where the GPS week can be
 //! known from one side.
 
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
+
 use crate::io::GpsTimeType;
 use serde::Serialize;
 

@@ -171,6 +171,8 @@ fn refused(o: &Output, out: &Path, says: &[&str]) -> String {
         assert!(!err.contains(p), "{err}");
     }
     no_outputs(out);
+    // For the table of docs/reliability.md (`-- --nocapture`).
+    println!("MESSAGE {}", err.trim_end());
     err.trim_end().to_string()
 }
 

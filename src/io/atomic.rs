@@ -61,7 +61,10 @@ impl AtomicFile {
     /// directory so the rename itself survives a crash. On error the
     /// temporary file is removed and `NAME` is left as it was.
     pub fn commit(mut self) -> Result<()> {
-        let out = self.out.take().expect("AtomicFile used after commit");
+        let out = self
+            .out
+            .take()
+            .ok_or_else(|| Error::Internal("AtomicFile committed twice".into()))?;
         let file = out
             .into_inner()
             .map_err(|e| Error::io(&self.path, e.into_error()))?;

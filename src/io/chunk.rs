@@ -85,6 +85,6 @@ pub(crate) fn push_point(
     out.point_source_id.push(0);
     out.index.push(index);
     for (col, (c, _)) in out.extra.iter_mut().zip(extras) {
-        col.values.push(vals[*c]);
+        col.values.push(vals.get(*c).copied().unwrap_or(f64::NAN));
     }
 }

@@ -41,7 +41,9 @@ pub(crate) fn crs_from_vlrs(wkt: Option<&[u8]>, geokeys: Option<&[u8]>) -> Crs {
 /// The WKT payload as text: up to the first NUL, lossy UTF-8, trimmed.
 fn wkt_string(b: &[u8]) -> String {
     let end = b.iter().position(|&c| c == 0).unwrap_or(b.len());
-    String::from_utf8_lossy(&b[..end]).trim().to_string()
+    String::from_utf8_lossy(b.get(..end).unwrap_or(b))
+        .trim()
+        .to_string()
 }
 
 /// EPSG code from a GeoKeyDirectoryTag payload (u16 array): the
@@ -51,8 +53,8 @@ fn wkt_string(b: &[u8]) -> String {
 /// be the base CRS of a user-defined projection, not the CRS of the data).
 pub(crate) fn geotiff_epsg(b: &[u8]) -> Option<u32> {
     let word = |i: usize| -> Option<u16> {
-        let s = b.get(2 * i..2 * i + 2)?;
-        Some(u16::from_le_bytes([s[0], s[1]]))
+        let s: [u8; 2] = b.get(2 * i..2 * i + 2)?.try_into().ok()?;
+        Some(u16::from_le_bytes(s))
     };
     if word(0)? != 1 {
         return None; // KeyDirectoryVersion is always 1
@@ -147,7 +149,8 @@ impl Parser<'_> {
             }) {
                 self.i += 1;
             }
-            (self.i > start).then(|| String::from_utf8_lossy(&self.s[start..self.i]).into_owned())
+            let tok = self.s.get(start..self.i).filter(|t| !t.is_empty())?;
+            Some(String::from_utf8_lossy(tok).into_owned())
         }
     }
 

@@ -532,7 +532,7 @@ impl WktParser<'_> {
         {
             self.i += 1;
         }
-        let keyword = std::str::from_utf8(&self.s[start..self.i])
+        let keyword = std::str::from_utf8(self.s.get(start..self.i)?)
             .ok()?
             .to_string();
         self.skip_ws();
@@ -587,7 +587,7 @@ impl WktParser<'_> {
             self.i = start;
             return self.node().map(WktItem::Node);
         }
-        let tok = std::str::from_utf8(&self.s[start..self.i]).ok()?.trim();
+        let tok = std::str::from_utf8(self.s.get(start..self.i)?).ok()?.trim();
         Some(WktItem::Text(tok.to_string()))
     }
 }

@@ -300,8 +300,10 @@ impl GeoJsonWriter {
     /// A polygon ring: closed, exterior counter-clockwise, holes clockwise.
     fn ring(&self, out: &mut String, pts: &[Position], exterior: bool) -> Result<()> {
         let mut ring: Vec<Position> = pts.to_vec();
-        if ring.first().map(|p| (p.x, p.y)) != ring.last().map(|p| (p.x, p.y)) {
-            ring.push(ring[0]);
+        if let Some(first) = ring.first().copied() {
+            if ring.last().map(|p| (p.x, p.y)) != Some((first.x, first.y)) {
+                ring.push(first);
+            }
         }
         if ring.len() < 4 {
             return Err(self.bad_feature(&format!(
@@ -311,10 +313,11 @@ impl GeoJsonWriter {
         }
         // Twice the signed area (shoelace), relative to the first vertex so
         // large projected coordinates do not cancel digits.
-        let (x0, y0) = (ring[0].x, ring[0].y);
+        let (x0, y0) = ring.first().map_or((0.0, 0.0), |p| (p.x, p.y));
         let area2: f64 = ring
-            .windows(2)
-            .map(|w| (w[0].x - x0) * (w[1].y - y0) - (w[1].x - x0) * (w[0].y - y0))
+            .iter()
+            .zip(ring.iter().skip(1))
+            .map(|(a, b)| (a.x - x0) * (b.y - y0) - (b.x - x0) * (a.y - y0))
             .sum();
         if (area2 > 0.0) != exterior {
             ring.reverse();

@@ -87,8 +87,8 @@ pub(crate) fn parse_descriptors(vlr: &[u8], base_len: usize, extra_len: usize) -
     let mut fields: Vec<ExtraField> = Vec::new();
     let mut pos = 0usize; // offset within the extra bytes
     for (k, d) in vlr.chunks_exact(DESCRIPTOR_LEN).enumerate() {
-        let code = d[2];
-        let options = d[3];
+        let code = d.get(2).copied().unwrap_or(0);
+        let options = d.get(3).copied().unwrap_or(0);
         if code == 0 {
             pos += usize::from(options).max(1);
             continue;
@@ -103,7 +103,7 @@ pub(crate) fn parse_descriptors(vlr: &[u8], base_len: usize, extra_len: usize) -
         if pos + scalar.size() * n > extra_len {
             break;
         }
-        let mut base = las_string(&d[4..36]);
+        let mut base = las_string(d.get(4..36).unwrap_or_default());
         if base.is_empty() {
             base = format!("extra_{k}");
         }

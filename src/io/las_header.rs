@@ -8,8 +8,8 @@ use std::path::Path;
 
 /// Little-endian field readers over a byte slice; `None` when out of range.
 pub(crate) fn u16_at(b: &[u8], off: usize) -> Option<u16> {
-    let s = b.get(off..off.checked_add(2)?)?;
-    Some(u16::from_le_bytes([s[0], s[1]]))
+    let s: [u8; 2] = b.get(off..off.checked_add(2)?)?.try_into().ok()?;
+    Some(u16::from_le_bytes(s))
 }
 
 /// See [`u16_at`].
@@ -32,7 +32,9 @@ pub(crate) fn f64_at(b: &[u8], off: usize) -> Option<f64> {
 /// A NUL-padded ASCII field as a trimmed string (lossy for non-UTF-8).
 pub(crate) fn las_string(b: &[u8]) -> String {
     let end = b.iter().position(|&c| c == 0).unwrap_or(b.len());
-    String::from_utf8_lossy(&b[..end]).trim().to_string()
+    String::from_utf8_lossy(b.get(..end).unwrap_or(b))
+        .trim()
+        .to_string()
 }
 
 /// Size of the LAS 1.0–1.2 header, the smallest one.
@@ -124,6 +126,9 @@ pub(crate) struct LasHeader {
     pub offset: [f64; 3],
     pub min: [f64; 3],
     pub max: [f64; 3],
+    /// LAS 1.3+: where the waveform data packets start when they are stored
+    /// in the file after the points (0: none).
+    pub waveform_start: u64,
     /// VLRs, then EVLRs, in file order.
     pub vlrs: Vec<VlrRef>,
 }
@@ -157,7 +162,8 @@ impl LasHeader {
         let rd16 = |o| u16_at(bytes, o).unwrap_or(0);
         let rd32 = |o| u32_at(bytes, o).unwrap_or(0);
         let rdf = |o| f64_at(bytes, o).unwrap_or(f64::NAN);
-        let version = (bytes[24], bytes[25]);
+        let rd8 = |o: usize| bytes.get(o).copied().unwrap_or(0);
+        let version = (rd8(24), rd8(25));
         if version.0 != 1 || version.1 > 4 {
             return Err(bad(
                 path,
@@ -182,7 +188,7 @@ impl LasHeader {
         }
         let offset_to_point_data = u64::from(rd32(96));
         let vlr_count = rd32(100);
-        let format_byte = bytes[104];
+        let format_byte = rd8(104);
         let compressed = format_byte & 0x80 != 0;
         let format_id = format_byte & 0x3f;
         let format = FormatLayout::of(format_id).ok_or_else(|| {
@@ -353,8 +359,8 @@ impl LasHeader {
         Ok(LasHeader {
             version,
             global_encoding: rd16(6),
-            system_identifier: las_string(&bytes[26..58]),
-            generating_software: las_string(&bytes[58..90]),
+            system_identifier: las_string(bytes.get(26..58).unwrap_or_default()),
+            generating_software: las_string(bytes.get(58..90).unwrap_or_default()),
             offset_to_point_data,
             format,
             compressed,
@@ -365,6 +371,11 @@ impl LasHeader {
             offset,
             min,
             max,
+            waveform_start: if version.1 >= 3 && header_size >= 235 {
+                u64_at(bytes, 227).unwrap_or(0)
+            } else {
+                0
+            },
             vlrs,
         })
     }
@@ -384,15 +395,16 @@ impl LasHeader {
         let m = self.record_length as u64;
         let o = self.offset_to_point_data;
         let needs = u128::from(n) * u128::from(m);
-        // The point data ends where the EVLRs start, when there are any.
-        let evlrs = self
+        // The point data ends where the EVLRs or the waveform packets start,
+        // when there are any after it.
+        let data_end = self
             .vlrs
             .iter()
             .filter(|v| v.extended)
-            .map(|v| v.data.start as u64);
-        let data_end = evlrs
-            .min()
-            .map_or(file_size, |s| s.saturating_sub(EVLR_HEADER).max(o));
+            .map(|v| (v.data.start as u64).saturating_sub(EVLR_HEADER))
+            .chain(Some(self.waveform_start).filter(|w| *w > o))
+            .fold(file_size, u64::min)
+            .max(o);
         let in_data = u128::from(data_end.saturating_sub(o)) / u128::from(m.max(1));
         if in_data > u128::from(n) {
             return Err(bad(

@@ -66,9 +66,9 @@ impl std::fmt::Debug for LabelledLasWriter {
 /// Bytes one descriptor documents, or None for a type this writer does not
 /// know the size of.
 fn descriptor_size(d: &[u8]) -> Option<usize> {
-    let code = d[2];
+    let code = *d.get(2)?;
     let n = match code {
-        0 => return Some(usize::from(d[3]).max(1)),
+        0 => return Some(usize::from(*d.get(3)?).max(1)),
         1..=10 => 1,
         11..=20 => 2,
         21..=30 => 3,
@@ -80,9 +80,9 @@ fn descriptor_size(d: &[u8]) -> Option<usize> {
 
 /// A descriptor name as text.
 fn descriptor_name(d: &[u8]) -> String {
-    let raw = &d[4..36];
+    let raw = d.get(4..36).unwrap_or_default();
     let end = raw.iter().position(|b| *b == 0).unwrap_or(raw.len());
-    String::from_utf8_lossy(&raw[..end]).into_owned()
+    String::from_utf8_lossy(raw.get(..end).unwrap_or(raw)).into_owned()
 }
 
 /// Descriptors of `n` undocumented bytes (data type 0, size in options).
@@ -102,13 +102,15 @@ fn undocumented(mut n: usize) -> Vec<u8> {
 fn plan_extra_bytes(layout: &RawLayout) -> (Vec<u8>, LabelSlot) {
     let extra_len = layout.record_len - layout.base_len;
     let old = layout.extra_bytes_vlr().unwrap_or_default();
-    let old = &old[..old.len() - old.len() % DESCRIPTOR_LEN];
+    let old = old
+        .get(..old.len() - old.len() % DESCRIPTOR_LEN)
+        .unwrap_or_default();
     let mut documented = Some(0usize);
     for d in old.chunks_exact(DESCRIPTOR_LEN) {
         let at = documented;
         documented = documented.zip(descriptor_size(d)).map(|(a, b)| a + b);
         if let (Some(at), Some(_)) = (at, documented) {
-            if d[2] == ExtraDataType::U8.code()
+            if d.get(2) == Some(&ExtraDataType::U8.code())
                 && descriptor_name(d) == LABEL_FIELD
                 && at < extra_len
             {
@@ -155,14 +157,13 @@ impl LabelledLasWriter {
             las::GpsTimeType::Week
         };
         builder.has_wkt_crs = layout.global_encoding & 0x10 != 0;
-        let t = |k: usize| las::Transform {
-            scale: layout.scale[k],
-            offset: layout.offset[k],
-        };
+        let [sx, sy, sz] = layout.scale;
+        let [ox, oy, oz] = layout.offset;
+        let t = |scale: f64, offset: f64| las::Transform { scale, offset };
         builder.transforms = las::Vector {
-            x: t(0),
-            y: t(1),
-            z: t(2),
+            x: t(sx, ox),
+            y: t(sy, oy),
+            z: t(sz, oz),
         };
         for v in &layout.vlrs {
             if v.user_id == "LASF_Spec" && v.record_id == 4 {
@@ -230,7 +231,9 @@ impl LabelledLasWriter {
             LabelSlot::InPlace(at) => {
                 bytes.extend_from_slice(records);
                 for (rec, l) in bytes.chunks_exact_mut(self.in_len).zip(labels) {
-                    rec[at] = *l;
+                    if let Some(b) = rec.get_mut(at) {
+                        *b = *l;
+                    }
                 }
             }
         }

@@ -5,6 +5,8 @@
 //! loaded whole: [`open_cloud`] picks the reader from the file's magic bytes
 //! and extension.
 
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
+
 pub mod atomic;
 mod chunk;
 mod crs;

@@ -89,7 +89,8 @@ impl<R: BufRead> LineReader<R> {
                     ),
                 ));
             }
-            self.buf.extend_from_slice(&avail[..take]);
+            self.buf
+                .extend_from_slice(avail.get(..take).unwrap_or(avail));
             let used = if done { take + 1 } else { take };
             self.inner.consume(used);
             self.offset += used as u64;

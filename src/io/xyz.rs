@@ -122,11 +122,12 @@ impl XyzSource {
             ));
         }
 
+        let first_text = ahead.first().map(|(_, s)| s.clone()).unwrap_or_default();
         let first_delim = opts
             .delimiter
             .map(Delim::from_option)
-            .unwrap_or_else(|| detect_delimiter(&[&ahead[0].1]));
-        let mut first_fields: Vec<&str> = fields(&ahead[0].1, first_delim).collect();
+            .unwrap_or_else(|| detect_delimiter(&[&first_text]));
+        let mut first_fields: Vec<&str> = fields(&first_text, first_delim).collect();
         if let Some(cols) = &opts.columns {
             // Skipped columns may hold text on any line.
             let mut i = 0;
@@ -155,8 +156,11 @@ impl XyzSource {
                 detect_delimiter(&sample)
             }
         };
-        let first_line = ahead[0].0;
-        let ncols = column_count(&ahead[0].1, header.as_ref().map(|h| h.1.as_str()), delim);
+        let Some((first_line, first_data)) = ahead.first() else {
+            return Err(Error::Internal("the data lines vanished".into()));
+        };
+        let first_line = *first_line;
+        let ncols = column_count(first_data, header.as_ref().map(|h| h.1.as_str()), delim);
         if ncols < 3 {
             return Err(Error::bad_input(
                 path,
@@ -257,7 +261,7 @@ impl XyzSource {
                     format!("column {} has an empty name", i + 1),
                 ));
             }
-            if names[..i].iter().any(|m| m.eq_ignore_ascii_case(n)) {
+            if names.iter().take(i).any(|m| m.eq_ignore_ascii_case(n)) {
                 return Err(Error::bad_input(
                     path,
                     format!("the column name \"{n}\" occurs twice"),
@@ -279,10 +283,17 @@ impl XyzSource {
             _ => (0, 1, 2),
         };
         let xyz = [x, y, z];
-        let time = (0..ncols).find(|&i| !xyz.contains(&i) && is_time_name(&names[i]));
-        let extras: Vec<(usize, String)> = (0..ncols)
-            .filter(|&i| !xyz.contains(&i) && Some(i) != time && !ignored(&names[i]))
-            .map(|i| (i, names[i].clone()))
+        let others = || {
+            names
+                .iter()
+                .enumerate()
+                .take(ncols)
+                .filter(|(i, _)| !xyz.contains(i))
+        };
+        let time = others().find(|(_, n)| is_time_name(n)).map(|(i, _)| i);
+        let extras: Vec<(usize, String)> = others()
+            .filter(|(i, n)| Some(*i) != time && !ignored(n))
+            .map(|(i, n)| (i, n.clone()))
             .collect();
         let mut parsed = vec![false; ncols];
         for i in xyz
@@ -290,7 +301,9 @@ impl XyzSource {
             .chain(time)
             .chain(extras.iter().map(|e| e.0))
         {
-            parsed[i] = true;
+            if let Some(p) = parsed.get_mut(i) {
+                *p = true;
+            }
         }
         Ok(Layout {
             delim,
@@ -322,10 +335,14 @@ fn parse_line(
     let mut count = 0;
     let mut last_empty = false;
     for f in fields(line, delim) {
-        if count < layout.ncols && layout.parsed[count] {
-            vals[count] = parse_number(f).ok_or_else(|| {
-                Error::bad_input(path, bad_number_message(line_no, &layout.names[count], f))
+        if layout.parsed.get(count).copied().unwrap_or(false) {
+            let v = parse_number(f).ok_or_else(|| {
+                let name = layout.names.get(count).map_or("?", String::as_str);
+                Error::bad_input(path, bad_number_message(line_no, name, f))
             })?;
+            if let Some(slot) = vals.get_mut(count) {
+                *slot = v;
+            }
         }
         last_empty = f.is_empty();
         count += 1;
@@ -341,22 +358,20 @@ fn parse_line(
             ),
         ));
     }
-    let xyz = [vals[layout.x], vals[layout.y], vals[layout.z]];
-    for (k, v) in xyz.iter().enumerate() {
+    let value = |i: usize| vals.get(i).copied().unwrap_or(f64::NAN);
+    let xyz = [value(layout.x), value(layout.y), value(layout.z)];
+    for (axis, v) in ["x", "y", "z"].iter().zip(xyz) {
         if !v.is_finite() {
             return Err(Error::bad_input(
                 path,
-                format!(
-                    "line {line_no}: the {} coordinate is {v}; coordinates must be finite",
-                    ["x", "y", "z"][k]
-                ),
+                format!("line {line_no}: the {axis} coordinate is {v}; coordinates must be finite"),
             ));
         }
     }
     push_point(
         out,
         xyz,
-        layout.time.map_or(f64::NAN, |c| vals[c]),
+        layout.time.map_or(f64::NAN, value),
         0,
         index,
         &layout.extras,

@@ -138,11 +138,15 @@ pub fn extra_bytes_vlr_data(fields: &[ExtraFieldDef]) -> Vec<u8> {
         // [0..2] reserved, [2] data type, [3] options (no no_data/min/max/scale/offset).
         d[2] = f.data_type.code();
         let name = f.name.as_bytes();
-        d[4..4 + name.len().min(32)].copy_from_slice(&name[..name.len().min(32)]);
+        for (dst, src) in d.iter_mut().skip(4).take(32).zip(name) {
+            *dst = *src;
+        }
         // [36..40] unused, then no_data, min, max, scale, offset with their
         // deprecated padding (all zero), then the description at 160.
         let desc = f.description.as_bytes();
-        d[160..160 + desc.len().min(32)].copy_from_slice(&desc[..desc.len().min(32)]);
+        for (dst, src) in d.iter_mut().skip(160).take(32).zip(desc) {
+            *dst = *src;
+        }
         data.extend_from_slice(&d);
     }
     data

@@ -67,9 +67,9 @@ pub(super) fn pack(
     for i in 0..n {
         let bad = |what: String| Error::bad_input(path, format!("point {i} of the chunk: {what}"));
         for (v, tr, axis) in [
-            (pts.x[i], t.x, "x"),
-            (pts.y[i], t.y, "y"),
-            (pts.z[i], t.z, "z"),
+            (pts.x.get(i).copied().unwrap_or(f64::NAN), t.x, "x"),
+            (pts.y.get(i).copied().unwrap_or(f64::NAN), t.y, "y"),
+            (pts.z.get(i).copied().unwrap_or(f64::NAN), t.z, "z"),
         ] {
             let raw = ((v - tr.offset) / tr.scale).round();
             if !(raw >= i32::MIN as f64 && raw <= i32::MAX as f64) {
@@ -79,12 +79,9 @@ pub(super) fn pack(
             }
             bytes.extend_from_slice(&(raw as i32).to_le_bytes());
         }
-        let get = |c: &[u8], d: u8| if c.is_empty() { d } else { c[i] };
-        let intensity = if pts.intensity.is_empty() {
-            0
-        } else {
-            pts.intensity[i]
-        };
+        // An empty column means the default value for every point.
+        let get = |c: &[u8], d: u8| c.get(i).copied().unwrap_or(d);
+        let intensity = pts.intensity.get(i).copied().unwrap_or(0);
         bytes.extend_from_slice(&intensity.to_le_bytes());
         let rn = get(&pts.return_number, 0);
         let nr = get(&pts.number_of_returns, 0);
@@ -94,11 +91,7 @@ pub(super) fn pack(
             )));
         }
         let class = get(&pts.classification, 0);
-        let psid = if pts.point_source_id.is_empty() {
-            0
-        } else {
-            pts.point_source_id[i]
-        };
+        let psid = pts.point_source_id.get(i).copied().unwrap_or(0);
         if l.extended {
             bytes.push(rn | (nr << 4));
             bytes.push(0); // classification flags, channel, scan direction, edge
@@ -119,11 +112,7 @@ pub(super) fn pack(
         }
         bytes.extend_from_slice(&psid.to_le_bytes());
         if l.gps {
-            let g = if pts.gps_time.is_empty() {
-                0.0
-            } else {
-                pts.gps_time[i]
-            };
+            let g = pts.gps_time.get(i).copied().unwrap_or(0.0);
             let g = if g.is_nan() { 0.0 } else { g };
             bytes.extend_from_slice(&g.to_le_bytes());
         }
@@ -137,7 +126,7 @@ pub(super) fn pack(
             bytes.extend_from_slice(&[0u8; 29]);
         }
         for (col, ty) in extras {
-            let v = col[i];
+            let v = col.get(i).copied().unwrap_or(f64::NAN);
             if let Some((lo, hi)) = ty.int_range() {
                 if !(v.round() >= lo && v.round() <= hi) {
                     return Err(bad(format!("extra value {v} does not fit {ty:?}")));

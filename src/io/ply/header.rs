@@ -69,8 +69,11 @@ impl Scalar {
     pub(super) fn decode(self, b: &[u8], big: bool) -> f64 {
         macro_rules! get {
             ($t:ty, $n:literal) => {{
+                let Some(s) = b.get(..$n) else {
+                    return f64::NAN;
+                };
                 let mut a = [0u8; $n];
-                a.copy_from_slice(&b[..$n]);
+                a.copy_from_slice(s);
                 if big {
                     <$t>::from_be_bytes(a)
                 } else {
@@ -79,8 +82,8 @@ impl Scalar {
             }};
         }
         match self {
-            Scalar::I8 => b[0] as i8 as f64,
-            Scalar::U8 => b[0] as f64,
+            Scalar::I8 => b.first().map_or(f64::NAN, |&v| v as i8 as f64),
+            Scalar::U8 => b.first().map_or(f64::NAN, |&v| f64::from(v)),
             Scalar::I16 => get!(i16, 2) as f64,
             Scalar::U16 => get!(u16, 2) as f64,
             Scalar::I32 => get!(i32, 4) as f64,

@@ -63,7 +63,7 @@ pub(super) fn build_layout(path: &Path, vertex: &Element) -> Result<Layout> {
         }
     }
     for (i, n) in names.iter().enumerate() {
-        if names[..i].contains(n) {
+        if names.iter().take(i).any(|m| m == n) {
             return Err(bad(
                 path,
                 format!("the vertex element declares the property \"{n}\" twice"),
@@ -75,7 +75,7 @@ pub(super) fn build_layout(path: &Path, vertex: &Element) -> Result<Layout> {
             return Ok(i);
         }
         let ci: Vec<usize> = (0..names.len())
-            .filter(|&i| names[i].eq_ignore_ascii_case(axis))
+            .filter(|&i| names.get(i).is_some_and(|n| n.eq_ignore_ascii_case(axis)))
             .collect();
         match ci.as_slice() {
             [i] => Ok(*i),
@@ -93,16 +93,20 @@ pub(super) fn build_layout(path: &Path, vertex: &Element) -> Result<Layout> {
         }
     };
     let (x, y, z) = (find("x")?, find("y")?, find("z")?);
-    let time = (0..names.len()).find(|&i| ![x, y, z].contains(&i) && is_time_name(names[i]));
-    let intensity = (0..names.len()).find(|&i| {
-        ![x, y, z].contains(&i)
-            && Some(i) != time
-            && is_intensity_name(names[i])
-            && types[i].is_integer()
-    });
-    let extras = (0..names.len())
-        .filter(|&i| ![x, y, z].contains(&i) && Some(i) != time)
-        .map(|i| (i, names[i].to_string()))
+    let others = || {
+        names
+            .iter()
+            .zip(types.iter())
+            .enumerate()
+            .filter(move |(i, _)| ![x, y, z].contains(i))
+    };
+    let time = others().find(|(_, (n, _))| is_time_name(n)).map(|(i, _)| i);
+    let intensity = others()
+        .find(|(i, (n, t))| Some(*i) != time && is_intensity_name(n) && t.is_integer())
+        .map(|(i, _)| i);
+    let extras = others()
+        .filter(|(i, _)| Some(*i) != time)
+        .map(|(i, (n, _))| (i, n.to_string()))
         .collect();
     let mut offsets = Vec::with_capacity(types.len());
     let mut record = 0usize;

@@ -85,7 +85,10 @@ fn bad(path: &Path, what: impl Into<String>) -> Error {
 fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     let mut got = 0;
     while got < buf.len() {
-        match r.read(&mut buf[got..]) {
+        let Some(rest) = buf.get_mut(got..) else {
+            break;
+        };
+        match r.read(rest) {
             Ok(0) => break,
             Ok(n) => got += n,
             Err(e) if e.kind() == ErrorKind::Interrupted => {}
@@ -120,14 +123,18 @@ impl PlySource {
                 ),
             ));
         };
-        let vertex = &header.elements[vi];
+        let (Some(vertex), Some(upto)) = (header.elements.get(vi), header.elements.get(..=vi))
+        else {
+            return Err(Error::Internal(format!("PLY element {vi} vanished")));
+        };
+        let before_vertex = upto.get(..vi).unwrap_or_default();
         let layout = build_layout(path, vertex)?;
 
         // The file must be able to hold what the header announces up to and
         // including the vertices.
         let remaining = file_size.saturating_sub(data_offset) as u128;
         let mut needed: u128 = 0;
-        for el in &header.elements[..=vi] {
+        for el in upto {
             needed += el.count as u128 * el.min_size(ascii) as u128;
         }
         if ascii {
@@ -135,7 +142,7 @@ impl PlySource {
             needed = needed.saturating_sub(1);
         }
         if needed > remaining {
-            let before: Option<u128> = header.elements[..vi]
+            let before: Option<u128> = before_vertex
                 .iter()
                 .map(|e| e.fixed_size().map(|s| s as u128 * e.count as u128))
                 .sum();
@@ -171,7 +178,7 @@ impl PlySource {
         }
 
         let body = if ascii {
-            for el in &header.elements[..vi] {
+            for el in before_vertex {
                 skip_ascii_element(&mut lines, path, el)?;
             }
             Body::Ascii(lines)
@@ -180,7 +187,7 @@ impl PlySource {
             let mut offset = data_offset;
             // The buffered reader keeps what it read ahead of the header.
             let mut reader = lines.into_inner();
-            for el in &header.elements[..vi] {
+            for el in before_vertex {
                 skip_binary_element(&mut reader, path, el, big, &mut offset)?;
             }
             Body::Binary {
@@ -219,7 +226,8 @@ fn push_vertex(
     out: &mut PointColumns,
     line: Option<u64>,
 ) -> Result<()> {
-    let (x, y, z) = (v[l.x], v[l.y], v[l.z]);
+    let value = |i: usize| v.get(i).copied().unwrap_or(f64::NAN);
+    let (x, y, z) = (value(l.x), value(l.y), value(l.z));
     if !(x.is_finite() && y.is_finite() && z.is_finite()) {
         let at = match line {
             Some(n) => format!("line {n} (vertex {next})"),
@@ -233,8 +241,9 @@ fn push_vertex(
     push_point(
         out,
         [x, y, z],
-        l.time.map_or(f64::NAN, |i| v[i]),
-        l.intensity.map_or(0, |i| v[i].clamp(0.0, 65535.0) as u16),
+        l.time.map_or(f64::NAN, value),
+        l.intensity
+            .map_or(0, |i| value(i).clamp(0.0, 65535.0) as u16),
         *next,
         &l.extras,
         v,
@@ -304,10 +313,11 @@ fn skip_binary_element(
                 Prop::Scalar { ty, .. } => (*ty, 1),
                 Prop::List { count, item: it } => {
                     let s = count.size();
-                    if read_full(r, &mut small[..s]).map_err(|e| Error::io(path, e))? < s {
+                    let small = small.get_mut(..s).unwrap_or_default();
+                    if read_full(r, small).map_err(|e| Error::io(path, e))? < s {
                         return Err(truncated(item, *offset));
                     }
-                    let c = count.decode_count(&small[..s], big).ok_or_else(|| {
+                    let c = count.decode_count(small, big).ok_or_else(|| {
                         bad(
                             path,
                             format!(
@@ -369,10 +379,11 @@ impl PointSource for PlySource {
                     let got = read_full(reader, buf).map_err(|e| Error::io(&*path, e))?;
                     let start_offset = *offset;
                     *offset += got as u64;
-                    for rec in buf[..got].chunks_exact(record) {
-                        for (i, t) in layout.types.iter().enumerate() {
-                            let o = layout.offsets[i];
-                            vals[i] = t.decode(&rec[o..o + t.size()], *big);
+                    for rec in buf.get(..got).unwrap_or_default().chunks_exact(record) {
+                        for ((v, t), o) in vals.iter_mut().zip(&layout.types).zip(&layout.offsets) {
+                            *v = rec
+                                .get(*o..*o + t.size())
+                                .map_or(f64::NAN, |b| t.decode(b, *big));
                         }
                         push_vertex(path, layout, vals, next, out, None)?;
                     }

@@ -144,6 +144,10 @@ impl ColumnMap {
     /// names or their aliases, case-insensitive; `x`, `y` and `z` are
     /// required; leaving out `time` means a path without time. Errors are
     /// [`Error::Usage`].
+    #[allow(
+        clippy::indexing_slicing,
+        reason = "a [_; 7] array indexed by TrajField::slot() (< 7) and its positions in TrajField::ALL"
+    )]
     pub fn parse(s: &str) -> Result<ColumnMap> {
         let usage = |what: String| Error::Usage(format!("trajectory column map {s:?}: {what}"));
         let mut slots: [Option<ColumnRef>; 7] = Default::default();
@@ -256,6 +260,10 @@ impl fmt::Display for ColumnMap {
 pub(super) type Resolved = [Option<usize>; 7];
 
 /// Resolves an explicit column map against the header and column count.
+#[allow(
+    clippy::indexing_slicing,
+    reason = "a [_; 7] array indexed by TrajField::slot() (< 7)"
+)]
 pub(super) fn resolve_map(
     path: &Path,
     map: &ColumnMap,
@@ -314,6 +322,10 @@ pub(super) fn resolve_map(
 }
 
 /// Finds the fields in header names by the alias table.
+#[allow(
+    clippy::indexing_slicing,
+    reason = "a [_; 7] array indexed by TrajField::slot() (< 7)"
+)]
 pub(super) fn resolve_header(path: &Path, line: u64, names: &[String]) -> Result<Resolved> {
     let mut out: Resolved = [None; 7];
     for (i, n) in names.iter().enumerate() {
@@ -325,7 +337,7 @@ pub(super) fn resolve_header(path: &Path, line: u64, names: &[String]) -> Result
                         "the header (line {line}) has two {} columns, {:?} (column {prev}) and \
                          {n:?} (column {i}); choose one with --traj-columns",
                         f.name(),
-                        names[prev]
+                        names.get(prev).map_or("?", String::as_str)
                     ),
                 ));
             }
@@ -352,6 +364,10 @@ pub(super) fn resolve_header(path: &Path, line: u64, names: &[String]) -> Result
 }
 
 /// Columns by position for a file without header.
+#[allow(
+    clippy::indexing_slicing,
+    reason = "a [_; 7] array indexed by TrajField::slot() (< 7)"
+)]
 pub(super) fn resolve_positional(path: &Path, ncols: usize, first_line: u64) -> Result<Resolved> {
     let mut out: Resolved = [None; 7];
     match ncols {

@@ -156,8 +156,9 @@ impl Trajectory {
     /// Horizontal (x, y) arc length of the path, metres.
     pub fn length_m(&self) -> f64 {
         self.points
-            .windows(2)
-            .map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y))
+            .iter()
+            .zip(self.points.iter().skip(1))
+            .map(|(a, b)| (b.x - a.x).hypot(b.y - a.y))
             .sum()
     }
 
@@ -171,6 +172,10 @@ impl Trajectory {
     }
 }
 /// Reads and validates a trajectory file.
+#[allow(
+    clippy::indexing_slicing,
+    reason = "cols is a [_; 7] array indexed by TrajField::slot() (< 7); ahead[0] follows is_empty checks"
+)]
 pub fn read_trajectory(path: &Path, opts: &TrajectoryOptions) -> Result<Trajectory> {
     if opts.max_gap_s.is_nan() || opts.max_gap_s <= 0.0 {
         return Err(Error::Usage(format!(
@@ -297,7 +302,11 @@ pub fn read_trajectory(path: &Path, opts: &TrajectoryOptions) -> Result<Trajecto
     let labels: Vec<String> = used
         .iter()
         .map(|(f, c)| match &header {
-            Some((_, names)) => format!("{} (column {c}, {:?})", f.name(), names[*c]),
+            Some((_, names)) => format!(
+                "{} (column {c}, {:?})",
+                f.name(),
+                names.get(*c).map_or("?", String::as_str)
+            ),
             None => format!("{} (column {c})", f.name()),
         })
         .collect();
@@ -377,9 +386,9 @@ impl Parser<'_> {
         let mut last_empty = false;
         let mut texts: [&str; 7] = [""; 7];
         for f in fields(text, self.delim) {
-            for (k, (_, c)) in self.used.iter().enumerate() {
+            for (t, (_, c)) in texts.iter_mut().zip(self.used) {
                 if *c == count {
-                    texts[k] = f;
+                    *t = f;
                 }
             }
             last_empty = f.is_empty();
@@ -398,9 +407,8 @@ impl Parser<'_> {
             ));
         }
         let mut vals = [None::<f64>; 7];
-        for (k, (field, _)) in self.used.iter().enumerate() {
-            let f = texts[k];
-            let label = &self.labels[k];
+        for ((f, (field, _)), label) in texts.iter().zip(self.used).zip(self.labels) {
+            let f = *f;
             let v = parse_number(f)
                 .ok_or_else(|| Error::bad_input(path, bad_number_message(line_no, label, f)))?;
             if !v.is_finite() {
@@ -412,9 +420,11 @@ impl Parser<'_> {
                     ),
                 ));
             }
-            vals[field.slot()] = Some(v);
+            if let Some(slot) = vals.get_mut(field.slot()) {
+                *slot = Some(v);
+            }
         }
-        let get = |f: TrajField| vals[f.slot()];
+        let get = |f: TrajField| vals.get(f.slot()).copied().flatten();
         let time = get(TrajField::Time).unwrap_or(f64::NAN);
         if self.has_time {
             if let Some(prev) = self.points.last() {
