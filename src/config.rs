@@ -597,9 +597,9 @@ impl PipelineConfig {
     pub fn load(user: Option<&Path>) -> Result<PipelineConfig> {
         let cfg: PipelineConfig = load_layered(user)?;
         let origin = user.unwrap_or_else(|| Path::new("config/default.toml"));
-        cfg.segmentation.validate().map_err(|e| {
-            Error::bad_input(origin, format!("invalid configuration: [segmentation] {e}"))
-        })?;
+        cfg.segmentation
+            .validate()
+            .map_err(|e| Error::bad_input(origin, format!("invalid configuration: {e}")))?;
         Ok(cfg)
     }
 

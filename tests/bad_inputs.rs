@@ -415,10 +415,18 @@ fn unknown_crs_is_refused_without_the_crs_flag() {
     let p = d.path().join("oddcrs.las");
     let (mut cols, _) = read_all(street_las());
     cols.extra.clear();
-    let wkt = "LOCAL_CS[\"site grid of a contractor\",LOCAL_DATUM[\"site\",0],UNIT[\"metre\",1]]";
+    // A projected CRS without any authority code.
+    let wkt = "PROJCS[\"contractor grid\",GEOGCS[\"unnamed\",DATUM[\"unnamed\",\
+               SPHEROID[\"GRS 1980\",6378137,298.257222101]],PRIMEM[\"Greenwich\",0],\
+               UNIT[\"degree\",0.0174532925199433]],PROJECTION[\"Transverse_Mercator\"],\
+               UNIT[\"metre\",1]]";
     write_cloud(&p, &cols, false, Some(wkt.into()));
     let o = diagnose(&[&p], &trajectory(), &out, &[]);
-    refused(&o, &out, &["oddcrs.las", "--crs"]);
+    refused(
+        &o,
+        &out,
+        &["oddcrs.las", "\"contractor grid\"", "no EPSG code", "--crs"],
+    );
 }
 
 #[test]
@@ -507,6 +515,7 @@ fn trajectory_covering_part_of_the_cloud_processes_the_covered_part_with_a_warni
     let t = edited_trajectory(d.path(), "half.csv", |k, f| (k <= half).then_some(f));
     let o = diagnose(&[&cloud_laz()], &t, &out, &["--points", "none"]);
     let err = stderr(&o);
+    println!("STDERR {err}");
     assert!(o.status.success(), "{err}");
     assert!(err.contains("warning") && err.contains("half.csv"), "{err}");
     assert!(err.contains("not covered"), "{err}");
@@ -532,6 +541,7 @@ fn trajectory_with_a_time_gap_is_used_with_a_warning() {
     });
     let o = diagnose(&[&cloud_laz()], &t, &out, &["--points", "none"]);
     let err = stderr(&o);
+    println!("STDERR {err}");
     assert!(o.status.success(), "{err}");
     assert!(err.contains("warning") && err.contains("gap.csv"), "{err}");
     assert!(err.contains("gap"), "{err}");
@@ -863,6 +873,7 @@ fn keep_going_skips_a_broken_input_and_processes_the_rest() {
         &["--keep-going", "--points", "all"],
     );
     let err = stderr(&o);
+    println!("STDERR {err}");
     assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(err.contains("bad.laz") && err.contains("skipped"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
@@ -895,6 +906,7 @@ fn keep_going_reads_a_truncated_input_up_to_the_break_and_says_how_many_were_los
         &["--keep-going", "--points", "all"],
     );
     let err = stderr(&o);
+    println!("STDERR {err}");
     assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(err.contains("b-cut.laz") && err.contains("lost"), "{err}");
     let s = summary(&out);

@@ -236,7 +236,7 @@ impl LasHeader {
                 return Err(bad(
                     path,
                     format!(
-                        "the {axis} offset {o} is too large for its scale factor {s}: \
+                        "the {axis} offset {o:e} is too large for its scale factor {s}: \
                          coordinates overflow or cannot be told apart at that resolution"
                     ),
                 ));

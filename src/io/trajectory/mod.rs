@@ -174,7 +174,7 @@ impl Trajectory {
 /// Reads and validates a trajectory file.
 #[allow(
     clippy::indexing_slicing,
-    reason = "cols is a [_; 7] array indexed by TrajField::slot() (< 7); ahead[0] follows is_empty checks"
+    reason = "cols is a [_; 7] array indexed by TrajField::slot() (< 7)"
 )]
 pub fn read_trajectory(path: &Path, opts: &TrajectoryOptions) -> Result<Trajectory> {
     if opts.max_gap_s.is_nan() || opts.max_gap_s <= 0.0 {
@@ -217,7 +217,7 @@ pub fn read_trajectory(path: &Path, opts: &TrajectoryOptions) -> Result<Trajecto
             .count();
         (n, all)
     };
-    let (n0, all0) = numbers(&ahead[0].1);
+    let (n0, all0) = numbers(ahead.first().map_or("", |(_, l)| l.as_str()));
     let is_header = n0 < all0 && ahead.get(1).is_none_or(|(_, l)| numbers(l).0 > n0);
     let header_line = if is_header {
         Some(ahead.remove(0))
@@ -239,9 +239,12 @@ pub fn read_trajectory(path: &Path, opts: &TrajectoryOptions) -> Result<Trajecto
             format!("has a header (line {n}) but no trajectory samples"),
         ));
     }
-    let first_line = ahead[0].0;
+    let (first_line, first_text) = match ahead.first() {
+        Some((n, l)) => (*n, l.clone()),
+        None => return Err(Error::Internal("the trajectory lines vanished".into())),
+    };
     let ncols = column_count(
-        &ahead[0].1,
+        &first_text,
         header_line.as_ref().map(|h| h.1.as_str()),
         delim,
     );
