@@ -705,6 +705,28 @@ fn full_disk_is_refused_and_leaves_no_output() {
     ));
 }
 
+#[test]
+fn a_write_failure_at_the_last_output_removes_the_outputs_already_written() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    // summary.json is written last: its temp file is /dev/full (ENOSPC),
+    // after points.laz, steps.* and the rest have been renamed into place.
+    std::os::unix::fs::symlink("/dev/full", out.join("summary.json.tmp")).unwrap();
+    let o = diagnose(&[&cloud_laz()], &trajectory(), &out, &["--points", "steps"]);
+    refused(&o, &out, &["summary.json", "No space left on device"]);
+    let left: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+    let full = std::fs::metadata("/dev/full").unwrap();
+    assert!(std::os::unix::fs::FileTypeExt::is_char_device(
+        &full.file_type()
+    ));
+}
+
 // ---------------------------------------------------------------- config, profile
 
 #[test]
