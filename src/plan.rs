@@ -466,6 +466,7 @@ impl Plan {
             traj_columns: d.traj_columns.clone(),
             traj_no_time: d.traj_no_time,
             crs: d.crs.clone(),
+            keep_going: false,
         }
     }
 }
