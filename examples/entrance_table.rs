@@ -43,6 +43,7 @@ fn main() {
             traj_columns: None,
             traj_no_time: false,
             crs: None,
+            resume: false,
         };
         let rep = umbral::diagnose::run(&a, true).unwrap_or_else(|e| {
             eprintln!("{}: {e}", dir.display());

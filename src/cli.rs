@@ -93,6 +93,11 @@ pub struct DiagnoseArgs {
     /// so no steps.geojson; steps.csv only).
     #[arg(long, value_name = "CRS")]
     pub crs: Option<String>,
+    /// Continue an interrupted run into the same --out: the stretches its
+    /// journal (DIR/.umbral-journal) holds are not diagnosed again. Refused
+    /// when the inputs or settings differ; without a journal, a plain run.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 fn parse_method(s: &str) -> std::result::Result<crate::detect::Method, String> {

@@ -117,6 +117,7 @@ pub fn demo(a: &DemoArgs, progress: bool) -> Result<()> {
         traj_columns: None,
         traj_no_time: false,
         crs: None,
+        resume: false,
     };
     let _ = crate::diagnose::run(&d, false)?;
     println!();

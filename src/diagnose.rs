@@ -22,6 +22,14 @@
 //! - **Profile**: `config.toml` holds the pipeline parameters (loadable by
 //!   `--config`), `profile.toml` the regulation profile (loadable by
 //!   `--profile`); both are also in `summary.json`.
+//! - **Journal** ([`crate::stream::journal`]): every run keeps one in
+//!   `OUT/.umbral-journal/` while it works and removes it once every output
+//!   is written. A journal found in `OUT` means an interrupted run: without
+//!   `--resume` that is an error (exit 2) saying to pass `--resume` or to
+//!   remove it, never a silent overwrite of the night's work. `--resume`
+//!   with no journal is a plain run (so a wrapper can always pass it).
+//!   `--points` is not part of the run's identity: it only selects what
+//!   `points.laz` holds, written after the pass.
 
 use crate::cli::DiagnoseArgs;
 use crate::config::{PipelineConfig, Profile};
@@ -30,6 +38,7 @@ use crate::io::geo::Georef;
 use crate::io::trajectory::{read_trajectory, ColumnMap, Trajectory, TrajectoryOptions};
 use crate::io::{open_cloud, CloudInfo};
 use crate::model::{label, Step};
+use crate::stream::journal::{Journal, RunIdentity, Settings};
 use crate::stream::{self, CloudPass, EngineOutput, LabelStore, Progress, RouteCounts};
 use crate::trajectory::{segment, PathSample, Segmentation, StretchIndex};
 use serde::Serialize;
@@ -313,7 +322,12 @@ fn prepare(a: &DiagnoseArgs) -> Result<Setup> {
 
 /// The streaming pass ([`crate::stream::engine`]): every point read once,
 /// every stretch diagnosed once the stream has passed it.
-fn stream_pass(a: &DiagnoseArgs, s: &Setup, progress: &mut Progress) -> Result<EngineOutput> {
+fn stream_pass(
+    a: &DiagnoseArgs,
+    s: &Setup,
+    progress: &mut Progress,
+    resume: stream::Resume,
+) -> Result<EngineOutput> {
     let input = stream::EngineInput {
         clouds: &a.clouds,
         infos: &s.infos,
@@ -326,7 +340,103 @@ fn stream_pass(a: &DiagnoseArgs, s: &Setup, progress: &mut Progress) -> Result<E
         method: a.method,
         spill_dir: Some(a.out.join(format!(".umbral-spill-{}", std::process::id()))),
     };
-    stream::engine::run(&input, progress)
+    stream::engine::run_journalled(&input, progress, resume)
+}
+
+/// The method's name as the outputs spell it.
+fn method_name(method: crate::detect::Method) -> String {
+    serde_json::to_value(method)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| "?".into())
+}
+
+/// The identity of this run, as the journal records it.
+fn run_identity(a: &DiagnoseArgs, s: &Setup) -> Result<RunIdentity> {
+    let config_toml = s.cfg.to_toml()?;
+    let profile_toml = toml::to_string_pretty(&s.profile)
+        .map_err(|e| Error::Internal(format!("cannot write the profile as TOML: {e}")))?;
+    let settings = Settings::new(
+        &method_name(a.method),
+        &config_toml,
+        &profile_toml,
+        a.crs.as_deref(),
+        a.traj_columns.as_deref(),
+        a.traj_no_time,
+    );
+    RunIdentity::new(&a.clouds, &a.trajectory, settings, s.seg.stretches().len())
+}
+
+/// Removes the spill directories (`.umbral-spill-PID`) that a killed run
+/// left in `out`: those whose process is gone (Linux: no `/proc/PID`).
+fn remove_stale_spills(out: &std::path::Path) {
+    let Ok(entries) = std::fs::read_dir(out) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name.strip_prefix(".umbral-spill-") else {
+            continue;
+        };
+        let gone = pid.parse::<u32>().is_ok_and(|p| {
+            p != std::process::id()
+                && std::path::Path::new("/proc/self").exists()
+                && !std::path::Path::new("/proc").join(p.to_string()).exists()
+        });
+        if gone {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+}
+
+/// Opens the journal of `a.out`: a new one, or with `--resume` the one an
+/// interrupted run left (checked against this run's identity).
+fn open_journal(
+    a: &DiagnoseArgs,
+    s: &Setup,
+    journal: &Journal,
+    quiet: bool,
+) -> Result<stream::Resume> {
+    let id = run_identity(a, s)?;
+    if journal.exists() {
+        if !a.resume {
+            return Err(Error::bad_input(
+                journal.dir(),
+                "the output directory holds the journal of an interrupted run: pass --resume to continue it, or remove this directory (or choose another --out) to start again",
+            ));
+        }
+        let (loaded, writer) = journal.resume(&id)?;
+        remove_stale_spills(&a.out);
+        if !quiet {
+            eprintln!(
+                "resuming: {} of {} stretches were committed by the interrupted run{}",
+                loaded.committed.len(),
+                id.stretches,
+                if loaded.ignored_bytes > 0 {
+                    format!(
+                        " ({} bytes of a torn last record ignored)",
+                        loaded.ignored_bytes
+                    )
+                } else {
+                    String::new()
+                }
+            );
+        }
+        return Ok(stream::Resume {
+            writer: Some(writer),
+            committed: loaded.committed,
+        });
+    }
+    if a.resume && !quiet {
+        eprintln!(
+            "--resume: no journal in {}, nothing to resume: running from the start",
+            a.out.display()
+        );
+    }
+    Ok(stream::Resume {
+        writer: Some(journal.start(&id)?),
+        committed: Default::default(),
+    })
 }
 
 /// The time shift the engine closed stretches with must be the one the
@@ -372,10 +482,28 @@ pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
 }
 
 /// [`run`], with a progress bar on stderr when `progress`.
+///
+/// A run that fails on bad input once its journal is open removes the
+/// journal (a resume would fail the same way); one that fails on an I/O
+/// error (a full disk, say) keeps it for `--resume`.
 pub fn run_with_progress(
     a: &DiagnoseArgs,
     quiet_stdout: bool,
     progress: bool,
+) -> Result<DiagnoseReport> {
+    let mut opened = false;
+    let r = run_inner(a, quiet_stdout, progress, &mut opened);
+    if opened && matches!(r, Err(Error::BadInput { .. } | Error::Usage(_))) {
+        let _ = Journal::in_dir(&a.out).remove();
+    }
+    r
+}
+
+fn run_inner(
+    a: &DiagnoseArgs,
+    quiet_stdout: bool,
+    progress: bool,
+    opened: &mut bool,
 ) -> Result<DiagnoseReport> {
     let started = Instant::now();
     let mut times: Vec<(String, f64)> = Vec::new();
@@ -386,8 +514,11 @@ pub fn run_with_progress(
 
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let total: Option<u64> = setup.infos.iter().map(|i| i.point_count).sum();
+    let journal = Journal::in_dir(&a.out);
+    let resume = open_journal(a, &setup, &journal, quiet_stdout)?;
+    *opened = true;
     let mut bar = Progress::new(progress, total, setup.seg.stretches().len());
-    let engine = stream_pass(a, &setup, &mut bar)?;
+    let engine = stream_pass(a, &setup, &mut bar, resume)?;
     t = lock_stage(&mut times, "stream", t);
     let Setup {
         cfg,
@@ -485,7 +616,7 @@ pub fn run_with_progress(
         .map_err(|e| Error::Internal(format!("cannot write the profile as TOML: {e}")))?;
     let header = format!(
         "# Effective pipeline configuration of an `umbral diagnose` run (method {}, profile {:?}).\n# Rerun with: --config config.toml --profile profile.toml\n",
-        serde_json::to_value(method).unwrap_or_default().as_str().unwrap_or("?"),
+        method_name(method),
         profile.name
     );
     crate::io::atomic::write_atomic(
@@ -552,6 +683,8 @@ pub fn run_with_progress(
         .map_err(|e| Error::Internal(format!("cannot write summary.json: {e}")))?;
     crate::io::atomic::write_atomic(a.out.join("summary.json"), format!("{text}\n").as_bytes())?;
     files.push(a.out.join("summary.json"));
+    // Every output is in place: the journal has served its purpose.
+    journal.remove()?;
 
     if !quiet_stdout {
         println!(

@@ -314,7 +314,7 @@ pub struct Stretch {
 }
 
 /// A barrier (or candidate) step found at the foot of a façade.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Step {
     /// Stretch that found it (the one owning most of its points).
     pub stretch: usize,
@@ -340,7 +340,7 @@ pub struct Step {
 }
 
 /// What the stages found on one side of one stretch.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SideReport {
     /// Side.
     pub side: Side,
@@ -362,8 +362,9 @@ pub struct SideReport {
     pub note: Option<String>,
 }
 
-/// The result of the stages on one stretch.
-#[derive(Debug, Clone, PartialEq)]
+/// The result of the stages on one stretch (serialised for the run
+/// journal, [`crate::stream::journal`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StretchResult {
     /// Stretch index.
     pub stretch: usize,

@@ -41,6 +41,7 @@ fn run() -> &'static Run {
             traj_columns: None,
             traj_no_time: false,
             crs: None,
+            resume: false,
         };
         let rep = umbral::diagnose::run(&a, true).unwrap();
         Run {

@@ -29,7 +29,7 @@ use crate::model::{label, Side, Step, Stretch};
 use crate::roi::{percentile, LocalFrame, SideRoi};
 
 /// One entrance candidate of one stretch and side.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Candidate {
     /// Stretch that found it.
     pub stretch: usize,
@@ -59,7 +59,7 @@ pub struct Candidate {
 }
 
 /// Foot density of one side of one stretch.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SideFoot {
     /// Side.
     pub side: Side,
@@ -72,7 +72,7 @@ pub struct SideFoot {
 }
 
 /// The entrance part of a stretch's result.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StretchEntrances {
     /// Candidates, in along-street order per side.
     pub candidates: Vec<Candidate>,

@@ -48,7 +48,7 @@ pub struct Riser {
 }
 
 /// A measured ramp in front of (or inside the recess of) an entrance.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Ramp {
     /// Slope along its fall line (percent).
     pub slope_pct: f64,
@@ -61,7 +61,7 @@ pub struct Ramp {
 /// A point of the side profile of an entrance, for pictures: `across` is the
 /// signed distance from the façade plane along the outward normal (m),
 /// `up` the height above the local sidewalk (m).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct ProfilePoint {
     /// Distance from the façade along the outward normal (m).
     pub across: f32,

@@ -20,11 +20,19 @@
 //! is flat in its length; for spatial tiles it is bounded by the stretches
 //! one tile touches.
 //!
+//! With a run journal ([`super::journal`], [`run_journalled`]) each
+//! diagnosed stretch is committed to disk as the sink receives it, and the
+//! stretches a resumed run finds committed are not diagnosed again: their
+//! points are still read and routed (so every count and engine statistic is
+//! the uninterrupted run's), but when such a stretch closes its buffers are
+//! dropped and its journalled result goes to the sink.
+//!
 //! Results do not depend on the thread count or on how the points are split
 //! into files: the router is one thread reading in a fixed order, each
 //! stretch's points are put in a canonical order (by time, then position)
 //! before the stages, and results are emitted in stretch order.
 
+use super::journal::{Committed, JournalWriter};
 use super::labels::LabelStore;
 use super::producer::{produce, CloudPass, Msg};
 use super::progress::Progress;
@@ -190,6 +198,11 @@ struct Sink {
 impl Sink {
     fn take(&mut self, d: Done) {
         let _ = self.pending.insert(d.result.stretch, d);
+        self.drain();
+    }
+
+    /// Emits the pending results that come next in stretch order.
+    fn drain(&mut self) {
         while let Some(d) = self.pending.remove(&self.next) {
             for (id, l) in d.labelled {
                 self.labels.push(id, l);
@@ -201,6 +214,16 @@ impl Sink {
 }
 
 type Reply = std::result::Result<Done, String>;
+
+/// The journal side of a run: where to commit diagnosed stretches, and the
+/// stretches a previous run committed.
+#[derive(Debug, Default)]
+pub struct Resume {
+    /// Appends each diagnosed stretch (None: no journal).
+    pub writer: Option<JournalWriter>,
+    /// Stretches already committed, by index: not diagnosed again.
+    pub committed: BTreeMap<usize, Committed>,
+}
 
 struct Driver<'a> {
     input: &'a EngineInput<'a>,
@@ -217,6 +240,8 @@ struct Driver<'a> {
     passes: Vec<Option<CloudPass>>,
     replies: Receiver<Reply>,
     reply_tx: Sender<Reply>,
+    journal: Option<JournalWriter>,
+    committed: Vec<bool>,
 }
 
 impl<'a> Driver<'a> {
@@ -228,6 +253,9 @@ impl<'a> Driver<'a> {
         self.in_flight -= 1;
         progress.stretch_done();
         let d = r.map_err(|e| Error::Internal(format!("a stage failed: {e}")))?;
+        if let Some(j) = &mut self.journal {
+            j.commit(&d.result, &d.labelled)?;
+        }
         self.sink.take(d);
         Ok(())
     }
@@ -257,6 +285,13 @@ impl<'a> Driver<'a> {
                 Closing::No => continue,
                 Closing::Files => self.stats.closed_by_files += 1,
                 Closing::Time => self.stats.closed_by_time += 1,
+            }
+            if self.committed[i] {
+                // Diagnosed by the interrupted run: its result is already
+                // in the sink; only the buffers go.
+                drop(self.router.close(i, &self.input.frames[i])?);
+                progress.stretch_done();
+                continue;
             }
             while self.in_flight >= self.cap {
                 self.receive(progress)?;
@@ -340,8 +375,18 @@ impl<'a> Driver<'a> {
     }
 }
 
-/// Runs the engine over every input (module docs).
+/// Runs the engine over every input (module docs), without a journal.
 pub fn run(input: &EngineInput<'_>, progress: &mut Progress) -> Result<EngineOutput> {
+    run_journalled(input, progress, Resume::default())
+}
+
+/// [`run`], committing each diagnosed stretch to `resume.writer` and taking
+/// the stretches of `resume.committed` from it instead of diagnosing them.
+pub fn run_journalled(
+    input: &EngineInput<'_>,
+    progress: &mut Progress,
+    resume: Resume,
+) -> Result<EngineOutput> {
     let bounds: Vec<_> = input.infos.iter().map(|i| i.bounds).collect();
     let sched = Schedule::new(input.frames, &bounds, input.params);
     let order = sched.read_order().to_vec();
@@ -375,7 +420,21 @@ pub fn run(input: &EngineInput<'_>, progress: &mut Progress) -> Result<EngineOut
         passes: vec![None; nfiles],
         replies,
         reply_tx,
+        journal: resume.writer,
+        committed: vec![false; input.frames.len()],
     };
+    for (i, c) in resume.committed {
+        if i < d.committed.len() {
+            d.committed[i] = true;
+            let _ = d.sink.pending.insert(
+                i,
+                Done {
+                    result: c.result,
+                    labelled: c.labelled,
+                },
+            );
+        }
+    }
     let (tx, rx) = bounded::<Msg>(CHUNKS_IN_FLIGHT);
     let clouds = input.clouds;
     std::thread::scope(|ts| {
@@ -391,6 +450,15 @@ pub fn run(input: &EngineInput<'_>, progress: &mut Progress) -> Result<EngineOut
         .into_iter()
         .collect::<Option<Vec<_>>>()
         .ok_or_else(|| Error::Internal("an input was not read to its end".into()))?;
+    // Stretches taken from the journal after the last diagnosed one.
+    d.sink.drain();
+    if !d.sink.pending.is_empty() || d.sink.results.len() != input.frames.len() {
+        return Err(Error::Internal(format!(
+            "{} of {} stretches reached the sink",
+            d.sink.results.len(),
+            input.frames.len()
+        )));
+    }
     let mut labels = d.sink.labels;
     labels.seal();
     let mut stats = d.stats;

@@ -23,6 +23,7 @@
 //! split into files (see [`engine`]).
 
 pub mod engine;
+pub mod journal;
 pub mod labels;
 pub mod merge;
 pub mod producer;
@@ -31,7 +32,7 @@ pub mod router;
 pub mod schedule;
 pub mod spill;
 
-pub use engine::{EngineInput, EngineOutput, EngineStats};
+pub use engine::{EngineInput, EngineOutput, EngineStats, Resume};
 pub use labels::LabelStore;
 pub use merge::{merge_steps, MergeOutcome};
 pub use producer::CloudPass;
