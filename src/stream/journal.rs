@@ -238,7 +238,10 @@ impl RunIdentity {
     pub fn differences(&self, now: &RunIdentity) -> Vec<String> {
         let mut d = Vec::new();
         if self.format != now.format {
-            d.push(format!("journal format {} (this umbral writes {})", self.format, now.format));
+            d.push(format!(
+                "journal format {} (this umbral writes {})",
+                self.format, now.format
+            ));
         }
         if self.umbral_version != now.umbral_version {
             d.push(format!(
@@ -519,7 +522,10 @@ impl Journal {
         let w = JournalWriter::open(&self.dir.join(RECORDS_FILE), 0)?;
         let text = serde_json::to_string_pretty(id)
             .map_err(|e| Error::Internal(format!("cannot write the journal header: {e}")))?;
-        crate::io::atomic::write_atomic(self.dir.join(HEADER_FILE), format!("{text}\n").as_bytes())?;
+        crate::io::atomic::write_atomic(
+            self.dir.join(HEADER_FILE),
+            format!("{text}\n").as_bytes(),
+        )?;
         Ok(w)
     }
 
@@ -664,13 +670,30 @@ mod tests {
         let t = dir.path().join("t.csv");
         std::fs::write(&c, vec![1u8; 200_000]).unwrap();
         std::fs::write(&t, "0,0,0,0\n").unwrap();
-        let s = Settings::new("umbral", "[a]\nb = 1\n", "name = \"paper\"\n", None, None, false);
+        let s = Settings::new(
+            "umbral",
+            "[a]\nb = 1\n",
+            "name = \"paper\"\n",
+            None,
+            None,
+            false,
+        );
         let a = RunIdentity::new(std::slice::from_ref(&c), &t, s.clone(), 4).unwrap();
         assert!(a.differences(&a).is_empty());
-        let s2 = Settings::new("umbral", "[a]\nb = 2\n", "name = \"paper\"\n", None, None, false);
+        let s2 = Settings::new(
+            "umbral",
+            "[a]\nb = 2\n",
+            "name = \"paper\"\n",
+            None,
+            None,
+            false,
+        );
         let b = RunIdentity::new(std::slice::from_ref(&c), &t, s2, 4).unwrap();
         let d = a.differences(&b);
-        assert_eq!(d, vec!["the effective configuration (--config)".to_string()]);
+        assert_eq!(
+            d,
+            vec!["the effective configuration (--config)".to_string()]
+        );
         // A byte changed in the middle of a large file is past the hashed
         // ends, but one in its header is seen.
         let mut bytes = std::fs::read(&c).unwrap();
@@ -679,6 +702,9 @@ mod tests {
         let b = RunIdentity::new(std::slice::from_ref(&c), &t, s, 4).unwrap();
         let d = a.differences(&b);
         assert_eq!(d.len(), 1, "{d:?}");
-        assert!(d[0].starts_with("input 0 ") && d[0].ends_with("content changed"), "{d:?}");
+        assert!(
+            d[0].starts_with("input 0 ") && d[0].ends_with("content changed"),
+            "{d:?}"
+        );
     }
 }
