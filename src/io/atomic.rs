@@ -128,7 +128,7 @@ fn temp_path(path: &Path) -> Result<PathBuf> {
 
 /// Fsyncs the directory holding `path`, so a rename into it is durable.
 #[cfg(unix)]
-fn sync_dir(path: &Path) -> Result<()> {
+pub(crate) fn sync_dir(path: &Path) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -140,7 +140,7 @@ fn sync_dir(path: &Path) -> Result<()> {
 /// Directories cannot be opened for fsync on this platform; the rename is
 /// still atomic, only its durability across a power cut is up to the OS.
 #[cfg(not(unix))]
-fn sync_dir(_path: &Path) -> Result<()> {
+pub(crate) fn sync_dir(_path: &Path) -> Result<()> {
     Ok(())
 }
 

@@ -96,7 +96,7 @@ impl TmpLasFile {
 }
 
 /// Closes a `las::Writer` over a temporary file, makes its header conform
-/// to LAS 1.4 R15, syncs it and renames it to `dest`.
+/// to LAS 1.4 R15, syncs it, renames it to `dest` and syncs the directory.
 ///
 /// The `las` crate fills the legacy 32-bit point counts whenever the count
 /// fits, but R15 requires them to be zero for point formats 6–10 (which
@@ -122,7 +122,9 @@ fn finish_file(w: las::Writer<BufWriter<File>>, tmp: &Path, dest: &Path) -> Resu
     }
     file.sync_all().map_err(|e| Error::io(tmp, e))?;
     drop(file);
-    std::fs::rename(tmp, dest).map_err(|e| Error::io(dest, e))
+    std::fs::rename(tmp, dest).map_err(|e| Error::io(dest, e))?;
+    // The rename itself must survive a power cut, as for AtomicFile.
+    crate::io::atomic::sync_dir(dest)
 }
 
 impl Drop for TmpLasFile {
