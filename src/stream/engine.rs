@@ -23,9 +23,10 @@
 //! With a run journal ([`super::journal`], [`run_journalled`]) each
 //! diagnosed stretch is committed to disk as the sink receives it, and the
 //! stretches a resumed run finds committed are not diagnosed again: their
-//! points are still read and routed (so every count and engine statistic is
-//! the uninterrupted run's), but when such a stretch closes its buffers are
-//! dropped and its journalled result goes to the sink.
+//! points are still read and located, but only counted, not kept
+//! ([`Router::skip`]: every count and engine statistic is the uninterrupted
+//! run's), and when such a stretch closes its journalled result goes to the
+//! sink.
 //!
 //! Results do not depend on the thread count or on how the points are split
 //! into files: the router is one thread reading in a fixed order, each
@@ -426,6 +427,7 @@ pub fn run_journalled(
     for (i, c) in resume.committed {
         if i < d.committed.len() {
             d.committed[i] = true;
+            d.router.skip(i);
             let _ = d.sink.pending.insert(
                 i,
                 Done {

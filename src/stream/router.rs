@@ -74,6 +74,11 @@ pub struct Router<'a> {
     spill: Option<(SpillDir, usize)>,
     spilled: Vec<bool>,
     spill_rounds: u64,
+    /// Stretches whose points are counted but not kept (a resumed run's
+    /// committed stretches, [`Router::skip`]).
+    skip: Vec<bool>,
+    /// Points of each skipped stretch counted as held since its last spill.
+    virt: Vec<usize>,
 }
 
 impl<'a> Router<'a> {
@@ -93,7 +98,17 @@ impl<'a> Router<'a> {
             spill: None,
             spilled: vec![false; n],
             spill_rounds: 0,
+            skip: vec![false; n],
+            virt: vec![0; n],
         }
+    }
+
+    /// Counts the points of stretch `i` (owned and overlap) without keeping
+    /// them: its result is known (a resumed run's journal). Every count and
+    /// statistic (points held, open stretches, spills) is what it would be
+    /// if they were kept; [`Router::close`] then hands out no points.
+    pub fn skip(&mut self, i: usize) {
+        self.skip[i] = true;
     }
 
     /// Spills the open stretches into buckets under `dir` whenever more than
@@ -116,6 +131,9 @@ impl<'a> Router<'a> {
             if let Some(b) = b {
                 dir.append(i, false, &b.owned)?;
                 dir.append(i, true, &b.overlap)?;
+                // Skipped points count as spilled, as they would have been.
+                dir.points += self.virt[i] as u64;
+                self.virt[i] = 0;
                 *b = Buffers::default();
                 self.spilled[i] = true;
             }
@@ -158,13 +176,24 @@ impl<'a> Router<'a> {
                     self.held += 1;
                     let id = point_id(file, cols.index[i]);
                     let t = cols.gps_time.get(i).copied().unwrap_or(f64::NAN);
-                    self.buffers(loc.stretch).owned.push(x, y, z, t, id);
+                    if self.skip[loc.stretch] {
+                        let _ = self.buffers(loc.stretch);
+                        self.virt[loc.stretch] += 1;
+                    } else {
+                        self.buffers(loc.stretch).owned.push(x, y, z, t, id);
+                    }
                     for j in self.index.overlap_targets(&loc).iter() {
                         if self.closed[j] {
                             self.counts.late_overlap += 1;
                             continue;
                         }
                         self.held += 1;
+                        if self.skip[j] {
+                            let _ = self.buffers(j);
+                            self.virt[j] += 1;
+                            self.counts.overlap_copies += 1;
+                            continue;
+                        }
                         self.buffers(j).overlap.push(x, y, z, t, id);
                         self.counts.overlap_copies += 1;
                     }
@@ -194,7 +223,8 @@ impl<'a> Router<'a> {
             }
             None => Buffers::default(),
         };
-        self.held -= b.owned.len() + b.overlap.len();
+        self.held -= b.owned.len() + b.overlap.len() + self.virt[i];
+        self.virt[i] = 0;
         let (mut points, mut o) = (b.owned, b.overlap);
         if self.spilled[i] {
             if let Some((dir, _)) = &mut self.spill {
@@ -291,5 +321,54 @@ mod tests {
         assert_eq!(plain.counts(), spilling.counts());
         drop(spilling);
         assert!(!dir.exists());
+    }
+
+    #[test]
+    fn skipped_stretches_are_counted_as_if_kept_but_hold_no_points() {
+        let (seg, c) = street();
+        let index = StretchIndex::new(&seg);
+        let base = std::env::temp_dir().join(format!("umbral-skip-test-{}", std::process::id()));
+        let mut kept = Router::new(&index).with_spill(base.join("a"), 1500);
+        let mut skipping = Router::new(&index).with_spill(base.join("b"), 1500);
+        let n = seg.stretches().len();
+        assert!(n >= 4);
+        skipping.skip(1);
+        skipping.skip(n - 1);
+        for part in 0..3 {
+            let mut chunk = PointColumns::default();
+            for i in part * 1000..(part + 1) * 1000 {
+                chunk.x.push(c.x[i]);
+                chunk.y.push(c.y[i]);
+                chunk.z.push(c.z[i]);
+                chunk.gps_time.push(c.gps_time[i]);
+                chunk.index.push(c.index[i]);
+            }
+            kept.route(0, &chunk);
+            skipping.route(0, &chunk);
+            assert_eq!(
+                kept.spill_if_over().unwrap(),
+                skipping.spill_if_over().unwrap()
+            );
+            assert_eq!(kept.held, skipping.held);
+        }
+        assert!(kept.spill_counts().0 > 0);
+        assert_eq!(kept.spill_counts(), skipping.spill_counts());
+        assert_eq!(kept.max_held(), skipping.max_held());
+        assert_eq!(kept.max_open(), skipping.max_open());
+        assert_eq!(kept.counts(), skipping.counts());
+        for (i, f) in seg.stretches().iter().enumerate() {
+            let a = kept.close(i, f).unwrap();
+            let b = skipping.close(i, f).unwrap();
+            if i == 1 || i == n - 1 {
+                assert!(a.owned > 0);
+                assert!(b.points.is_empty() && b.owned == 0, "stretch {i}");
+            } else {
+                assert_eq!(a, b, "stretch {i}");
+            }
+        }
+        assert_eq!(kept.held, 0);
+        assert_eq!(skipping.held, 0);
+        drop((kept, skipping));
+        let _ = std::fs::remove_dir_all(&base);
     }
 }
