@@ -83,14 +83,15 @@ if [ ! -f "$street/cloud.laz" ]; then
     echo "simulated in $(( $(date +%s) - t )) s" >&2
 fi
 
+# `exec`: the background job's pid ($!) is umbral's own, so kill -9 hits it.
 diag() {
-    "$bin" --quiet $threads diagnose "$street/cloud.laz" --trajectory "$street/trajectory.csv" --out "$1" "${@:2}"
+    exec "$bin" --quiet $threads diagnose "$street/cloud.laz" --trajectory "$street/trajectory.csv" --out "$1" "${@:2}"
 }
 
 # 1. Uninterrupted, RSS polled.
 rm -rf "$work/full"
 t=$(date +%s.%N)
-diag "$work/full" >"$work/full.txt" 2>&1 &
+(diag "$work/full") >"$work/full.txt" 2>&1 &
 pid=$!
 poll_rss "$pid" "$work/rss-full.csv"
 wait "$pid"
@@ -101,7 +102,7 @@ stretches=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['cou
 rm -rf "$work/killed"
 half=$(( stretches / 2 ))
 t=$(date +%s.%N)
-diag "$work/killed" >"$work/killed.txt" 2>&1 &
+(diag "$work/killed") >"$work/killed.txt" 2>&1 &
 pid=$!
 poll_rss "$pid" "$work/rss-killed.csv" &
 poller=$!
@@ -113,12 +114,16 @@ kill -9 "$pid"
 wait "$pid" 2>/dev/null || true
 wait "$poller" 2>/dev/null || true
 killed_s=$(since "$t")
+if [ -f "$work/killed/summary.json" ]; then
+    echo "soak.sh: the run finished before kill -9 reached it" >&2
+    exit 1
+fi
 committed=$(records "$work/killed/.umbral-journal/stretches.bin")
 journal_bytes=$(stat -c %s "$work/killed/.umbral-journal/stretches.bin")
 
 # 3. Resumed.
 t=$(date +%s.%N)
-diag "$work/killed" --resume >"$work/resumed.txt" 2>&1
+(diag "$work/killed" --resume) >"$work/resumed.txt" 2>&1
 resume_s=$(since "$t")
 
 # Compare.

@@ -515,6 +515,8 @@ fn run_inner(
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let total: Option<u64> = setup.infos.iter().map(|i| i.point_count).sum();
     let journal = Journal::in_dir(&a.out);
+    // Held until the run returns: one process per output directory.
+    let _lock = journal.lock()?;
     let resume = open_journal(a, &setup, &journal, quiet_stdout)?;
     *opened = true;
     let mut bar = Progress::new(progress, total, setup.seg.stretches().len());

@@ -2,8 +2,9 @@
 //! simulated street (30 m, 6 stretches): a run killed with SIGKILL once its
 //! journal holds a committed stretch, then resumed, writes every output
 //! byte for byte as an uninterrupted run does (summary.json: all but its
-//! "run" block, which holds timings); a resume with another configuration
-//! and a plain run over an interrupted one are refused with exit code 2; a
+//! "run" block, which holds timings); a resume with another configuration,
+//! a plain run over an interrupted one and a run into a directory another
+//! process is writing are refused with exit code 2; a
 //! torn last record is ignored; a run killed after its last stretch
 //! resumes without diagnosing any; resuming a finished run rewrites the
 //! same outputs.
@@ -246,6 +247,14 @@ fn an_interrupted_run_is_not_overwritten_and_other_settings_are_refused() {
     // Another method.
     let o = diagnose(&out, &["--resume", "--method", "paper"]);
     expect_refused(&o, &["cannot resume", "method umbral (now paper)"]);
+    // While another process holds the directory's lock (here: this test),
+    // even a proper resume is refused.
+    let lock = umbral::stream::journal::Journal::in_dir(&out)
+        .lock()
+        .unwrap();
+    let o = diagnose(&out, &["--resume"]);
+    expect_refused(&o, &["another umbral process"]);
+    drop(lock);
     // The journal is left as it was, and a proper resume still works.
     assert_eq!(files(&out.join(JOURNAL)), before);
     ok(&diagnose(&out, &["--resume"]));

@@ -491,6 +491,17 @@ impl JournalWriter {
     }
 }
 
+/// An exclusive lock on an output directory's journal, held for the whole
+/// run: a second `umbral diagnose` into the same directory is refused
+/// while the first one lives. It is an advisory `flock` on
+/// `.umbral-journal/lock`, released by the kernel when the process ends,
+/// however it ends (so a `kill -9` leaves no stale lock). Not taken on
+/// platforms without `flock`.
+#[derive(Debug)]
+pub struct Lock {
+    _file: File,
+}
+
 /// The journal of an output directory.
 #[derive(Debug, Clone)]
 pub struct Journal {
@@ -508,6 +519,37 @@ impl Journal {
     /// The journal directory.
     pub fn dir(&self) -> &Path {
         &self.dir
+    }
+
+    /// Takes the directory's lock (creating the journal directory), or
+    /// fails naming the directory when another process holds it.
+    pub fn lock(&self) -> Result<Lock> {
+        std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
+        let path = self.dir.join("lock");
+        let file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::io::AsRawFd;
+            // SAFETY: flock on a file descriptor this function owns (it
+            // stays open in the returned Lock); no memory is involved.
+            let r = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+            if r != 0 {
+                let e = std::io::Error::last_os_error();
+                if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+                    return Err(Error::bad_input(
+                        &self.dir,
+                        "another umbral process is writing into this output directory; wait for it to end or choose another --out",
+                    ));
+                }
+                return Err(Error::io(&path, e));
+            }
+        }
+        Ok(Lock { _file: file })
     }
 
     /// True when a journal (its header) exists.
