@@ -519,6 +519,7 @@ fn run_inner(
     let _lock = journal.lock()?;
     let resume = open_journal(a, &setup, &journal, quiet_stdout)?;
     *opened = true;
+    let resumed = resume.committed.len();
     let mut bar = Progress::new(progress, total, setup.seg.stretches().len());
     let engine = stream_pass(a, &setup, &mut bar, resume)?;
     t = lock_stage(&mut times, "stream", t);
@@ -679,6 +680,7 @@ fn run_inner(
             "points_per_second": if seconds > 0.0 { route.read as f64 / seconds } else { 0.0 },
             "peak_rss_bytes": peak_rss_bytes(),
             "max_in_flight": max_in_flight,
+            "resumed_stretches": resumed,
         },
     });
     let text = serde_json::to_string_pretty(&summary)

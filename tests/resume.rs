@@ -231,6 +231,12 @@ fn a_killed_run_resumes_to_byte_identical_outputs() {
     let k = resumed_count(&o);
     assert!((1..=STRETCHES).contains(&k), "{k}");
     assert_same_outputs(&out);
+    let summary: Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["run"]["resumed_stretches"], k);
+    let reference: Value =
+        serde_json::from_slice(&std::fs::read(reference().join("summary.json")).unwrap()).unwrap();
+    assert_eq!(reference["run"]["resumed_stretches"], 0);
 }
 
 #[test]
