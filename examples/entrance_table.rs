@@ -44,6 +44,7 @@ fn main() {
             traj_no_time: false,
             crs: None,
             keep_going: false,
+            resume: false,
         };
         let rep = umbral::diagnose::run(&a, true).unwrap_or_else(|e| {
             eprintln!("{}: {e}", dir.display());

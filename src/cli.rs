@@ -122,6 +122,11 @@ pub struct DiagnoseArgs {
     /// summary.json "skipped", and the exit code is 3.
     #[arg(long)]
     pub keep_going: bool,
+    /// Continue an interrupted run into the same --out: the stretches its
+    /// journal (DIR/.umbral-journal) holds are not diagnosed again. Refused
+    /// when the inputs or settings differ; without a journal, a plain run.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 fn parse_method(s: &str) -> std::result::Result<crate::detect::Method, String> {

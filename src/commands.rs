@@ -118,6 +118,7 @@ pub fn demo(a: &DemoArgs, progress: bool) -> Result<()> {
         traj_no_time: false,
         crs: None,
         keep_going: false,
+        resume: false,
     };
     let _ = crate::diagnose::run(&d, false)?;
     println!();

@@ -467,6 +467,7 @@ impl Plan {
             traj_no_time: d.traj_no_time,
             crs: d.crs.clone(),
             keep_going: false,
+            resume: false,
         }
     }
 }

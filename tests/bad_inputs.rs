@@ -720,7 +720,24 @@ fn a_write_failure_at_the_last_output_removes_the_outputs_already_written() {
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
-    assert!(left.is_empty(), "{left:?}");
+    // Only the journal stays: the night's diagnosis is not lost, and once
+    // there is room again `--resume` writes the outputs from it.
+    assert_eq!(left, vec![".umbral-journal".to_string()]);
+    let _ = std::fs::remove_file(out.join("summary.json.tmp"));
+    let o = diagnose(
+        &[&cloud_laz()],
+        &trajectory(),
+        &out,
+        &["--points", "steps", "--resume"],
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.join("summary.json").is_file());
+    assert!(!out.join(".umbral-journal").exists());
     let full = std::fs::metadata("/dev/full").unwrap();
     assert!(std::os::unix::fs::FileTypeExt::is_char_device(
         &full.file_type()

@@ -42,6 +42,7 @@ fn run() -> &'static Run {
             traj_no_time: false,
             crs: None,
             keep_going: false,
+            resume: false,
         };
         let rep = umbral::diagnose::run(&a, true).unwrap();
         Run {
