@@ -44,6 +44,8 @@ fn main() {
             traj_no_time: false,
             crs: None,
             resume: false,
+            plan: None,
+            shard: None,
         };
         let rep = umbral::diagnose::run(&a, true).unwrap_or_else(|e| {
             eprintln!("{}: {e}", dir.display());

@@ -45,6 +45,10 @@ pub enum Command {
     /// Split a campaign along its trajectory into shards for a cluster
     /// (plan.json and a Slurm job array), from headers and trajectory only.
     Plan(PlanArgs),
+    /// Combine the shards of a plan into the outputs of one run.
+    Merge(MergeArgs),
+    /// Run every shard of a plan on this machine (no cluster), then merge.
+    RunPlan(RunPlanArgs),
 }
 
 /// `umbral plan`.
@@ -68,6 +72,31 @@ pub struct PlanArgs {
     pub umbral: Option<PathBuf>,
 }
 
+/// `umbral merge`.
+#[derive(Debug, Args, Clone)]
+pub struct MergeArgs {
+    /// The plan directory (`umbral plan --out`), its shards run.
+    #[arg(value_name = "PLAN_DIR")]
+    pub plan: PathBuf,
+    /// Output directory of the campaign's outputs (as `diagnose --out`).
+    #[arg(long, short = 'o', value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// `umbral run-plan`.
+#[derive(Debug, Args, Clone)]
+pub struct RunPlanArgs {
+    /// The plan directory (`umbral plan --out`).
+    #[arg(value_name = "PLAN_DIR")]
+    pub plan: PathBuf,
+    /// Shards run at once (each with --threads / jobs of the cores).
+    #[arg(long, default_value_t = 1, value_name = "J")]
+    pub jobs: usize,
+    /// Merge into this directory once every shard is done.
+    #[arg(long, short = 'o', value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
 /// `umbral axis`.
 #[derive(Debug, Args, Clone)]
 pub struct AxisArgs {
@@ -86,13 +115,27 @@ pub struct AxisArgs {
 #[derive(Debug, Args, Clone)]
 pub struct DiagnoseArgs {
     /// Point clouds: LAS, LAZ, PLY, XYZ/TXT, in one projected CRS.
-    #[arg(required = true, value_name = "CLOUD")]
+    #[arg(required_unless_present = "plan", value_name = "CLOUD")]
     pub clouds: Vec<PathBuf>,
     /// MLS trajectory (CSV/TXT: time, x, y, z [, roll, pitch, heading]).
-    #[arg(long, short = 't', value_name = "T")]
+    #[arg(
+        long,
+        short = 't',
+        value_name = "T",
+        required_unless_present = "plan",
+        default_value = "-",
+        hide_default_value = true
+    )]
     pub trajectory: PathBuf,
     /// Output directory (created if missing).
-    #[arg(long, short = 'o', value_name = "DIR")]
+    #[arg(
+        long,
+        short = 'o',
+        value_name = "DIR",
+        required_unless_present = "plan",
+        default_value = "-",
+        hide_default_value = true
+    )]
     pub out: PathBuf,
     /// Step detector: umbral's own, or the paper's for comparison.
     #[arg(long, default_value = "umbral", value_parser = parse_method)]
@@ -122,6 +165,15 @@ pub struct DiagnoseArgs {
     /// when the inputs or settings differ; without a journal, a plain run.
     #[arg(long)]
     pub resume: bool,
+    /// Run one shard of a plan made by `umbral plan`: the inputs, the
+    /// trajectory and every option come from PLAN_DIR/plan.json, the
+    /// shard's results go to PLAN_DIR/shards/K/ (resumed if interrupted);
+    /// `umbral merge` writes the outputs once every shard is done.
+    #[arg(long, value_name = "PLAN_DIR", requires = "shard", conflicts_with_all = ["clouds", "resume"])]
+    pub plan: Option<PathBuf>,
+    /// The shard of --plan to run (0-based; Slurm: $SLURM_ARRAY_TASK_ID).
+    #[arg(long, value_name = "K", requires = "plan")]
+    pub shard: Option<usize>,
 }
 
 fn parse_method(s: &str) -> std::result::Result<crate::detect::Method, String> {
@@ -236,9 +288,12 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Info(a) => crate::inspect::run_info(&a),
         Command::Simulate(a) => crate::commands::simulate(&a, progress),
         Command::Demo(a) => crate::commands::demo(&a, progress),
+        Command::Diagnose(a) if a.plan.is_some() => crate::plan::run_shard(&a, progress),
         Command::Diagnose(a) => crate::diagnose::run_with_progress(&a, false, progress).map(|_| ()),
         Command::Evaluate(a) => crate::eval::run(&a),
         Command::Axis(a) => crate::axis::run(&a),
         Command::Plan(a) => crate::plan::run(&a),
+        Command::Merge(a) => crate::plan::merge(&a, progress).map(|_| ()),
+        Command::RunPlan(a) => crate::plan::run_plan(&a, cli.threads, progress),
     }
 }

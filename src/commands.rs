@@ -118,6 +118,8 @@ pub fn demo(a: &DemoArgs, progress: bool) -> Result<()> {
         traj_no_time: false,
         crs: None,
         resume: false,
+        plan: None,
+        shard: None,
     };
     let _ = crate::diagnose::run(&d, false)?;
     println!();

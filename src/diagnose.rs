@@ -425,6 +425,7 @@ fn open_journal(
         return Ok(stream::Resume {
             writer: Some(writer),
             committed: loaded.committed,
+            owned: None,
         });
     }
     if a.resume && !quiet {
@@ -436,7 +437,89 @@ fn open_journal(
     Ok(stream::Resume {
         writer: Some(journal.start(&id)?),
         committed: Default::default(),
+        owned: None,
     })
+}
+
+/// What a shard's pass did ([`run_shard_pass`]).
+#[derive(Debug, Clone)]
+pub(crate) struct ShardPass {
+    /// Points read from the shard's inputs.
+    pub points_read: u64,
+    /// Stretches diagnosed and committed (the owned ones).
+    pub committed: usize,
+    /// Hash of configuration, profile and method ([`crate::plan::config_hash`]).
+    pub config_hash: String,
+}
+
+/// The pass of one shard of a plan: the engine over `a.clouds` diagnosing
+/// the stretches `owned` only, each committed to the journal in `a.out`
+/// (continued when one is there), which is the shard's result; no other
+/// output is written.
+pub(crate) fn run_shard_pass(
+    a: &DiagnoseArgs,
+    owned: [usize; 2],
+    expected_hash: &str,
+    progress: bool,
+) -> Result<ShardPass> {
+    let setup = prepare(a)?;
+    let config_hash = crate::plan::config_hash(&setup.cfg, &setup.profile, a.method)?;
+    if config_hash != expected_hash {
+        return Err(Error::Usage(format!(
+            "the configuration, profile or method now differs from the plan's (hash {config_hash}, plan {expected_hash}): a config or profile file changed since `umbral plan`; plan again"
+        )));
+    }
+    let n = setup.seg.stretches().len();
+    if owned[0] >= owned[1] || owned[1] > n {
+        return Err(Error::Usage(format!(
+            "the shard owns stretches {}..{} but the trajectory makes {n}: was the plan made with another trajectory or configuration?",
+            owned[0], owned[1]
+        )));
+    }
+    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
+    let journal = Journal::in_dir(&a.out);
+    let resume_args = DiagnoseArgs {
+        resume: true,
+        ..a.clone()
+    };
+    let mut resume = open_journal(&resume_args, &setup, &journal, true)?;
+    resume.owned = Some(owned);
+    let total: Option<u64> = setup.infos.iter().map(|i| i.point_count).sum();
+    let mut bar = Progress::new(progress, total, owned[1] - owned[0]);
+    let engine = stream_pass(a, &setup, &mut bar, resume)?;
+    bar.finish();
+    let (_, _) = check_time(&setup.traj, &engine.passes)?;
+    Ok(ShardPass {
+        points_read: engine.route.read,
+        committed: engine.results.len(),
+        config_hash,
+    })
+}
+
+/// Starts the journal of the run `a` in `a.out` holding `committed` (every
+/// stretch of the run, from the shards of a plan), so that a `--resume`
+/// run of `a` writes the outputs without diagnosing anything again.
+pub(crate) fn write_full_journal(
+    a: &DiagnoseArgs,
+    committed: &std::collections::BTreeMap<usize, stream::journal::Committed>,
+) -> Result<usize> {
+    let setup = prepare(a)?;
+    let n = setup.seg.stretches().len();
+    if let Some(missing) = (0..n).find(|i| !committed.contains_key(i)) {
+        return Err(Error::Internal(format!(
+            "stretch {missing} of {n} is in no shard's results"
+        )));
+    }
+    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
+    let journal = Journal::in_dir(&a.out);
+    if journal.exists() {
+        journal.remove()?;
+    }
+    let mut w = journal.start(&run_identity(a, &setup)?)?;
+    for c in committed.values() {
+        w.commit(&c.result, &c.labelled)?;
+    }
+    Ok(n)
 }
 
 /// The time shift the engine closed stretches with must be the one the

@@ -17,11 +17,13 @@
 //! shard, from `scripts/slurm/umbral-array.sbatch.in` with the
 //! requests of `config/cluster.toml`) and an empty `logs/`.
 
-use crate::cli::{DiagnoseArgs, PlanArgs};
+use crate::cli::{DiagnoseArgs, MergeArgs, PlanArgs, RunPlanArgs};
 use crate::error::{Error, Result};
 use crate::io::CloudInfo;
 use crate::model::StretchFrame;
+use crate::stream::journal::{self, Committed};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The shipped cluster defaults.
@@ -466,12 +468,20 @@ impl Plan {
             traj_columns: d.traj_columns.clone(),
             traj_no_time: d.traj_no_time,
             crs: d.crs.clone(),
+            resume: false,
+            plan: None,
+            shard: None,
         }
     }
 }
 
 /// `umbral plan`.
 pub fn run(a: &PlanArgs) -> Result<()> {
+    if a.diagnose.plan.is_some() || a.diagnose.resume {
+        return Err(Error::Usage(
+            "--plan, --shard and --resume belong to `umbral diagnose`, not to `umbral plan`".into(),
+        ));
+    }
     let cluster = ClusterConfig::load(a.cluster_config.as_deref())?;
     let plan = make_plan(a, &cluster)?;
     let dir = absolute(&a.diagnose.out)?;
@@ -518,6 +528,297 @@ pub fn run(a: &PlanArgs) -> Result<()> {
         plan.slurm.mem_mb,
         plan.slurm.time_limit
     );
+    Ok(())
+}
+
+/// Format tag of a finished shard's `shard.json`.
+pub const SHARD_FORMAT: &str = "umbral-shard/1";
+
+/// `PLAN_DIR/shards/K/shard.json`: written once the shard's every stretch
+/// is committed to its journal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShardDone {
+    /// [`SHARD_FORMAT`].
+    pub format: String,
+    /// Shard id.
+    pub shard: usize,
+    /// Stretches owned and committed, `[first, end)`.
+    pub stretches: [usize; 2],
+    /// The plan's inputs it read (indices into the plan's `inputs`).
+    pub inputs: Vec<usize>,
+    /// Configuration hash it ran with.
+    pub config_hash: String,
+    /// Points it read.
+    pub points_read: u64,
+}
+
+/// The directory of shard `k`'s results.
+pub fn shard_dir(plan_dir: &Path, k: usize) -> PathBuf {
+    plan_dir.join("shards").join(k.to_string())
+}
+
+/// `umbral diagnose --plan PLAN_DIR --shard K`.
+pub fn run_shard(a: &DiagnoseArgs, progress: bool) -> Result<()> {
+    let (Some(dir), Some(k)) = (a.plan.as_deref(), a.shard) else {
+        return Err(Error::Usage("--plan needs --shard K".into()));
+    };
+    let plan = read_plan(dir)?;
+    let Some(shard) = plan.shards.get(k) else {
+        return Err(Error::Usage(format!(
+            "--shard {k}: the plan in {} has shards 0 to {}",
+            dir.display(),
+            plan.shards.len().saturating_sub(1)
+        )));
+    };
+    for i in &shard.inputs {
+        let f = &plan.inputs[*i];
+        let size = std::fs::metadata(&f.path)
+            .map_err(|e| Error::io(&f.path, e))?
+            .len();
+        if size != f.size {
+            return Err(Error::bad_input(
+                &f.path,
+                format!("the file changed since the plan was made ({} bytes, the plan says {}): plan again", size, f.size),
+            ));
+        }
+    }
+    let out = shard_dir(dir, k);
+    let done = out.join("shard.json");
+    // A rerun of a finished shard (a resubmitted array) does nothing.
+    if let Ok(d) = read_shard_done(&done) {
+        if d.config_hash == plan.config_hash && d.stretches == shard.stretches {
+            println!("shard {k} was already done: {}", done.display());
+            return Ok(());
+        }
+    }
+    let mut args = plan.diagnose_args(out.clone());
+    args.clouds = shard
+        .inputs
+        .iter()
+        .map(|&i| plan.inputs[i].path.clone())
+        .collect();
+    let pass =
+        crate::diagnose::run_shard_pass(&args, shard.stretches, &plan.config_hash, progress)?;
+    let record = ShardDone {
+        format: SHARD_FORMAT.into(),
+        shard: k,
+        stretches: shard.stretches,
+        inputs: shard.inputs.clone(),
+        config_hash: pass.config_hash,
+        points_read: pass.points_read,
+    };
+    let json = serde_json::to_string_pretty(&record)
+        .map_err(|e| Error::Internal(format!("cannot write shard.json: {e}")))?;
+    crate::io::atomic::write_atomic(&done, format!("{json}\n").as_bytes())?;
+    println!(
+        "shard {k}: stretches {}..{} diagnosed ({} committed), {} points read from {} file(s)",
+        shard.stretches[0],
+        shard.stretches[1],
+        pass.committed,
+        pass.points_read,
+        shard.inputs.len()
+    );
+    Ok(())
+}
+
+fn read_shard_done(path: &Path) -> Result<ShardDone> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let d: ShardDone = serde_json::from_str(&text)
+        .map_err(|e| Error::bad_input(path, format!("not a shard record: {e}")))?;
+    if d.format != SHARD_FORMAT {
+        return Err(Error::bad_input(
+            path,
+            format!("shard record format {:?}", d.format),
+        ));
+    }
+    Ok(d)
+}
+
+/// The last non-empty line of a shard's Slurm/run-plan error log, if any.
+fn log_tail(plan_dir: &Path, k: usize) -> Option<String> {
+    let text =
+        std::fs::read_to_string(plan_dir.join("logs").join(format!("shard-{k}.err"))).ok()?;
+    text.lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .map(|l| l.trim().to_string())
+}
+
+/// Point id with its file index moved from the shard's input list to the
+/// plan's (`inputs[j]` is the plan index of the shard's file `j`). The map
+/// is increasing, so every order by id is kept.
+fn remap_id(id: u64, inputs: &[usize]) -> Result<u64> {
+    let file = (id >> 40) as usize;
+    let global = inputs.get(file).ok_or_else(|| {
+        Error::Internal(format!(
+            "a shard result names input {file} of {}",
+            inputs.len()
+        ))
+    })?;
+    Ok(crate::model::point_id(*global, id & ((1u64 << 40) - 1)))
+}
+
+/// Reads every shard's committed stretches, in the plan's point ids;
+/// refuses a plan with a missing, failed or foreign shard, naming them.
+pub fn collect_shards(dir: &Path, plan: &Plan) -> Result<BTreeMap<usize, Committed>> {
+    let mut problems = Vec::new();
+    let mut all = BTreeMap::new();
+    for s in &plan.shards {
+        let sd = shard_dir(dir, s.id);
+        let done = match read_shard_done(&sd.join("shard.json")) {
+            Ok(d) => d,
+            Err(_) => {
+                let why = match log_tail(dir, s.id) {
+                    Some(l) => format!("shard {}: not finished; its log ends: {l}", s.id),
+                    None => format!(
+                        "shard {}: not run or not finished (no {})",
+                        s.id,
+                        sd.join("shard.json").display()
+                    ),
+                };
+                problems.push(why);
+                continue;
+            }
+        };
+        if done.config_hash != plan.config_hash {
+            problems.push(format!(
+                "shard {}: made with another configuration (hash {}, plan {})",
+                s.id, done.config_hash, plan.config_hash
+            ));
+            continue;
+        }
+        if done.stretches != s.stretches || done.inputs != s.inputs {
+            problems.push(format!("shard {}: made from another plan", s.id));
+            continue;
+        }
+        let records = sd.join(journal::DIR_NAME).join(journal::RECORDS_FILE);
+        let loaded = journal::read_records(&records, plan.stretches)?;
+        for i in s.stretches[0]..s.stretches[1] {
+            let Some(c) = loaded.committed.get(&i) else {
+                problems.push(format!(
+                    "shard {}: stretch {i} missing from {}",
+                    s.id,
+                    records.display()
+                ));
+                break;
+            };
+            let mut c = c.clone();
+            for step in &mut c.result.steps {
+                for id in &mut step.point_ids {
+                    *id = remap_id(*id, &s.inputs)?;
+                }
+            }
+            for (id, _) in &mut c.labelled {
+                *id = remap_id(*id, &s.inputs)?;
+            }
+            let _ = all.insert(i, c);
+        }
+    }
+    if !problems.is_empty() {
+        return Err(Error::bad_input(
+            dir,
+            format!(
+                "{} of {} shards cannot be merged: {}. Rerun those shards (e.g. sbatch --array=K) and merge again",
+                problems.len(),
+                plan.shards.len(),
+                problems.join("; ")
+            ),
+        ));
+    }
+    Ok(all)
+}
+
+/// `umbral merge PLAN_DIR --out DIR`: the outputs of one run over the
+/// whole campaign, from the shards' committed stretches (the points are
+/// read once more for the point file and the counts; nothing is diagnosed
+/// again). Byte-identical to a single `diagnose` of the plan's inputs.
+pub fn merge(a: &MergeArgs, progress: bool) -> Result<crate::diagnose::DiagnoseReport> {
+    let plan = read_plan(&a.plan)?;
+    let all = collect_shards(&a.plan, &plan)?;
+    let mut full = plan.diagnose_args(a.out.clone());
+    full.resume = true;
+    let _ = crate::diagnose::write_full_journal(&full, &all)?;
+    crate::diagnose::run_with_progress(&full, false, progress)
+}
+
+/// `umbral run-plan PLAN_DIR --jobs J [--out DIR]`: every unfinished shard
+/// as a child `umbral diagnose --plan PLAN_DIR --shard K`, J at a time,
+/// logs in `PLAN_DIR/logs/` as under Slurm; then the merge.
+pub fn run_plan(a: &RunPlanArgs, threads: Option<usize>, progress: bool) -> Result<()> {
+    if a.jobs == 0 {
+        return Err(Error::Usage("--jobs must be at least 1".into()));
+    }
+    let plan = read_plan(&a.plan)?;
+    let exe = std::env::current_exe().map_err(|e| Error::io("umbral", e))?;
+    let logs = a.plan.join("logs");
+    std::fs::create_dir_all(&logs).map_err(|e| Error::io(&logs, e))?;
+    let cores = threads.unwrap_or_else(rayon::current_num_threads);
+    let per_job = (cores / a.jobs).max(1);
+    let mut queue: Vec<usize> = plan.shards.iter().map(|s| s.id).rev().collect();
+    let mut running: Vec<(usize, std::process::Child)> = Vec::new();
+    let mut failed = Vec::new();
+    while !queue.is_empty() || !running.is_empty() {
+        while running.len() < a.jobs {
+            let Some(k) = queue.pop() else { break };
+            let out = std::fs::File::create(logs.join(format!("shard-{k}.out")))
+                .map_err(|e| Error::io(logs.join(format!("shard-{k}.out")), e))?;
+            let err = std::fs::File::create(logs.join(format!("shard-{k}.err")))
+                .map_err(|e| Error::io(logs.join(format!("shard-{k}.err")), e))?;
+            let child = std::process::Command::new(&exe)
+                .arg("--quiet")
+                .arg("--threads")
+                .arg(per_job.to_string())
+                .arg("diagnose")
+                .arg("--plan")
+                .arg(&a.plan)
+                .arg("--shard")
+                .arg(k.to_string())
+                .stdin(std::process::Stdio::null())
+                .stdout(out)
+                .stderr(err)
+                .spawn()
+                .map_err(|e| Error::io(&exe, e))?;
+            running.push((k, child));
+        }
+        // Wait for the oldest child (shards are similar in size).
+        let (k, mut child) = running.remove(0);
+        let status = child.wait().map_err(|e| Error::io(&exe, e))?;
+        if status.success() {
+            if !progress {
+                continue;
+            }
+            eprintln!("run-plan: shard {k} done");
+        } else {
+            failed.push(k);
+            eprintln!(
+                "run-plan: shard {k} failed ({status}): {}",
+                log_tail(&a.plan, k).unwrap_or_default()
+            );
+        }
+    }
+    if !failed.is_empty() {
+        return Err(Error::bad_input(
+            &a.plan,
+            format!(
+                "shards {failed:?} failed (logs in {}); rerun with the same command to retry them",
+                logs.display()
+            ),
+        ));
+    }
+    println!(
+        "run-plan: {} shards done in {}",
+        plan.shards.len(),
+        a.plan.display()
+    );
+    if let Some(out) = &a.out {
+        let _ = merge(
+            &MergeArgs {
+                plan: a.plan.clone(),
+                out: out.clone(),
+            },
+            progress,
+        )?;
+    }
     Ok(())
 }
 

@@ -42,6 +42,8 @@ fn run() -> &'static Run {
             traj_no_time: false,
             crs: None,
             resume: false,
+            plan: None,
+            shard: None,
         };
         let rep = umbral::diagnose::run(&a, true).unwrap();
         Run {

@@ -19,7 +19,7 @@ fn sim_config() -> umbral::sim::SimConfig {
         ..Default::default()
     };
     cfg.street.length = LENGTH_M;
-    cfg.scanner.density_scale = 0.03;
+    cfg.scanner.density_scale = 0.1;
     cfg
 }
 
@@ -202,4 +202,128 @@ fn bad_plan_options_are_clear_errors() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("my plan"));
     assert!(!spaced.join("plan.json").exists());
+}
+
+fn umbral(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    Command::new(BIN).args(args).output().unwrap()
+}
+
+/// Every file of a diagnose output directory, summary.json without its
+/// "run" block (timings).
+fn outputs(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            let mut bytes = std::fs::read(&p).unwrap();
+            if name == "summary.json" {
+                let mut j: Value = serde_json::from_slice(&bytes).unwrap();
+                j.as_object_mut().unwrap().remove("run");
+                bytes = serde_json::to_vec_pretty(&j).unwrap();
+            }
+            (name, bytes)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn shards_then_merge_equal_one_run_byte_for_byte() {
+    let (dir, tiles, _) = street();
+    let work = tempfile::tempdir().unwrap();
+    let single = work.path().join("single");
+    let mut args: Vec<&std::ffi::OsStr> = vec!["diagnose".as_ref()];
+    args.extend(tiles.iter().map(|t| t.as_os_str()));
+    let traj = dir.join("trajectory.csv");
+    args.extend([
+        "-t".as_ref(),
+        traj.as_os_str(),
+        "-o".as_ref(),
+        single.as_os_str(),
+    ]);
+    let o = umbral(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: Value = read_json(&single.join("summary.json"));
+    assert!(
+        s["counts"]["steps"].as_u64().unwrap() > 0,
+        "the street has barrier steps"
+    );
+
+    let p = work.path().join("plan");
+    assert!(plan(&p, &["--shards", "3"]).status.success());
+    let merged = work.path().join("merged");
+    // Merging before every shard ran names the missing ones.
+    for k in [0usize, 2] {
+        let o = umbral(&[
+            "diagnose".as_ref(),
+            "--plan".as_ref(),
+            p.as_os_str(),
+            "--shard".as_ref(),
+            k.to_string().as_ref(),
+        ]);
+        assert!(
+            o.status.success(),
+            "shard {k}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let o = umbral(&[
+        "merge".as_ref(),
+        p.as_os_str(),
+        "-o".as_ref(),
+        merged.as_os_str(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("shard 1:") && !err.contains("shard 0:"),
+        "{err}"
+    );
+    assert!(!merged.join("summary.json").exists());
+
+    // Shard 1 on its own (as a resubmitted array task), then the merge.
+    let o = umbral(&[
+        "diagnose".as_ref(),
+        "--plan".as_ref(),
+        p.as_os_str(),
+        "--shard".as_ref(),
+        "1".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = umbral(&[
+        "merge".as_ref(),
+        p.as_os_str(),
+        "-o".as_ref(),
+        merged.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, b) = (outputs(&single), outputs(&merged));
+    assert_eq!(
+        a.iter().map(|x| &x.0).collect::<Vec<_>>(),
+        b.iter().map(|x| &x.0).collect::<Vec<_>>()
+    );
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(
+            x == y,
+            "{name} differs between the single run and the merge"
+        );
+    }
+
+    // The same plan run locally, two shards at a time, merged again.
+    let q = work.path().join("plan-local");
+    assert!(plan(&q, &["--shards", "4"]).status.success());
+    let local = work.path().join("local");
+    let o = umbral(&[
+        "run-plan".as_ref(),
+        q.as_os_str(),
+        "--jobs".as_ref(),
+        "2".as_ref(),
+        "-o".as_ref(),
+        local.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(outputs(&local) == a, "run-plan differs from the single run");
 }

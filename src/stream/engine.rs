@@ -224,6 +224,10 @@ pub struct Resume {
     pub writer: Option<JournalWriter>,
     /// Stretches already committed, by index: not diagnosed again.
     pub committed: BTreeMap<usize, Committed>,
+    /// A shard of a plan (`umbral plan`) owns the stretches `[first, end)`
+    /// only: the others are neither diagnosed nor in the output, their
+    /// points give context (overlap) to the owned ones. None: every stretch.
+    pub owned: Option<[usize; 2]>,
 }
 
 struct Driver<'a> {
@@ -437,6 +441,29 @@ pub fn run_journalled(
             );
         }
     }
+    let owned = resume.owned;
+    let owns = |i: usize| owned.is_none_or(|[a, e]| (a..e).contains(&i));
+    for i in (0..input.frames.len()).filter(|&i| !owns(i)) {
+        if !d.committed[i] {
+            // Another shard's stretch: skipped like a committed one, with
+            // an empty stand-in result that is dropped below.
+            d.committed[i] = true;
+            d.router.skip(i);
+            let _ = d.sink.pending.insert(
+                i,
+                Done {
+                    result: StretchResult {
+                        stretch: i,
+                        labels: Vec::new(),
+                        steps: Vec::new(),
+                        sides: Vec::new(),
+                        entrances: Default::default(),
+                    },
+                    labelled: Vec::new(),
+                },
+            );
+        }
+    }
     let (tx, rx) = bounded::<Msg>(CHUNKS_IN_FLIGHT);
     let clouds = input.clouds;
     std::thread::scope(|ts| {
@@ -461,6 +488,7 @@ pub fn run_journalled(
             input.frames.len()
         )));
     }
+    d.sink.results.retain(|r| owns(r.stretch));
     let mut labels = d.sink.labels;
     labels.seal();
     let mut stats = d.stats;
