@@ -327,3 +327,104 @@ fn shards_then_merge_equal_one_run_byte_for_byte() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(outputs(&local) == a, "run-plan differs from the single run");
 }
+
+/// A one-node Slurm cluster started by `scripts/slurm_local.sh` in a temp
+/// dir, stopped (by the PIDs it recorded) when dropped.
+struct Cluster {
+    dir: PathBuf,
+    script: PathBuf,
+}
+
+impl Cluster {
+    fn start(dir: PathBuf) -> Cluster {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm_local.sh");
+        let o = Command::new("bash")
+            .arg(&script)
+            .arg("start")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        let c = Cluster { dir, script };
+        assert!(
+            o.status.success(),
+            "slurm_local.sh start failed: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        c
+    }
+
+    fn conf(&self) -> PathBuf {
+        self.dir.join("slurm.conf")
+    }
+}
+
+impl Drop for Cluster {
+    fn drop(&mut self) {
+        let _ = Command::new("bash")
+            .arg(&self.script)
+            .arg("stop")
+            .arg(&self.dir)
+            .status();
+    }
+}
+
+/// The issue's cluster test: a real one-node Slurm (installed by .ci/run)
+/// runs the plan's job array for a 4-shard street; the merge equals a
+/// single run byte for byte.
+#[test]
+fn slurm_job_array_then_merge_equal_one_run() {
+    if Command::new("slurmctld").arg("-V").output().is_err() {
+        assert!(
+            std::env::var_os("UMBRAL_SKIP_SLURM").is_some(),
+            "slurmctld not found: install Debian's slurm-wlm and munge (.ci/run does: \
+             scripts/slurm_local.sh install), or set UMBRAL_SKIP_SLURM=1 to skip this test"
+        );
+        eprintln!("plan: Slurm not installed, skipped (UMBRAL_SKIP_SLURM is set)");
+        return;
+    }
+    let (dir, tiles, _) = street();
+    let work = tempfile::tempdir().unwrap();
+    let cluster = Cluster::start(work.path().join("cluster"));
+    let p = work.path().join("plan-slurm");
+    let o = plan(&p, &["--shards", "4", "--umbral", BIN]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t0 = std::time::Instant::now();
+    let o = Command::new("sbatch")
+        .arg("--wait")
+        .arg(p.join("umbral-array.sbatch"))
+        .env("SLURM_CONF", cluster.conf())
+        .output()
+        .unwrap();
+    let logs: String = (0..4)
+        .map(|k| {
+            std::fs::read_to_string(p.join(format!("logs/shard-{k}.err"))).unwrap_or_default()
+        })
+        .collect();
+    assert!(
+        o.status.success(),
+        "sbatch --wait failed: {}{}\nlogs: {logs}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    eprintln!("plan: 4-shard array ran in {:.1} s", t0.elapsed().as_secs_f64());
+    for k in 0..4 {
+        assert!(
+            p.join(format!("shards/{k}/shard.json")).exists(),
+            "shard {k} did not finish; logs: {logs}"
+        );
+        let out = std::fs::read_to_string(p.join(format!("logs/shard-{k}.out"))).unwrap();
+        assert!(out.contains(&format!("shard {k}: stretches")), "{out}");
+    }
+    drop(cluster);
+
+    let merged = work.path().join("merged");
+    let o = umbral(&["merge".as_ref(), p.as_os_str(), "-o".as_ref(), merged.as_os_str()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let single = work.path().join("single");
+    let mut args: Vec<&std::ffi::OsStr> = vec!["diagnose".as_ref()];
+    args.extend(tiles.iter().map(|t| t.as_os_str()));
+    let traj = dir.join("trajectory.csv");
+    args.extend(["-t".as_ref(), traj.as_os_str(), "-o".as_ref(), single.as_os_str()]);
+    assert!(umbral(&args).status.success());
+    assert!(outputs(&merged) == outputs(&single), "the Slurm merge differs from the single run");
+}
