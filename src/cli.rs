@@ -61,7 +61,8 @@ pub struct PlanArgs {
     /// Number of shards (at most one per stretch).
     #[arg(long, value_name = "N")]
     pub shards: Option<usize>,
-    /// Path length per shard, metres (instead of --shards).
+    /// Path length per shard, metres (instead of --shards): shard k starts
+    /// at the first stretch border at or past k × M along the path.
     #[arg(long = "shard-length", value_name = "M")]
     pub shard_length_m: Option<f64>,
     /// Slurm requests (TOML) instead of the shipped config/cluster.toml.

@@ -216,12 +216,30 @@ pub fn split_even(n: usize, shards: usize) -> Vec<[usize; 2]> {
     (0..k).map(|i| [i * n / k, (i + 1) * n / k]).collect()
 }
 
-/// Splits the stretches into shards of about `length_m` of path each (the
-/// last shard takes the remainder).
+/// Splits the stretches into shards of `length_m` of path each: shard k
+/// starts at the first stretch border at or past k × `length_m` from the
+/// start of the path (the last shard takes the remainder; a remainder
+/// under half a shard joins the previous one).
 pub fn split_by_length(frames: &[StretchFrame], length_m: f64) -> Vec<[usize; 2]> {
-    let total: f64 = frames.iter().map(StretchFrame::length_m).sum();
-    let k = (total / length_m).round().max(1.0) as usize;
-    split_even(frames.len(), k)
+    let Some(first) = frames.first() else {
+        return Vec::new();
+    };
+    let s0 = first.station_start;
+    let total = frames.last().map_or(0.0, |f| f.station_end) - s0;
+    let mut cuts = vec![0usize];
+    let mut k = 1.0;
+    while k * length_m < total - 0.5 * length_m {
+        let at = s0 + k * length_m;
+        // Borders within a millimetre of the mark count as on it.
+        if let Some(i) = frames.iter().position(|f| f.station_start >= at - 1e-3) {
+            if i > *cuts.last().unwrap_or(&0) {
+                cuts.push(i);
+            }
+        }
+        k += 1.0;
+    }
+    cuts.push(frames.len());
+    cuts.windows(2).map(|w| [w[0], w[1]]).collect()
 }
 
 fn grow(b: &mut [f64; 4], x: f64, y: f64) {

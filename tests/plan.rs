@@ -11,7 +11,7 @@ use umbral::io::trajectory::{read_trajectory, TrajectoryOptions};
 use umbral::model::PointColumns;
 
 const BIN: &str = env!("CARGO_BIN_EXE_umbral");
-const LENGTH_M: f64 = 150.0;
+const LENGTH_M: f64 = 120.0;
 
 fn sim_config() -> umbral::sim::SimConfig {
     let mut cfg = umbral::sim::SimConfig {
@@ -19,13 +19,13 @@ fn sim_config() -> umbral::sim::SimConfig {
         ..Default::default()
     };
     cfg.street.length = LENGTH_M;
-    cfg.scanner.density_scale = 0.1;
+    cfg.scanner.density_scale = 0.25;
     cfg
 }
 
-/// The street and its cloud cut into three 50 m tiles across the street's
+/// The street and its cloud cut into three 40 m tiles across the street's
 /// length (tile k holds the points whose along-street coordinate is in
-/// [50k, 50(k+1)) m). Made once.
+/// [40k, 40(k+1)) m). Made once.
 fn street() -> &'static (PathBuf, Vec<PathBuf>, u64) {
     static S: OnceLock<(PathBuf, Vec<PathBuf>, u64)> = OnceLock::new();
     S.get_or_init(|| {
@@ -47,12 +47,12 @@ fn street() -> &'static (PathBuf, Vec<PathBuf>, u64) {
             let lo = if k == 0 {
                 f64::NEG_INFINITY
             } else {
-                50.0 * k as f64
+                40.0 * k as f64
             };
             let hi = if k == 2 {
                 f64::INFINITY
             } else {
-                50.0 * (k + 1) as f64
+                40.0 * (k + 1) as f64
             };
             let idx: Vec<usize> = (0..all.len())
                 .filter(|&i| {
@@ -90,7 +90,7 @@ fn read_json(p: &Path) -> Value {
 }
 
 #[test]
-fn four_shards_cover_every_stretch_once_and_name_their_tiles() {
+fn three_shards_cover_every_stretch_once_and_name_their_tiles() {
     let work = tempfile::tempdir().unwrap();
     let out = work.path().join("plan-a");
     let o = plan(&out, &["--shards", "3", "--profile", "uk"]);
@@ -98,7 +98,7 @@ fn four_shards_cover_every_stretch_once_and_name_their_tiles() {
     let p = read_json(&out.join("plan.json"));
     assert_eq!(p["format"], "umbral-plan/1");
     let n = p["stretches"].as_u64().unwrap();
-    assert_eq!(n, (LENGTH_M / 5.0) as u64, "5 m stretches over 150 m");
+    assert_eq!(n, (LENGTH_M / 5.0) as u64, "5 m stretches over 120 m");
     let shards = p["shards"].as_array().unwrap();
     assert_eq!(shards.len(), 3);
     // Contiguous, in order, every stretch owned once.
@@ -114,9 +114,10 @@ fn four_shards_cover_every_stretch_once_and_name_their_tiles() {
         last_time = t[1].as_f64().unwrap();
     }
     assert_eq!(next, n);
-    // 50 m shards and 50 m tiles: with the path distance (25 m), the
-    // overlap and a vector length as margin, the first and last shards
-    // reach their neighbouring tile only, the middle one all three.
+    // A shard lists exactly the tiles whose header box meets its box (the
+    // owned stretches grown by the path distance, the overlap and a vector
+    // length); it always lists the tiles along its own stretches, and the
+    // selection leaves some tile out somewhere.
     let inputs = |k: usize| -> Vec<u64> {
         shards[k]["inputs"]
             .as_array()
@@ -125,9 +126,33 @@ fn four_shards_cover_every_stretch_once_and_name_their_tiles() {
             .map(|v| v.as_u64().unwrap())
             .collect()
     };
-    assert_eq!(inputs(0), vec![0, 1]);
-    assert_eq!(inputs(1), vec![0, 1, 2]);
-    assert_eq!(inputs(2), vec![1, 2]);
+    let tile_boxes: Vec<_> = street()
+        .1
+        .iter()
+        .map(|t| open_cloud(t).unwrap().info().bounds.unwrap())
+        .collect();
+    for (k, s) in shards.iter().enumerate() {
+        let b: Vec<f64> = s["bbox"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let expect: Vec<u64> = tile_boxes
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| {
+                t.min[0] <= b[2] && b[0] <= t.max[0] && t.min[1] <= b[3] && b[1] <= t.max[1]
+            })
+            .map(|(i, _)| i as u64)
+            .collect();
+        assert_eq!(inputs(k), expect, "shard {k}");
+    }
+    assert!(inputs(0).starts_with(&[0, 1]) && inputs(2).ends_with(&[1, 2]));
+    assert!(
+        (0..3).any(|k| inputs(k).len() < 3),
+        "every shard reads every tile"
+    );
     // The estimates cover every point at least once.
     let total: u64 = shards
         .iter()
@@ -163,8 +188,10 @@ fn shard_length_and_config_hash_follow_the_options() {
     let o = plan(&a, &["--shard-length", "40"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let pa = read_json(&a.join("plan.json"));
-    // 150 m in about 40 m shards: 4 shards (150 / 40 rounds to 4).
-    assert_eq!(pa["shards"].as_array().unwrap().len(), 4);
+    // 120 m in 40 m shards: borders at 40 and 80 m.
+    let shards = pa["shards"].as_array().unwrap();
+    assert_eq!(shards.len(), 3);
+    assert_eq!(shards[1]["station_m"][0].as_f64().unwrap().round(), 40.0);
     let b = work.path().join("other-profile");
     assert!(plan(&b, &["--shards", "2", "--profile", "us-ada"])
         .status
@@ -396,9 +423,7 @@ fn slurm_job_array_then_merge_equal_one_run() {
         .output()
         .unwrap();
     let logs: String = (0..4)
-        .map(|k| {
-            std::fs::read_to_string(p.join(format!("logs/shard-{k}.err"))).unwrap_or_default()
-        })
+        .map(|k| std::fs::read_to_string(p.join(format!("logs/shard-{k}.err"))).unwrap_or_default())
         .collect();
     assert!(
         o.status.success(),
@@ -406,7 +431,10 @@ fn slurm_job_array_then_merge_equal_one_run() {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
-    eprintln!("plan: 4-shard array ran in {:.1} s", t0.elapsed().as_secs_f64());
+    eprintln!(
+        "plan: 4-shard array ran in {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
     for k in 0..4 {
         assert!(
             p.join(format!("shards/{k}/shard.json")).exists(),
@@ -418,13 +446,157 @@ fn slurm_job_array_then_merge_equal_one_run() {
     drop(cluster);
 
     let merged = work.path().join("merged");
-    let o = umbral(&["merge".as_ref(), p.as_os_str(), "-o".as_ref(), merged.as_os_str()]);
+    let o = umbral(&[
+        "merge".as_ref(),
+        p.as_os_str(),
+        "-o".as_ref(),
+        merged.as_os_str(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let single = work.path().join("single");
     let mut args: Vec<&std::ffi::OsStr> = vec!["diagnose".as_ref()];
     args.extend(tiles.iter().map(|t| t.as_os_str()));
     let traj = dir.join("trajectory.csv");
-    args.extend(["-t".as_ref(), traj.as_os_str(), "-o".as_ref(), single.as_os_str()]);
+    args.extend([
+        "-t".as_ref(),
+        traj.as_os_str(),
+        "-o".as_ref(),
+        single.as_os_str(),
+    ]);
     assert!(umbral(&args).status.success());
-    assert!(outputs(&merged) == outputs(&single), "the Slurm merge differs from the single run");
+    assert!(
+        outputs(&merged) == outputs(&single),
+        "the Slurm merge differs from the single run"
+    );
+}
+
+/// For the door-wide steps `found` by one run (`[x, y, width]`), the
+/// vector length that puts a stretch border closest to the middle of one
+/// of them: (that length, the border's station, the step).
+fn step_on_a_border(found: &[[f64; 3]]) -> (f64, f64, [f64; 3]) {
+    use umbral::trajectory::{segment, PathSample, SegmentParams};
+    let (dir, _, _) = street();
+    let traj = read_trajectory(&dir.join("trajectory.csv"), &TrajectoryOptions::default()).unwrap();
+    let samples: Vec<PathSample> = traj
+        .points
+        .iter()
+        .map(|p| PathSample::timed(p.time, p.x, p.y, p.z))
+        .collect();
+    let steps: Vec<&[f64; 3]> = found.iter().filter(|s| s[2] >= 0.9).collect();
+    assert!(
+        !steps.is_empty(),
+        "one run finds a door-wide step: {found:?}"
+    );
+    let mut best: Option<(f64, f64, f64, [f64; 3])> = None;
+    for k in 0..=80 {
+        let l = 4.0 + 0.05 * k as f64;
+        let params = SegmentParams {
+            vector_length_m: l,
+            ..SegmentParams::default()
+        };
+        let seg = segment(&samples, &params).unwrap();
+        for s in &steps {
+            // Not the last stretch: the border must be between two shards.
+            for f in &seg.stretches()[..seg.stretches().len() - 1] {
+                let d = f.to_local([s[0], s[1], f.origin[2]])[0] - f.length_m();
+                if best.is_none_or(|b| d.abs() < b.0) {
+                    best = Some((d.abs(), l, f.station_end, **s));
+                }
+            }
+        }
+    }
+    let (off, l, station, step) = best.unwrap();
+    assert!(off < 0.05, "no vector length puts a border through a step");
+    (l, station, step)
+}
+
+#[test]
+fn a_step_on_a_shard_border_is_found_once_whole() {
+    let (dir, tiles, _) = street();
+    let work = tempfile::tempdir().unwrap();
+    let traj = dir.join("trajectory.csv");
+    let run = |out: &Path, extra: &[&std::ffi::OsStr]| {
+        let mut args: Vec<&std::ffi::OsStr> = vec!["diagnose".as_ref()];
+        args.extend(tiles.iter().map(|t| t.as_os_str()));
+        args.extend([
+            "-t".as_ref(),
+            traj.as_os_str(),
+            "-o".as_ref(),
+            out.as_os_str(),
+        ]);
+        args.extend(extra);
+        let o = umbral(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let rows = |out: &Path| -> Vec<[f64; 3]> {
+        let csv = std::fs::read_to_string(out.join("steps.csv")).unwrap();
+        let mut lines = csv.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+        lines
+            .map(|l| l.split(',').collect::<Vec<&str>>())
+            .map(|v| ["x", "y", "width_m"].map(|k| v[col(k)].parse::<f64>().unwrap()))
+            .collect()
+    };
+    // The steps one run finds at the default vector length.
+    let plain = work.path().join("plain");
+    run(&plain, &[]);
+    let (l, station, step) = step_on_a_border(&rows(&plain));
+    let (xy, width) = ([step[0], step[1]], step[2]);
+    let cfg = work.path().join("seg.toml");
+    std::fs::write(&cfg, format!("[segmentation]\nvector_length_m = {l}\n")).unwrap();
+    // Shards of `station` metres: the first border is the one through the step.
+    let p = work.path().join("plan");
+    let length = format!("{station}");
+    let o = plan(
+        &p,
+        &[
+            "--config",
+            cfg.to_str().unwrap(),
+            "--shard-length",
+            &length,
+            "--points",
+            "steps",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let pj = read_json(&p.join("plan.json"));
+    let first_end = pj["shards"][0]["station_m"][1].as_f64().unwrap();
+    assert!(
+        (first_end - station).abs() < 1e-6,
+        "{first_end} vs {station}"
+    );
+    let merged = work.path().join("merged");
+    let o = umbral(&[
+        "run-plan".as_ref(),
+        p.as_os_str(),
+        "--jobs".as_ref(),
+        "2".as_ref(),
+        "-o".as_ref(),
+        merged.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let near: Vec<f64> = rows(&merged)
+        .iter()
+        .filter(|r| (r[0] - xy[0]).hypot(r[1] - xy[1]) < 1.0)
+        .map(|r| r[2])
+        .collect();
+    assert_eq!(
+        near.len(),
+        1,
+        "one barrier step at the shard border: {near:?}"
+    );
+    assert!(near[0] > 0.8 * width, "whole: width {} of {width}", near[0]);
+    // And the same as one run with that configuration.
+    let single = work.path().join("single");
+    run(
+        &single,
+        &[
+            "--config".as_ref(),
+            cfg.as_os_str(),
+            "--points".as_ref(),
+            "steps".as_ref(),
+        ],
+    );
+    assert!(outputs(&merged) == outputs(&single));
 }
