@@ -45,6 +45,8 @@ fn main() {
             crs: None,
             keep_going: false,
             resume: false,
+            plan: None,
+            shard: None,
         };
         let rep = umbral::diagnose::run(&a, true).unwrap_or_else(|e| {
             eprintln!("{}: {e}", dir.display());

@@ -119,6 +119,8 @@ pub fn demo(a: &DemoArgs, progress: bool) -> Result<()> {
         crs: None,
         keep_going: false,
         resume: false,
+        plan: None,
+        shard: None,
     };
     let _ = crate::diagnose::run(&d, false)?;
     println!();

@@ -43,6 +43,8 @@ fn run() -> &'static Run {
             crs: None,
             keep_going: false,
             resume: false,
+            plan: None,
+            shard: None,
         };
         let rep = umbral::diagnose::run(&a, true).unwrap();
         Run {
