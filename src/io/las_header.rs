@@ -269,7 +269,7 @@ impl LasHeader {
                 return Err(bad(
                     path,
                     format!(
-                        "VLR {k} (user \"{user_id}\", record {record_id}) says it has {len} bytes \
+                        "VLR {k} (user {user_id:?}, record {record_id}) says it has {len} bytes \
                          from byte {start}, which runs past the end of the file ({file_size} bytes)"
                     ),
                 ));
@@ -278,7 +278,7 @@ impl LasHeader {
                 return Err(bad(
                     path,
                     format!(
-                        "VLR {k} (user \"{user_id}\", record {record_id}) says it has {len} bytes \
+                        "VLR {k} (user {user_id:?}, record {record_id}) says it has {len} bytes \
                          from byte {start}, which runs into the point data at offset {offset_to_point_data}"
                     ),
                 ));
@@ -316,7 +316,7 @@ impl LasHeader {
                     return Err(bad(
                         path,
                         format!(
-                            "EVLR {k} (user \"{user_id}\", record {record_id}) says it has {len} bytes \
+                            "EVLR {k} (user {user_id:?}, record {record_id}) says it has {len} bytes \
                              from byte {start}, which runs past the end of the file ({file_size} bytes)"
                         ),
                     ));
