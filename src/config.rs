@@ -10,6 +10,43 @@ use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// A TOML error as one line (error messages are one line, README
+/// "Errors"): where, when the parser knows (1-based line and column of
+/// `text`, which the error is about), then what, the parser's own lines
+/// joined with "; " (its message can span several lines, found by fuzzing).
+pub(crate) fn toml_problem(e: &toml::de::Error, text: &str) -> String {
+    let what = one_line(e.message());
+    let Some(span) = e.span() else {
+        return what;
+    };
+    let bytes = text.as_bytes();
+    let at = span.start.min(bytes.len());
+    let before = bytes.get(..at).unwrap_or_default();
+    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+    let line_start = before
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |i| i + 1);
+    // Characters, not bytes: UTF-8 continuation bytes are not counted.
+    let column = before
+        .get(line_start..)
+        .unwrap_or_default()
+        .iter()
+        .filter(|&&b| b & 0xC0 != 0x80)
+        .count()
+        + 1;
+    format!("line {line}, column {column}: {what}")
+}
+
+/// `text` on one line: its non-empty lines, trimmed, joined with "; ".
+pub(crate) fn one_line(text: &str) -> String {
+    text.lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
 /// The compiled-in default configuration.
 pub const DEFAULT_TOML: &str = include_str!("../config/default.toml");
 
@@ -141,8 +178,12 @@ impl Profile {
 
     /// Parses and validates a profile; errors name `origin`.
     pub fn from_toml(text: &str, origin: &Path) -> Result<Profile> {
-        let p: Profile = toml::from_str(text)
-            .map_err(|e| Error::bad_input(origin, format!("invalid profile: {}", e.message())))?;
+        let p: Profile = toml::from_str(text).map_err(|e| {
+            Error::bad_input(
+                origin,
+                format!("invalid profile: {}", toml_problem(&e, text)),
+            )
+        })?;
         p.validate(origin)?;
         Ok(p)
     }
@@ -255,13 +296,17 @@ pub fn load_layered<T: serde::de::DeserializeOwned>(user: Option<&Path>) -> Resu
         .map_err(|e| Error::Internal(format!("config/default.toml: {}", e.message())))?;
     if let Some(p) = user {
         let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
-        let v: toml::Value = toml::from_str(&text)
-            .map_err(|e| Error::bad_input(p, format!("invalid TOML: {}", e.message())))?;
+        let v: toml::Value = toml::from_str(&text).map_err(|e| {
+            Error::bad_input(p, format!("invalid TOML: {}", toml_problem(&e, &text)))
+        })?;
         merge(&mut base, v);
     }
     let origin = user.unwrap_or_else(|| Path::new("config/default.toml"));
     base.try_into().map_err(|e: toml::de::Error| {
-        Error::bad_input(origin, format!("invalid configuration: {}", e.message()))
+        Error::bad_input(
+            origin,
+            format!("invalid configuration: {}", one_line(e.message())),
+        )
     })
 }
 
@@ -339,6 +384,37 @@ mod tests {
         assert_eq!(u.roi, c.roi);
         std::fs::write(&f, "[roi]\nfront = 1.0\n").unwrap();
         assert!(PipelineConfig::load(Some(&f)).is_err());
+    }
+
+    /// Found by fuzzing (fuzz target `config`): toml's message for a bad
+    /// number spans two lines, so the error did too.
+    #[test]
+    fn fuzz_toml_syntax_errors_are_one_line_with_the_place() {
+        let bytes = include_bytes!("../fuzz/regressions/config/float-two-line-message.toml");
+        let text = std::str::from_utf8(bytes).unwrap();
+        let e = Profile::from_toml(text, Path::new("p.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(!e.contains('\n'), "{e:?}");
+        assert!(
+            e.starts_with("p.toml: invalid profile: line 2, column 11: "),
+            "{e}"
+        );
+        assert!(e.contains("floating-point number; expected digit"), "{e}");
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("u.toml");
+        std::fs::write(&f, bytes).unwrap();
+        let e = PipelineConfig::load(Some(&f)).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        let e = e.to_string();
+        assert!(
+            !e.contains('\n') && e.contains("u.toml") && e.contains("line 2"),
+            "{e:?}"
+        );
+        // Columns count characters, not bytes.
+        let at = |t: &str| toml_problem(&toml::from_str::<toml::Value>(t).unwrap_err(), t);
+        assert_eq!(at("k = \"é\" x"), at("k = \"e\" x"));
+        assert!(at("k = \"e\" x").starts_with("line 1, column "));
     }
 
     #[test]

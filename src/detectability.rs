@@ -43,7 +43,13 @@ impl Detectability {
     /// Parses and validates a calibration; errors name `origin`.
     pub fn from_toml(text: &str, origin: &Path) -> Result<Self> {
         let d: Detectability = toml::from_str(text).map_err(|e| {
-            Error::bad_input(origin, format!("invalid calibration: {}", e.message()))
+            Error::bad_input(
+                origin,
+                format!(
+                    "invalid calibration: {}",
+                    crate::config::toml_problem(&e, text)
+                ),
+            )
         })?;
         let bad = |what: String| Err(Error::bad_input(origin, what));
         if !(d.density_cell_m > 0.0 && d.density_cell_m.is_finite()) {

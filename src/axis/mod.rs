@@ -120,7 +120,10 @@ impl AxisConfig {
         let c: AxisConfig = toml::from_str(text).map_err(|e| {
             Error::bad_input(
                 origin,
-                format!("invalid axis configuration: {}", e.message()),
+                format!(
+                    "invalid axis configuration: {}",
+                    crate::config::toml_problem(&e, text)
+                ),
             )
         })?;
         let positive = [

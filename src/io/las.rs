@@ -580,6 +580,14 @@ impl LazReader {
                         format!("header says {count} points but {how}: the file is truncated or its header is wrong"),
                     ));
                 }
+                let mut start = data_start.saturating_add(8);
+                let chunks = table.iter().map(|e| {
+                    let at = start;
+                    start = start.saturating_add(e.byte_count);
+                    (at, Some(e.byte_count))
+                });
+                check_layer_sizes(bytes, laz_vlr.items(), record_len, count, chunks)
+                    .map_err(|what| bad(path, what))?;
                 let typical = table.iter().map(|e| e.point_count).max().unwrap_or(1);
                 let mut cursor = Cursor::new(map.clone());
                 cursor.set_position(data_start);
@@ -611,6 +619,16 @@ impl LazReader {
                         format!("{why}, and its variable-size chunks cannot be decoded without it (is the file truncated?)"),
                     ));
                 }
+                // Without a table the chunks are found one after the other.
+                let walk = std::iter::repeat((0u64, None));
+                check_layer_sizes(
+                    bytes,
+                    laz_vlr.items(),
+                    record_len,
+                    count,
+                    std::iter::once((data_start.saturating_add(8), None)).chain(walk),
+                )
+                .map_err(|what| bad(path, format!("{why}, and {what}")))?;
                 let mut cursor = Cursor::new(map.clone());
                 cursor.set_position(data_start);
                 let src = Unseekable(cursor);
@@ -766,6 +784,81 @@ fn check_chunk_table(
     Ok(entries)
 }
 
+/// Layers of an item in a layered LAZ chunk (LAS 1.4 point formats 6–10,
+/// item versions 3 and 4), None for items the layered decoder refuses.
+fn layer_count(item: &laz::LazItem) -> Option<u64> {
+    use laz::LazItemType as T;
+    match item.item_type() {
+        // x/y and returns, z, classification, flags, intensity, scan
+        // angle, user data, point source, GPS time.
+        T::Point14 => Some(9),
+        T::RGB14 | T::WavePacket14 => Some(1),
+        T::RGBNIR14 => Some(2),
+        T::Byte14(n) => Some(u64::from(n)),
+        _ => None,
+    }
+}
+
+/// Checks the layer sizes stored at the start of layered LAZ chunks
+/// against the bytes the chunks hold, before the decoder sees them: the
+/// `laz` crate reserves a layer's stated size (up to 4 GiB each) before
+/// reading it, so a corrupt size made a 4 KiB file allocate 3 GB (found by
+/// fuzzing). `chunks` gives each chunk's start and byte count; a start of
+/// 0 means "right after the previous chunk" and a count of None "up to the
+/// end of the file" (no chunk table). Without a table, chunks are checked
+/// until `count` points are covered or the data runs out (the decoder
+/// reports that).
+/// Pointwise (pre-1.4) chunks have no layers and pass.
+fn check_layer_sizes(
+    bytes: &[u8],
+    items: &[laz::LazItem],
+    record_len: u64,
+    count: u64,
+    chunks: impl Iterator<Item = (u64, Option<u64>)>,
+) -> Result<(), String> {
+    if !items.first().is_some_and(|i| matches!(i.version(), 3 | 4)) {
+        return Ok(());
+    }
+    let Some(layers) = items.iter().map(layer_count).sum::<Option<u64>>() else {
+        return Ok(());
+    };
+    let file_size = bytes.len() as u64;
+    // The first point (stored raw), the chunk's point count, the sizes.
+    let head = record_len + 4 + 4 * layers;
+    let mut covered = 0u64;
+    let mut next = 0u64;
+    for (k, (start, len)) in chunks.enumerate() {
+        let start = if start == 0 { next } else { start };
+        let walking = len.is_none();
+        if (walking && covered >= count) || start.saturating_add(head) > file_size {
+            break;
+        }
+        let at = |o: u64| usize::try_from(o).ok();
+        let points = at(start + record_len)
+            .and_then(|o| u32_at(bytes, o))
+            .unwrap_or(0);
+        let mut sum = 0u64;
+        for l in 0..layers {
+            let size = at(start + record_len + 4 + 4 * l)
+                .and_then(|o| u32_at(bytes, o))
+                .unwrap_or(0);
+            sum += u64::from(size);
+        }
+        let room = len.unwrap_or(file_size - start).saturating_sub(head);
+        if sum > room {
+            return Err(format!(
+                "its LAZ chunk {k} (from byte {start}) gives its layers {sum} bytes but holds only {room} bytes after its layer table: the compressed data is corrupt"
+            ));
+        }
+        if walking && points == 0 {
+            break;
+        }
+        covered = covered.saturating_add(u64::from(points));
+        next = start + head + sum;
+    }
+    Ok(())
+}
+
 impl PointSource for LasSource {
     fn info(&self) -> &CloudInfo {
         &self.info
@@ -777,5 +870,88 @@ impl PointSource for LasSource {
         self.read_sticky(max, |s, want| {
             s.read_points(want, out).inspect_err(|_| out.clear())
         })
+    }
+}
+
+/// Inputs the fuzz target `las` found (fuzz/regressions/las/), each checked
+/// through `LasSource::open`, the path every command opens a LAS/LAZ file
+/// with.
+#[cfg(test)]
+mod fuzz_regressions {
+    use super::*;
+
+    /// Writes `bytes` to a file named `name` and opens it.
+    fn open_bytes(
+        name: &str,
+        bytes: &[u8],
+    ) -> (tempfile::TempDir, std::path::PathBuf, Result<LasSource>) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let r = LasSource::open(&path);
+        (dir, path, r)
+    }
+
+    /// An EVLR user id holding a newline (and other control bytes) was
+    /// printed raw, which split the one-line error over two lines.
+    #[test]
+    fn evlr_user_id_is_quoted_and_escaped_in_the_error() {
+        let bytes = include_bytes!("../../fuzz/regressions/las/evlr-user-id-newline.las");
+        let (_dir, path, r) = open_bytes("evlr.las", bytes);
+        let e = r.err().expect("the EVLR runs past the end of the file");
+        let msg = e.to_string();
+        assert_eq!(e.exit_code(), 2);
+        assert!(!msg.contains('\n'), "{msg:?}");
+        assert!(msg.starts_with(&path.display().to_string()), "{msg}");
+        assert!(msg.contains("EVLR 0 (user \"?\\n"), "{msg}");
+        assert!(
+            msg.contains("runs past the end of the file (4336 bytes)"),
+            "{msg}"
+        );
+    }
+
+    /// A 4 KiB LAZ 1.4 file (point format 7, layered chunks) whose first
+    /// chunk claims layers of gigabytes: the decoder reserved them all
+    /// before reading (3 GB resident, 7 s). Now refused at open.
+    #[test]
+    fn corrupt_layer_sizes_are_refused_before_decoding() {
+        let bytes = include_bytes!("../../fuzz/regressions/las/layer-sizes-3gb.laz");
+        let (_dir, path, r) = open_bytes("layers.laz", bytes);
+        let e = r.err().expect("the layer sizes exceed the chunk");
+        let msg = e.to_string();
+        assert_eq!(e.exit_code(), 2);
+        assert!(msg.starts_with(&path.display().to_string()), "{msg}");
+        assert!(
+            msg.contains("its LAZ chunk 0 (from byte 1744) gives its layers"),
+            "{msg}"
+        );
+        assert!(msg.contains("the compressed data is corrupt"), "{msg}");
+    }
+
+    /// The layer check passes good layered files and pointwise ones.
+    #[test]
+    fn layer_check_passes_good_chunks() {
+        let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/compat");
+        for f in [
+            "laspy/tests/data/1_4_w_evlr.laz",
+            "laz-rs/tests/data/point10.laz",
+            "las-rs/tests/data/autzen.copc.laz",
+            "las-rs/tests/data/autzen.laz",
+        ] {
+            let path = data.join(f);
+            let mut src = LasSource::open(&path).unwrap_or_else(|e| panic!("{f}: {e}"));
+            let mut cols = PointColumns::default();
+            let mut n = 0;
+            loop {
+                let k = src
+                    .read_chunk(10_000, &mut cols)
+                    .unwrap_or_else(|e| panic!("{f}: {e}"));
+                if k == 0 {
+                    break;
+                }
+                n += k as u64;
+            }
+            assert_eq!(Some(n), src.info().point_count, "{f}");
+        }
     }
 }

@@ -285,7 +285,7 @@ impl SimConfig {
     /// Parses and validates TOML text; `path` names it in errors.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
         let cfg: SimConfig = toml::from_str(text)
-            .map_err(|e| Error::bad_input(path, e.to_string().trim_end().to_string()))?;
+            .map_err(|e| Error::bad_input(path, crate::config::toml_problem(&e, text)))?;
         cfg.validate(path)?;
         Ok(cfg)
     }
