@@ -18,7 +18,8 @@ fuzz_target!(|data: &[u8]| {
         let origin = Path::new("fuzz-profile.toml");
         match Profile::from_toml(text, origin) {
             Ok(p) => {
-                p.validate(origin).expect("an accepted profile fails validation");
+                p.validate(origin)
+                    .expect("an accepted profile fails validation");
                 assert!(p.max_level_m() <= p.step.max_height_m);
                 for r in &p.ramp {
                     let _ = r.describe();
@@ -29,7 +30,9 @@ fuzz_target!(|data: &[u8]| {
     }
     match PipelineConfig::load(Some(&path)) {
         Ok(c) => {
-            let written = c.to_toml().expect("an accepted configuration cannot be written");
+            let written = c
+                .to_toml()
+                .expect("an accepted configuration cannot be written");
             let back = umbral_fuzz::write_scratch("config-back.toml", written.as_bytes());
             let again = PipelineConfig::load(Some(&back))
                 .unwrap_or_else(|e| panic!("the written configuration is refused: {e}\n{written}"));
