@@ -438,6 +438,13 @@ pub struct EntranceParams {
     pub profile_points: usize,
     /// Pieces of one entrance across a stretch border this close are joined.
     pub merge_gap_m: f64,
+    /// Without a door opening or ramp, a riser run at least this long along
+    /// the façade is a ledge (plinth, shop-window base), not an entrance.
+    pub ledge_min_length_m: f64,
+    /// Without a door opening or ramp, an entrance needs a riser standing at
+    /// least this far in front of the wall (a tread to stand on before the
+    /// door); a riser against the wall is a plinth or baseboard.
+    pub step_min_tread_m: f64,
     /// OSM `wheelchair=limited`: an inaccessible single step no higher
     /// than this (the OSM convention: one step of at most 7 cm).
     pub osm_limited_step_m: f64,

@@ -166,6 +166,55 @@ impl FootDensity {
     }
 }
 
+/// How a merged step compares with the smallest height detectable where it
+/// stands (`steps.csv`, `steps.geojson`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepDetectability {
+    /// Foot density of the step's stretch and side (points per occupied
+    /// m²; NaN when that side measured none).
+    pub density_pts_m2: f64,
+    /// Smallest step height detectable at that density (m; infinite when
+    /// no density was measured).
+    pub detectable_m: f64,
+    /// The step's largest height is below `detectable_m`: the data cannot
+    /// support it (a barrier by its measured height is demoted, see
+    /// `docs/outputs.md`).
+    pub below_detectable: bool,
+}
+
+/// [`StepDetectability`] of each step, from the foot density of the
+/// stretch and side that found it (`StretchResult::entrances.sides`).
+pub fn step_detectability(
+    steps: &[crate::model::Step],
+    results: &[crate::model::StretchResult],
+    det: &Detectability,
+) -> Vec<StepDetectability> {
+    let by: std::collections::BTreeMap<(usize, bool), f64> = results
+        .iter()
+        .flat_map(|r| {
+            r.entrances
+                .sides
+                .iter()
+                .map(move |f| ((r.stretch, f.side == crate::model::Side::Left), f.density_pts_m2))
+        })
+        .collect();
+    steps
+        .iter()
+        .map(|s| {
+            let density = by
+                .get(&(s.stretch, s.side == crate::model::Side::Left))
+                .copied()
+                .unwrap_or(f64::NAN);
+            let detectable_m = det.min_detectable_m(density);
+            StepDetectability {
+                density_pts_m2: density,
+                detectable_m,
+                below_detectable: s.height_max_m < detectable_m,
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

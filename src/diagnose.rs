@@ -47,7 +47,8 @@ pub enum PointsChoice {
     Roi,
     /// Every point of the inputs.
     All,
-    /// Step points: labels 4 (level change), 5 (barrier step), 7 (narrow step).
+    /// Step points: labels 4 (level change), 5 (barrier step), 7 (narrow
+    /// step), 8 (step below the detectable height).
     Steps,
     /// No point file.
     None,
@@ -60,7 +61,10 @@ impl PointsChoice {
             PointsChoice::All => true,
             PointsChoice::Steps => matches!(
                 l,
-                label::LEVEL_CHANGE | label::BARRIER_STEP | label::NARROW_STEP
+                label::LEVEL_CHANGE
+                    | label::BARRIER_STEP
+                    | label::NARROW_STEP
+                    | label::BELOW_DETECTABLE
             ),
             PointsChoice::None => false,
         }
@@ -92,6 +96,9 @@ pub struct Counts {
     pub step_points: u64,
     /// Barrier steps (after the border merge).
     pub steps: u64,
+    /// Steps a barrier by their measured height but lower than the smallest
+    /// height detectable at their foot density: not counted in `steps`.
+    pub below_detectable_steps: u64,
     /// Steps found, barrier or not, after the merge.
     pub candidate_steps: u64,
     /// Pieces joined across stretch borders.
@@ -365,6 +372,43 @@ fn merge_stage(
     merged
 }
 
+/// A step's detectability, and whether it was demoted from barrier.
+struct Demotion {
+    flags: crate::detectability::StepDetectability,
+    demoted: bool,
+}
+
+/// Barrier steps lower than the smallest height detectable at their foot
+/// density are demoted: no longer barriers, their points go from label 5
+/// to 8 (`label::BELOW_DETECTABLE`). Label 5 claims "point of an
+/// inaccessible step"; such a step's measured height is within what noise
+/// makes at that density, so the data supports neither that claim nor its
+/// opposite. They stay listed in `steps.csv`/`steps.geojson`, flagged.
+fn demote_below_detectable(
+    steps: &mut [Step],
+    results: &[crate::model::StretchResult],
+    det: &crate::detectability::Detectability,
+    labels: &mut LabelStore,
+) -> Vec<Demotion> {
+    let flags = crate::detectability::step_detectability(steps, results, det);
+    steps
+        .iter_mut()
+        .zip(flags)
+        .map(|(s, flags)| {
+            let demoted = s.barrier && flags.below_detectable;
+            if demoted {
+                s.barrier = false;
+                for &id in &s.point_ids {
+                    if labels.get(id) == label::BARRIER_STEP {
+                        labels.set(id, label::BELOW_DETECTABLE);
+                    }
+                }
+            }
+            Demotion { flags, demoted }
+        })
+        .collect()
+}
+
 /// The whole `umbral diagnose` command; prints a short report on stdout
 /// unless `quiet_stdout`. No progress bar (see [`run_with_progress`]).
 pub fn run(a: &DiagnoseArgs, quiet_stdout: bool) -> Result<DiagnoseReport> {
@@ -411,7 +455,9 @@ pub fn run_with_progress(
     let (shift, time_note) = check_time(&traj, &passes)?;
     check_shifts(&passes, &shifts, shift)?;
 
-    let merged = merge_stage(&results, &mut labels, &cfg, &profile, method);
+    let mut merged = merge_stage(&results, &mut labels, &cfg, &profile, method);
+    let det = crate::detectability::Detectability::load_default()?;
+    let detect = demote_below_detectable(&mut merged.steps, &results, &det, &mut labels);
     let vertical: u64 = results
         .iter()
         .flat_map(|r| r.sides.iter())
@@ -430,7 +476,15 @@ pub fn run_with_progress(
     bar.finish();
     t = lock_stage(&mut times, "write_points", t);
     let barriers: Vec<&Step> = merged.steps.iter().filter(|s| s.barrier).collect();
-    write_steps(&barriers, geo.wgs84(), &profile.name, &a.out)?;
+    let listed: Vec<(&Step, crate::detectability::StepDetectability)> = merged
+        .steps
+        .iter()
+        .zip(&detect)
+        .filter(|(s, d)| s.barrier || d.demoted)
+        .map(|(s, d)| (s, d.flags))
+        .collect();
+    let demoted = listed.len() - barriers.len();
+    write_steps(&listed, geo.wgs84(), &profile.name, &a.out)?;
     if geo.wgs84().is_some() {
         files.push(a.out.join("steps.geojson"));
     }
@@ -473,6 +527,7 @@ pub fn run_with_progress(
         vertical,
         step_points: per_label[usize::from(label::BARRIER_STEP)],
         steps: barriers.len() as u64,
+        below_detectable_steps: demoted as u64,
         candidate_steps: merged.steps.len() as u64,
         border_joins: merged.joins as u64,
         points_written: written,

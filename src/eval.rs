@@ -341,6 +341,8 @@ pub fn score_points(
 }
 
 /// Barrier steps of `dir/steps.csv`: (edge endpoints in plan, median height).
+/// Rows whose `barrier` column is `false` (steps demoted for being lower
+/// than the detectable height) are skipped.
 fn read_steps(dir: &Path) -> Result<Vec<([[f64; 3]; 2], f64)>> {
     let p = dir.join("steps.csv");
     let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
@@ -358,9 +360,13 @@ fn read_steps(dir: &Path) -> Result<Vec<([[f64; 3]; 2], f64)>> {
         col("y1")?,
         col("height_median_m")?,
     );
+    let barrier = head.iter().position(|h| *h == "barrier");
     let mut out = Vec::new();
     for (k, l) in lines.enumerate() {
         let f: Vec<&str> = l.split(',').collect();
+        if barrier.is_some_and(|b| f.get(b) == Some(&"false")) {
+            continue;
+        }
         let num = |i: usize| -> Result<f64> {
             f.get(i)
                 .and_then(|v| v.parse().ok())

@@ -255,6 +255,12 @@ pub mod label {
     /// Point of a step that is a barrier by height but narrower than the
     /// minimum free passage (dropped by the width test).
     pub const NARROW_STEP: u8 = 7;
+    /// Point of a step that is a barrier by its measured height but lower
+    /// than the smallest height detectable at the foot density where it
+    /// stands (`config/detectability.toml`): the data cannot support it, so
+    /// it is not counted as a barrier (set by `diagnose` after the border
+    /// join).
+    pub const BELOW_DETECTABLE: u8 = 8;
 }
 
 /// The points a stretch holds, as columns in world coordinates.

@@ -4,6 +4,7 @@
 //! pass), and `steps.geojson` / `steps.csv`.
 
 use super::{CloudPass, PointsChoice};
+use crate::detectability::StepDetectability;
 use crate::error::{Error, Result};
 use crate::io::csv_out::{CsvColumn, CsvWriter, Field};
 use crate::io::geo::ToWgs84;
@@ -212,9 +213,10 @@ fn side_name(s: Side) -> &'static str {
 }
 
 /// Writes `steps.geojson` (WGS84; not with `--crs local`, `geo` None) and
-/// `steps.csv` (source CRS).
+/// `steps.csv` (source CRS): the barrier steps and the steps demoted for
+/// being lower than the detectable height, each with its detectability.
 pub(super) fn write_steps(
-    steps: &[&Step],
+    steps: &[(&Step, StepDetectability)],
     geo: Option<&ToWgs84>,
     profile: &str,
     out: &Path,
@@ -249,10 +251,16 @@ pub(super) fn write_steps(
         CsvColumn::fixed("ground_z", 3),
         CsvColumn::new("points"),
         CsvColumn::new("profile"),
+        CsvColumn::fixed("foot_density_pts_m2", 1),
+        CsvColumn::fixed("detectable_m", 4),
+        CsvColumn::new("below_detectable"),
+        CsvColumn::new("barrier"),
     ];
     let mut csv = CsvWriter::create(out.join("steps.csv"), &cols)?;
-    for (k, s) in steps.iter().enumerate() {
+    let finite = |v: f64| v.is_finite().then_some(v);
+    for (k, (s, d)) in steps.iter().enumerate() {
         let [a, b] = s.edge;
+        let det = finite(d.detectable_m);
         let (cx, cy) = ((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0);
         if let (Some(geo), Some(gj)) = (geo, gj.as_mut()) {
             let (lon0, lat0) = geo.lonlat(a[0], a[1])?;
@@ -273,7 +281,14 @@ pub(super) fn write_steps(
             .with("stretch", s.stretch as u64)
             .with("x", r3(cx))
             .with("y", r3(cy))
-            .with("profile", profile);
+            .with("profile", profile)
+            .with(
+                "foot_density_pts_m2",
+                finite(d.density_pts_m2).map(|v| (v * 10.0).round() / 10.0),
+            )
+            .with("detectable_m", det.map(r4))
+            .with("below_detectable", d.below_detectable)
+            .with("barrier", s.barrier);
             gj.write_feature(&f)?;
         }
         csv.write_row(&[
@@ -294,6 +309,10 @@ pub(super) fn write_steps(
             Field::from(s.ground_z),
             Field::from(s.point_ids.len()),
             Field::from(profile),
+            finite(d.density_pts_m2).map_or(Field::Empty, Field::Float),
+            det.map_or(Field::Empty, Field::Float),
+            Field::Bool(d.below_detectable),
+            Field::Bool(s.barrier),
         ])?;
     }
     if let Some(gj) = gj {

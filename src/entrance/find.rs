@@ -304,8 +304,20 @@ pub fn side_candidates(
         let sec = Section::build(&sec_pts, -back, p.ramp_depth_m, p);
         let (ramp, walk) = sec.ramp(p);
         let ref0 = walk.map_or(0.0, |l| l.a);
+        // The level at the door; where vertical faces leave no surface
+        // cell there, the bottom of what is recessed behind the wall line
+        // (a door leaf reaches down to its sill, a shop window to its base).
         let door_rise = sec
             .level(-back + p.ramp_cell_m, p.ramp_cell_m, 75.0)
+            .or_else(|| {
+                recess?;
+                let mut low: Vec<f64> = sec_pts
+                    .iter()
+                    .filter(|&&(d, _)| d <= -p.recess_min_m)
+                    .map(|&(_, h)| h)
+                    .collect();
+                (low.len() >= p.min_bin_points).then(|| percentile(&mut low, 10.0))
+            })
             .map(|l| l - ref0);
         if let Some(r) = &ramp {
             for (&k, &d) in inside.iter().zip(&dd) {

@@ -12,7 +12,11 @@
 //!   `riser_overlap_share` of the step's width): its risers, ordered from
 //!   the sidewalk inwards (offset from the façade, largest first).
 //! - Without a door opening, an entrance needs a riser at least as high as
-//!   the smallest detectable step at its density.
+//!   the smallest detectable step at its density; without a ramp either,
+//!   that riser must stand at least `step_min_tread_m` in front of the wall
+//!   (a tread before the door: a riser against the wall is a plinth,
+//!   baseboard or shop-window base) and the run of risers must be shorter
+//!   than `ledge_min_length_m` (a longer one is a ledge along the façade).
 //! - An opening without riser or ramp whose door stands higher above the
 //!   sidewalk than any single step (`step.max_height_m + sill_tolerance_m`)
 //!   is not an entrance: a shop window on its base.
@@ -24,7 +28,8 @@
 //! # Verdict (worst of the checks wins: inaccessible, undetermined, accessible)
 //! - a riser higher than `entrance.bevelled_max_m` (or `max_level_m` without
 //!   a bevelled allowance): inaccessible; between the two: undetermined (a
-//!   scan cannot tell a bevel);
+//!   scan cannot tell a bevel); one lower than the smallest detectable
+//!   height at the entrance's density: undetermined (within the noise);
 //! - a ramp no `[[ramp]]` rule admits: inaccessible; no rule at all:
 //!   undetermined;
 //! - a clear width below `entrance.min_clear_width_m`: inaccessible;
@@ -59,11 +64,20 @@ fn join(parts: &[&Candidate]) -> Candidate {
         .max_by(|a, b| span_len(&a.span).total_cmp(&span_len(&b.span)))
         .expect("non-empty group");
     let mut c = (*main).clone();
+    // The entrance is the door opening where one was seen: pieces without
+    // one (steps running on along the façade) add their risers but do not
+    // widen it.
+    let doors: Vec<&&Candidate> = parts.iter().filter(|p| p.opening).collect();
+    let shape: Vec<&Candidate> = if doors.is_empty() {
+        parts.to_vec()
+    } else {
+        doors.iter().map(|p| **p).collect()
+    };
     // The two farthest ends along the main span's direction.
     let dir = sub(main.span[1], main.span[0]);
     let l = span_len(&main.span).max(1e-9);
     let dir = [dir[0] / l, dir[1] / l];
-    let ends: Vec<[f64; 3]> = parts.iter().flat_map(|p| p.span).collect();
+    let ends: Vec<[f64; 3]> = shape.iter().flat_map(|p| p.span).collect();
     let t = |e: &[f64; 3]| dot(sub(*e, main.span[0]), dir);
     let lo = ends.iter().min_by(|a, b| t(a).total_cmp(&t(b))).copied();
     let hi = ends.iter().max_by(|a, b| t(a).total_cmp(&t(b))).copied();
@@ -72,6 +86,12 @@ fn join(parts: &[&Candidate]) -> Candidate {
     }
     c.opening = parts.iter().any(|p| p.opening);
     c.recess_m = parts.iter().filter_map(|p| p.recess_m).reduce(f64::max);
+    // The highest door level measured on a piece of the opening (a shop
+    // window cut by a border shows its base on one piece at least).
+    c.door_rise_m = shape
+        .iter()
+        .filter_map(|p| p.door_rise_m)
+        .reduce(f64::max);
     c.ramp = parts
         .iter()
         .filter_map(|p| p.ramp.clone())
@@ -191,7 +211,15 @@ pub fn verdict(
         } else {
             format!("{} steps ({})", risers.len(), hs.join(", "))
         };
-        if worst > bev {
+        if worst > bev && min_detectable.is_finite() && worst < min_detectable {
+            // A riser lower than what this density can tell is within the
+            // noise: no evidence either way.
+            unsure.push(format!(
+                "{what}, lower than the {} this point density can tell; profile {name} allows {}",
+                mm(min_detectable),
+                mm(lvl)
+            ));
+        } else if worst > bev {
             bad.push(format!("{what}; profile {name} allows {}", mm(lvl)));
         } else if worst > lvl {
             unsure.push(format!(
@@ -303,12 +331,18 @@ pub fn entrances(
             .map(|&(si, _)| (steps[si].height_median_m, steps[si].height_max_m))
             .collect();
         let door = c.door_rise_m.unwrap_or(0.0);
+        let min_det = det.min_detectable_m(c.density_pts_m2);
+        // An opening without ramp or riser (none lower than what can be
+        // told counts: the level changes a strict profile finds along a
+        // base) whose door stands higher than one step is a shop window
+        // on its base, not a door.
+        let real_riser = rs.iter().any(|&(si, _)| steps[si].height_max_m >= min_det);
         if c.opening
-            && rs.is_empty()
+            && !real_riser
             && c.ramp.is_none()
             && door > profile.step.max_height_m + p.sill_tolerance_m
         {
-            continue; // a shop window base, not a door one can step up to
+            continue;
         }
         if !c.opening && !rs.iter().any(|&(si, _)| steps[si].barrier) {
             let wide = rs
@@ -318,12 +352,24 @@ pub fn entrances(
                 continue;
             }
         }
-        let min_det = det.min_detectable_m(c.density_pts_m2);
         // Without a door opening the step alone makes the entrance: one
         // lower than what can be told at this density is no evidence (the
         // 8-12 mm level changes a 6.4 mm profile finds along plinths).
         if !c.opening && !rs.iter().any(|&(si, _)| steps[si].height_max_m >= min_det) {
             continue;
+        }
+        // ... and it needs the geometry of an entrance step: a riser
+        // standing in front of the wall with a tread behind it, in a run no
+        // longer than a door. A riser against the wall (a plinth, a
+        // baseboard, a shop-window base) or one running on along the façade
+        // is a ledge.
+        if !c.opening && c.ramp.is_none() {
+            let tread = rs.iter().any(|&(si, off)| {
+                off >= p.step_min_tread_m && steps[si].height_max_m >= min_det
+            });
+            if !tread || span_len(&c.span) >= p.ledge_min_length_m {
+                continue;
+            }
         }
         let mut from_section = false;
         if risers.is_empty()

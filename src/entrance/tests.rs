@@ -24,6 +24,9 @@ struct Scene {
     ramp: Option<(f64, f64)>,
     /// A plinth along the whole façade: (proud, height).
     plinth: Option<(f64, f64)>,
+    /// A step with no door opening (a flush closed door): (x range, edge y,
+    /// top z); its tread runs from the edge to the wall.
+    flush_step: Option<((f64, f64), f64, f64)>,
 }
 
 fn jitter(i: usize) -> f64 {
@@ -41,6 +44,11 @@ impl Scene {
             return -0.12;
         }
         let mut z = 0.0;
+        if let Some(((a, b), e, top)) = self.flush_step {
+            if x >= a && x < b && y >= e {
+                z = top;
+            }
+        }
         if self.in_door(x) {
             for &(e, top) in &self.risers {
                 if y >= e {
@@ -90,6 +98,15 @@ impl Scene {
                         z += SP;
                     }
                     lo = top;
+                }
+            }
+            if let Some(((a, b), e, top)) = self.flush_step {
+                if x >= a && x < b {
+                    let mut z = 0.0;
+                    while z < top {
+                        push(&mut p, x, e, z);
+                        z += SP;
+                    }
                 }
             }
             // Wall, door, plinth.
@@ -251,4 +268,51 @@ fn a_level_door_is_accessible_only_where_density_allows() {
     // Under us-ada (6.4 mm) the same door cannot be called accessible.
     let (e, _) = run(&s, "us-ada");
     assert_eq!(e[0].verdict, Verdict::Undetermined, "{}", e[0].reason);
+}
+
+const PROFILES: [&str; 5] = ["paper", "uk", "eu-20mm", "us-ada", "es"];
+
+#[test]
+fn baseboards_plinths_and_window_bases_are_no_entrance_under_any_profile() {
+    // (proud, height): a baseboard, a plinth, a shop-window base.
+    for (proud, h) in [(0.012, 0.08), (0.03, 0.35), (0.03, 0.45)] {
+        let s = Scene {
+            plinth: Some((proud, h)),
+            ..Default::default()
+        };
+        for prof in PROFILES {
+            let (e, _) = run(&s, prof);
+            assert!(e.is_empty(), "{prof}, ledge {proud} x {h}: {e:#?}");
+        }
+    }
+}
+
+#[test]
+fn a_step_in_front_of_a_flush_door_is_an_entrance_under_any_profile() {
+    // No door opening: the step alone makes the entrance (its tread stands
+    // 0.3 m in front of the wall).
+    let s = Scene {
+        flush_step: Some(((2.0, 3.2), F - 0.3, 0.1)),
+        ..Default::default()
+    };
+    for prof in PROFILES {
+        let (e, _) = run(&s, prof);
+        assert_eq!(e.len(), 1, "{prof}: {e:#?}");
+        assert_eq!(e[0].kind, EntranceKind::SingleStep, "{prof}: {e:#?}");
+        assert_eq!(e[0].verdict, Verdict::Inaccessible, "{prof}: {e:#?}");
+        assert!((e[0].risers[0].height_m - 0.1).abs() < 0.01, "{e:#?}");
+    }
+}
+
+#[test]
+fn a_long_ledge_without_an_opening_is_no_entrance() {
+    // The same step, but running 5 m along the façade: a ledge.
+    let s = Scene {
+        flush_step: Some(((-0.4, 4.9), F - 0.3, 0.1)),
+        ..Default::default()
+    };
+    for prof in PROFILES {
+        let (e, _) = run(&s, prof);
+        assert!(e.is_empty(), "{prof}: {e:#?}");
+    }
 }

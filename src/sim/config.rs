@@ -247,6 +247,19 @@ pub struct EntranceConfig {
 pub struct DistractorConfig {
     /// Share of buildings with a plinth / baseboard.
     pub plinth_share: f64,
+    /// Share of the buildings without a plinth that get a baseboard: a low
+    /// thin board (`baseboard_height`, `baseboard_proud`) along the wall
+    /// foot between the openings. 0, the default, draws nothing, so every
+    /// scene made without this key is unchanged (and it is left out of the
+    /// config echoed in `truth.json`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub baseboard_share: f64,
+    /// Baseboard height range above the sidewalk, metres.
+    #[serde(default = "baseboard_height", skip_serializing_if = "is_baseboard_height")]
+    pub baseboard_height: [f64; 2],
+    /// How far a baseboard stands proud of the wall, metres.
+    #[serde(default = "baseboard_proud", skip_serializing_if = "is_baseboard_proud")]
+    pub baseboard_proud: [f64; 2],
     /// Shop windows with a base wall.
     pub shop_windows: bool,
     /// Parked cars (not on narrow streets).
@@ -267,6 +280,26 @@ pub struct DistractorConfig {
     pub a_boards: bool,
     /// Benches.
     pub benches: bool,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+fn baseboard_height() -> [f64; 2] {
+    [0.06, 0.15]
+}
+
+fn is_baseboard_height(v: &[f64; 2]) -> bool {
+    *v == baseboard_height()
+}
+
+fn baseboard_proud() -> [f64; 2] {
+    [0.008, 0.02]
+}
+
+fn is_baseboard_proud(v: &[f64; 2]) -> bool {
+    *v == baseboard_proud()
 }
 
 impl Default for SimConfig {
@@ -464,6 +497,14 @@ impl SimConfig {
             0.0,
             1.0,
         )?;
+        range(
+            "distractors.baseboard_share",
+            [d.baseboard_share, d.baseboard_share],
+            0.0,
+            1.0,
+        )?;
+        range("distractors.baseboard_height", d.baseboard_height, 0.02, 0.3)?;
+        range("distractors.baseboard_proud", d.baseboard_proud, 0.002, 0.05)?;
         range(
             "distractors.car_share",
             [d.car_share, d.car_share],

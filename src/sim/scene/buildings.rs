@@ -2,7 +2,8 @@
 //! of random width, set-back and height; along each façade the generator
 //! places shop windows and entrances (see `entrances.rs`), then builds
 //! the walls between the openings, the lintels over them and an optional
-//! plinth. Every non-plain stretch of façade foot is recorded in
+//! plinth (or, when `distractors.baseboard_share` asks for it, a
+//! baseboard). Every non-plain stretch of façade foot is recorded in
 //! [`Block::foot_excluded`] for the density bookkeeping.
 
 use super::prims::Faces;
@@ -261,9 +262,18 @@ impl SceneGen {
                 wall_refl,
             );
         }
-        if plinth {
-            let proud = rng.range(0.005, 0.03);
-            let ph = rng.range(0.10, 0.40);
+        // A baseboard (only drawn when asked for: scenes without the key
+        // keep every draw) is a low, thin plinth.
+        let baseboard = !plinth
+            && self.cfg.distractors.baseboard_share > 0.0
+            && rng.chance(self.cfg.distractors.baseboard_share);
+        if plinth || baseboard {
+            let (proud, ph) = if plinth {
+                (rng.range(0.005, 0.03), rng.range(0.10, 0.40))
+            } else {
+                let d = &self.cfg.distractors;
+                (rng.within(d.baseboard_proud), rng.within(d.baseboard_height))
+            };
             let mut cur = a;
             let mut spans = Vec::new();
             for op in &openings {
@@ -295,7 +305,7 @@ impl SceneGen {
             out.foot_excluded[si].push((a, b));
             let c = self.world(side, 0.5 * (a + b), uf, hb);
             out.distractors.push(DistractorTruth {
-                kind: "plinth",
+                kind: if plinth { "plinth" } else { "baseboard" },
                 side,
                 station: 0.5 * (a + b),
                 length: (b - a) * stretch,

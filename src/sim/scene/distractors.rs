@@ -327,14 +327,14 @@ impl SceneGen {
     }
 
     /// Records, per entrance, the kinds of distractor overlapping its
-    /// station range on its side (plinths and shop windows excepted).
+    /// station range on its side (plinths, baseboards and shop windows excepted).
     pub(super) fn occlusion(&self, out: &mut Block) {
         let ds = out.distractors.clone();
         for e in &mut out.entrances {
             let (a, b) = (e.station - e.width / 2.0, e.station + e.width / 2.0);
             let mut occ: Vec<String> = Vec::new();
             for d in &ds {
-                if d.side != e.side || matches!(d.kind, "plinth" | "shop_window") {
+                if d.side != e.side || matches!(d.kind, "plinth" | "baseboard" | "shop_window") {
                     continue;
                 }
                 let (c, l) = (d.station - d.length / 2.0, d.station + d.length / 2.0);
