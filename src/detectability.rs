@@ -248,6 +248,63 @@ mod tests {
     }
 
     #[test]
+    fn a_step_lower_than_its_density_can_show_is_flagged() {
+        use crate::entrance::{SideFoot, StretchEntrances};
+        use crate::model::{Side, Step, StretchResult};
+        let d = Detectability::load_default().unwrap();
+        // Stretch 0 right: 100 points/m² (about 48 mm detectable); stretch 1
+        // right: 5,000 (10 mm); stretch 1 left: no foot measured.
+        let foot = |side, density| SideFoot {
+            side,
+            density_pts_m2: density,
+            facade_m: 10.0,
+            facade_line: [[0.0, 0.0], [10.0, 0.0]],
+        };
+        let result = |stretch, sides| StretchResult {
+            stretch,
+            labels: Vec::new(),
+            steps: Vec::new(),
+            sides: Vec::new(),
+            entrances: StretchEntrances {
+                candidates: Vec::new(),
+                sides,
+            },
+        };
+        let results = vec![
+            result(0, vec![foot(Side::Right, 100.0)]),
+            result(1, vec![foot(Side::Right, 5000.0)]),
+        ];
+        let step = |stretch, side, h| Step {
+            stretch,
+            side,
+            height_max_m: h,
+            height_median_m: h,
+            width_m: 1.0,
+            edge: [[0.0; 3], [1.0, 0.0, 0.0]],
+            ground_z: 0.0,
+            point_ids: Vec::new(),
+            barrier: true,
+        };
+        let steps = vec![
+            step(0, Side::Right, 0.03),
+            step(0, Side::Right, 0.065),
+            step(1, Side::Right, 0.03),
+            step(1, Side::Left, 0.03),
+        ];
+        let f = step_detectability(&steps, &results, &d);
+        let md0 = d.min_detectable_m(100.0);
+        assert!(md0 > 0.04 && md0 < 0.06, "{md0}");
+        assert_eq!(f[0].detectable_m, md0);
+        assert!(f[0].below_detectable, "30 mm at 100 pts/m²: {f:?}");
+        assert!(!f[1].below_detectable, "65 mm at 100 pts/m²: {f:?}");
+        assert!(!f[2].below_detectable, "30 mm at 5,000 pts/m²: {f:?}");
+        assert!((f[2].detectable_m - 0.010).abs() < 1e-9);
+        // No density measured: nothing can be told, so nothing supports it.
+        assert!(f[3].density_pts_m2.is_nan() && f[3].detectable_m.is_infinite());
+        assert!(f[3].below_detectable);
+    }
+
+    #[test]
     fn foot_density_counts_occupied_cells() {
         // 4 points in each of two 0.5 m cells, one cell empty between them.
         let pts: Vec<[f64; 2]> = (0..4)

@@ -1,7 +1,9 @@
 //! Entrances on a small simulated street (35 m, half the default density):
 //! found entrances against `truth.json`, the entrance layers (RFC 7946
 //! validity, back-projection onto the CSV positions), and the distractors
-//! (kerbs, plinths, shop-window bases) that must not become entrances.
+//! (kerbs, plinths, shop-window bases) that must not become entrances; then
+//! a street with kerbs, baseboards, plinths and shop-window bases on both
+//! sides, diagnosed under every profile.
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -222,5 +224,97 @@ fn entrances_geojson_is_rfc7946_and_projects_back_onto_the_csv() {
         let c = f["geometry"]["coordinates"].as_array().unwrap();
         let x: f64 = row[cx].parse().unwrap();
         assert!((c[0].as_f64().unwrap() - x).abs() < 0.002);
+    }
+}
+
+/// Side name as `truth.json` writes it.
+fn side_name(s: umbral::model::Side) -> &'static str {
+    match s {
+        umbral::model::Side::Left => "left",
+        umbral::model::Side::Right => "right",
+    }
+}
+
+/// A 35 m street (half density, seed 8) where every building has a plinth
+/// or a baseboard (`distractors.baseboard_share`), with shop windows on
+/// their bases and kerbs on both sides, diagnosed under every profile:
+/// none of those is an entrance, and the scene's entrances are found with
+/// verdicts that are never the opposite of the truth for an inaccessible
+/// one.
+#[test]
+fn kerbs_baseboards_plinths_and_window_bases_are_no_entrance_under_any_profile() {
+    let street = tempfile::tempdir().unwrap();
+    let mut cfg = umbral::sim::SimConfig {
+        seed: 8,
+        ..Default::default()
+    };
+    cfg.street.length = 35.0;
+    cfg.scanner.density_scale = 0.5;
+    cfg.distractors.plinth_share = 0.5;
+    cfg.distractors.baseboard_share = 1.0;
+    let _ = umbral::sim::run(&cfg, street.path(), false).unwrap();
+    let truth = json(&street.path().join("truth.json"));
+    let kinds: Vec<&str> = truth["distractors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|d| d["kind"].as_str())
+        .collect();
+    for k in ["baseboard", "plinth", "shop_window"] {
+        assert!(kinds.contains(&k), "the scene has a {k}: {kinds:?}");
+    }
+    for s in truth["sides"].as_array().unwrap() {
+        assert!(s["curb_height"].as_f64().unwrap() > 0.1, "kerbs: {s}");
+    }
+    let doors: Vec<(String, f64, f64, f64)> = truth["entrances"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["side"].as_str().unwrap().to_string(),
+                e["x"].as_f64().unwrap(),
+                e["y"].as_f64().unwrap(),
+                e["width"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    for prof in ["paper", "uk", "eu-20mm", "us-ada", "es"] {
+        let out = street.path().join(format!("diag-{prof}"));
+        let a = DiagnoseArgs {
+            clouds: vec![street.path().join("cloud.laz")],
+            trajectory: street.path().join("trajectory.csv"),
+            out,
+            method: umbral::detect::Method::Umbral,
+            profile: prof.into(),
+            config: None,
+            points: umbral::diagnose::PointsChoice::None,
+            traj_columns: None,
+            traj_no_time: false,
+            crs: None,
+        };
+        let rep = umbral::diagnose::run(&a, true).unwrap();
+        let found = &rep.entrances.entrances;
+        let profile = Profile::load(prof).unwrap();
+        let t = truth_entrances(&truth, &profile);
+        let s = score(found, &t, 0.4);
+        let msg = format!("{prof}: {s:?}\nfound:\n{}", describe(found));
+        // Every entrance stands at a door of the scene (closed ones
+        // included): none on a baseboard, plinth, window base or kerb.
+        for e in found {
+            let near = doors.iter().any(|(sd, x, y, w)| {
+                sd == side_name(e.side)
+                    && (e.centre[0] - x).hypot(e.centre[1] - y) <= 0.5 * w + 0.5
+            });
+            assert!(near, "{prof}: entrance away from any door: {msg}");
+        }
+        // The real entrances are still found, and judged.
+        assert!(s.truth >= 8, "{msg}");
+        assert!(s.matched * 10 >= s.truth * 8, "recall below 80 %: {msg}");
+        assert_eq!(s.confusion[1][0], 0, "inaccessible called accessible: {msg}");
+        let right = s.confusion[0][0] + s.confusion[1][1];
+        let wrong = s.confusion[0][1] + s.confusion[1][0];
+        assert!(wrong * 5 <= s.matched, "over 20 % opposite verdicts: {msg}");
+        assert!(right * 2 >= s.matched, "under half the verdicts right: {msg}");
     }
 }

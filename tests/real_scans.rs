@@ -254,6 +254,7 @@ fn lille_with_a_derived_axis_and_local_crs() {
     let mut rows = csv.lines();
     let head: Vec<&str> = rows.next().unwrap().split(',').collect();
     let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let mut demoted = 0usize;
     for row in rows {
         let f: Vec<&str> = row.split(',').collect();
         let num = |n: &str| f[col(n)].parse::<f64>().unwrap();
@@ -275,7 +276,20 @@ fn lille_with_a_derived_axis_and_local_crs() {
             "step {row}: {d:.2} m from the axis, façade at {facade:.2} m"
         );
         assert!(num("height_max_m") < 0.10, "step {row}");
+        // Each step carries the smallest height detectable at its foot
+        // density; one lower than that is flagged and is no barrier.
+        let below = num("height_max_m") < num("detectable_m");
+        assert_eq!(f[col("below_detectable")], below.to_string(), "{row}");
+        assert_eq!(f[col("barrier")], (!below).to_string(), "{row}");
+        demoted += usize::from(below);
     }
+    // At 41-169 points/m² most of the sidewalk's unevenness at the wall is
+    // below what can be told: demoted, and not counted as barrier steps.
+    assert!(demoted > 0, "no step demoted");
+    assert_eq!(
+        s["counts"]["below_detectable_steps"].as_u64(),
+        Some(demoted as u64)
+    );
 }
 
 fn write_prediction(path: &Path, pts: &[[f64; 3]], labels: &[f64]) {
