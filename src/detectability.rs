@@ -192,10 +192,12 @@ pub fn step_detectability(
     let by: std::collections::BTreeMap<(usize, bool), f64> = results
         .iter()
         .flat_map(|r| {
-            r.entrances
-                .sides
-                .iter()
-                .map(move |f| ((r.stretch, f.side == crate::model::Side::Left), f.density_pts_m2))
+            r.entrances.sides.iter().map(move |f| {
+                (
+                    (r.stretch, f.side == crate::model::Side::Left),
+                    f.density_pts_m2,
+                )
+            })
         })
         .collect();
     steps

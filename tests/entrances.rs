@@ -303,18 +303,23 @@ fn kerbs_baseboards_plinths_and_window_bases_are_no_entrance_under_any_profile()
         // included): none on a baseboard, plinth, window base or kerb.
         for e in found {
             let near = doors.iter().any(|(sd, x, y, w)| {
-                sd == side_name(e.side)
-                    && (e.centre[0] - x).hypot(e.centre[1] - y) <= 0.5 * w + 0.5
+                sd == side_name(e.side) && (e.centre[0] - x).hypot(e.centre[1] - y) <= 0.5 * w + 0.5
             });
             assert!(near, "{prof}: entrance away from any door: {msg}");
         }
         // The real entrances are still found, and judged.
         assert!(s.truth >= 8, "{msg}");
         assert!(s.matched * 10 >= s.truth * 8, "recall below 80 %: {msg}");
-        assert_eq!(s.confusion[1][0], 0, "inaccessible called accessible: {msg}");
+        assert_eq!(
+            s.confusion[1][0], 0,
+            "inaccessible called accessible: {msg}"
+        );
         let right = s.confusion[0][0] + s.confusion[1][1];
         let wrong = s.confusion[0][1] + s.confusion[1][0];
         assert!(wrong * 5 <= s.matched, "over 20 % opposite verdicts: {msg}");
-        assert!(right * 2 >= s.matched, "under half the verdicts right: {msg}");
+        assert!(
+            right * 2 >= s.matched,
+            "under half the verdicts right: {msg}"
+        );
     }
 }

@@ -48,6 +48,10 @@ pub struct Candidate {
     /// Level of the walkable surface at the door above the sidewalk line
     /// extended to the façade (m); None when not measured.
     pub door_rise_m: Option<f64>,
+    /// Bottom of what is recessed behind the wall line above the sidewalk
+    /// line (m; openings only): a door leaf reaches down to its sill, a
+    /// shop window to its base. Used only to tell shop windows.
+    pub opening_bottom_m: Option<f64>,
     /// The ramp, if one was found.
     pub ramp: Option<Ramp>,
     /// Sidewalk height at the façade foot (world z, m).
@@ -304,21 +308,20 @@ pub fn side_candidates(
         let sec = Section::build(&sec_pts, -back, p.ramp_depth_m, p);
         let (ramp, walk) = sec.ramp(p);
         let ref0 = walk.map_or(0.0, |l| l.a);
-        // The level at the door; where vertical faces leave no surface
-        // cell there, the bottom of what is recessed behind the wall line
-        // (a door leaf reaches down to its sill, a shop window to its base).
         let door_rise = sec
             .level(-back + p.ramp_cell_m, p.ramp_cell_m, 75.0)
-            .or_else(|| {
-                recess?;
-                let mut low: Vec<f64> = sec_pts
-                    .iter()
-                    .filter(|&&(d, _)| d <= -p.recess_min_m)
-                    .map(|&(_, h)| h)
-                    .collect();
-                (low.len() >= p.min_bin_points).then(|| percentile(&mut low, 10.0))
-            })
             .map(|l| l - ref0);
+        // Where vertical faces leave no surface cell at the door, the
+        // bottom of what is recessed behind the wall line still tells a
+        // shop window (its base) from a door (its sill).
+        let opening_bottom = recess.and_then(|_| {
+            let mut low: Vec<f64> = sec_pts
+                .iter()
+                .filter(|&&(d, _)| d <= -p.recess_min_m)
+                .map(|&(_, h)| h)
+                .collect();
+            (low.len() >= p.min_bin_points).then(|| percentile(&mut low, 10.0) - ref0)
+        });
         if let Some(r) = &ramp {
             for (&k, &d) in inside.iter().zip(&dd) {
                 let hg = roi.hg[k];
@@ -364,6 +367,7 @@ pub fn side_candidates(
             opening: recess.is_some(),
             recess_m: recess,
             door_rise_m: door_rise,
+            opening_bottom_m: opening_bottom,
             ramp: ramp.map(|r| Ramp {
                 slope_pct: r.slope_pct,
                 length_m: r.length_m,

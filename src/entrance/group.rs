@@ -6,7 +6,10 @@
 //! - Candidates of the same side in the same or adjacent stretches whose
 //!   spans come within `merge_gap_m` in plan are one entrance (a door cut by
 //!   a cutting plane is seen by both stretches, each with the other's
-//!   overlap); the joined span runs between the two farthest ends.
+//!   overlap); the joined span runs between the two farthest ends of the
+//!   pieces that saw a door opening (pieces without one, e.g. a step
+//!   running on along the façade past the door, add their risers but do
+//!   not widen the entrance), or of all pieces when none did.
 //! - Each merged step (from [`crate::stream::merge_steps`]) goes to the
 //!   entrance whose span overlaps it most along the façade (at least
 //!   `riser_overlap_share` of the step's width): its risers, ordered from
@@ -17,9 +20,12 @@
 //!   (a tread before the door: a riser against the wall is a plinth,
 //!   baseboard or shop-window base) and the run of risers must be shorter
 //!   than `ledge_min_length_m` (a longer one is a ledge along the façade).
-//! - An opening without riser or ramp whose door stands higher above the
-//!   sidewalk than any single step (`step.max_height_m + sill_tolerance_m`)
-//!   is not an entrance: a shop window on its base.
+//! - An opening without ramp and without a riser at least the smallest
+//!   detectable height whose door stands higher above the sidewalk than any
+//!   single step (`step.max_height_m + sill_tolerance_m`) is not an
+//!   entrance: a shop window on its base. The door level is the walkable
+//!   surface at the door, or where vertical faces hide it, the bottom of
+//!   what is recessed behind the wall line (the window's base).
 //! - Without a measured riser, a door level that the cross-section shows at
 //!   least the profile's level threshold (and at least the smallest
 //!   detectable height) above the sidewalk is one riser of that height
@@ -88,9 +94,10 @@ fn join(parts: &[&Candidate]) -> Candidate {
     c.recess_m = parts.iter().filter_map(|p| p.recess_m).reduce(f64::max);
     // The highest door level measured on a piece of the opening (a shop
     // window cut by a border shows its base on one piece at least).
-    c.door_rise_m = shape
+    c.door_rise_m = shape.iter().filter_map(|p| p.door_rise_m).reduce(f64::max);
+    c.opening_bottom_m = shape
         .iter()
-        .filter_map(|p| p.door_rise_m)
+        .filter_map(|p| p.opening_bottom_m)
         .reduce(f64::max);
     c.ramp = parts
         .iter()
@@ -337,10 +344,11 @@ pub fn entrances(
         // base) whose door stands higher than one step is a shop window
         // on its base, not a door.
         let real_riser = rs.iter().any(|&(si, _)| steps[si].height_max_m >= min_det);
+        let sill = c.door_rise_m.or(c.opening_bottom_m).unwrap_or(0.0);
         if c.opening
             && !real_riser
             && c.ramp.is_none()
-            && door > profile.step.max_height_m + p.sill_tolerance_m
+            && sill > profile.step.max_height_m + p.sill_tolerance_m
         {
             continue;
         }
@@ -364,9 +372,9 @@ pub fn entrances(
         // baseboard, a shop-window base) or one running on along the façade
         // is a ledge.
         if !c.opening && c.ramp.is_none() {
-            let tread = rs.iter().any(|&(si, off)| {
-                off >= p.step_min_tread_m && steps[si].height_max_m >= min_det
-            });
+            let tread = rs
+                .iter()
+                .any(|&(si, off)| off >= p.step_min_tread_m && steps[si].height_max_m >= min_det);
             if !tread || span_len(&c.span) >= p.ledge_min_length_m {
                 continue;
             }

@@ -255,10 +255,16 @@ pub struct DistractorConfig {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub baseboard_share: f64,
     /// Baseboard height range above the sidewalk, metres.
-    #[serde(default = "baseboard_height", skip_serializing_if = "is_baseboard_height")]
+    #[serde(
+        default = "baseboard_height",
+        skip_serializing_if = "is_baseboard_height"
+    )]
     pub baseboard_height: [f64; 2],
     /// How far a baseboard stands proud of the wall, metres.
-    #[serde(default = "baseboard_proud", skip_serializing_if = "is_baseboard_proud")]
+    #[serde(
+        default = "baseboard_proud",
+        skip_serializing_if = "is_baseboard_proud"
+    )]
     pub baseboard_proud: [f64; 2],
     /// Shop windows with a base wall.
     pub shop_windows: bool,
@@ -503,8 +509,18 @@ impl SimConfig {
             0.0,
             1.0,
         )?;
-        range("distractors.baseboard_height", d.baseboard_height, 0.02, 0.3)?;
-        range("distractors.baseboard_proud", d.baseboard_proud, 0.002, 0.05)?;
+        range(
+            "distractors.baseboard_height",
+            d.baseboard_height,
+            0.02,
+            0.3,
+        )?;
+        range(
+            "distractors.baseboard_proud",
+            d.baseboard_proud,
+            0.002,
+            0.05,
+        )?;
         range(
             "distractors.car_share",
             [d.car_share, d.car_share],

@@ -272,7 +272,10 @@ impl SceneGen {
                 (rng.range(0.005, 0.03), rng.range(0.10, 0.40))
             } else {
                 let d = &self.cfg.distractors;
-                (rng.within(d.baseboard_proud), rng.within(d.baseboard_height))
+                (
+                    rng.within(d.baseboard_proud),
+                    rng.within(d.baseboard_height),
+                )
             };
             let mut cur = a;
             let mut spans = Vec::new();
