@@ -296,6 +296,10 @@ fn kerbs_baseboards_plinths_and_window_bases_are_no_entrance_under_any_profile()
             traj_columns: None,
             traj_no_time: false,
             crs: None,
+            keep_going: false,
+            resume: false,
+            plan: None,
+            shard: None,
         };
         let rep = umbral::diagnose::run(&a, true).unwrap();
         let found = &rep.entrances.entrances;
