@@ -37,7 +37,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 mod outputs;
-use outputs::{write_points, write_steps};
+use outputs::{carry_plan, write_carried, write_points, write_steps};
 
 /// Which points `points.laz` holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -313,7 +313,12 @@ fn prepare(a: &DiagnoseArgs) -> Result<Setup> {
 
 /// The streaming pass ([`crate::stream::engine`]): every point read once,
 /// every stretch diagnosed once the stream has passed it.
-fn stream_pass(a: &DiagnoseArgs, s: &Setup, progress: &mut Progress) -> Result<EngineOutput> {
+fn stream_pass(
+    a: &DiagnoseArgs,
+    s: &Setup,
+    carry: Option<stream::carry::Carry>,
+    progress: &mut Progress,
+) -> Result<EngineOutput> {
     let input = stream::EngineInput {
         clouds: &a.clouds,
         infos: &s.infos,
@@ -325,6 +330,7 @@ fn stream_pass(a: &DiagnoseArgs, s: &Setup, progress: &mut Progress) -> Result<E
         profile: &s.profile,
         method: a.method,
         spill_dir: Some(a.out.join(format!(".umbral-spill-{}", std::process::id()))),
+        carry,
     };
     stream::engine::run(&input, progress)
 }
@@ -387,7 +393,9 @@ pub fn run_with_progress(
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let total: Option<u64> = setup.infos.iter().map(|i| i.point_count).sum();
     let mut bar = Progress::new(progress, total, setup.seg.stretches().len());
-    let engine = stream_pass(a, &setup, &mut bar)?;
+    let plan = carry_plan(&a.clouds, &setup.infos, a.points, &a.out)?;
+    let (carry, layout) = plan.unzip();
+    let engine = stream_pass(a, &setup, carry, &mut bar)?;
     t = lock_stage(&mut times, "stream", t);
     let Setup {
         cfg,
@@ -405,6 +413,7 @@ pub fn run_with_progress(
         stats,
         max_in_flight,
         shifts,
+        spool,
     } = engine;
 
     // Time base.
@@ -426,7 +435,10 @@ pub fn run_with_progress(
 
     // Outputs.
     bar.phase("writing points");
-    let (mut files, written) = write_points(&a.clouds, &passes, &labels, a.points, &a.out, &bar)?;
+    let (mut files, written) = match (spool, &layout) {
+        (Some(mut sp), Some(l)) => write_carried(&mut sp, l, &labels, a.points, &a.out, &bar)?,
+        _ => write_points(&a.clouds, &passes, &labels, a.points, &a.out, &bar)?,
+    };
     bar.finish();
     t = lock_stage(&mut times, "write_points", t);
     let barriers: Vec<&Step> = merged.steps.iter().filter(|s| s.barrier).collect();

@@ -1,7 +1,15 @@
-//! The output files of a run: the writing pass (the chosen points of every
-//! input copied with their labels into `points.laz` or `points-K.laz`,
-//! read again in file order against the sorted label map of the streaming
-//! pass), and `steps.geojson` / `steps.csv`.
+//! The output files of a run: `points.laz` (or `points-K.laz`) and
+//! `steps.geojson` / `steps.csv`.
+//!
+//! The point file is written one of two ways:
+//! - **carried** (`--points roi|steps`, every input LAS/LAZ with one record
+//!   layout): the streaming pass kept the raw records of the labelled
+//!   points in a spool, in stretch order ([`crate::stream::carry`]); they
+//!   are read back, given their final labels (after the border merge) and
+//!   compressed. No input is decoded twice.
+//! - **second pass** (`--points all`, PLY/XYZ inputs, inputs of different
+//!   layouts): every input is read again in file order against the sorted
+//!   label map of the streaming pass.
 
 use super::{CloudPass, PointsChoice};
 use crate::error::{Error, Result};
@@ -13,6 +21,7 @@ use crate::io::las_labelled::{LabelledLasWriter, LABEL_FIELD};
 use crate::io::las_writer::{ExtraDataType, ExtraFieldDef, LasWriter, LasWriterConfig};
 use crate::io::{open_cloud, CloudFormat, GpsTimeType};
 use crate::model::{ExtraColumn, PointColumns, Side, Step};
+use crate::stream::carry::{Carry, RecordSpool};
 use crate::stream::labels::FileLabels;
 use crate::stream::{self, LabelStore, Progress};
 use std::path::{Path, PathBuf};
@@ -28,8 +37,76 @@ fn las_key(l: &RawLayout) -> (u8, usize, [u64; 3], [u64; 3], Vec<u8>) {
     )
 }
 
-/// Writes the chosen points of every input with their labels; returns the
-/// files written and the number of points.
+/// The inputs' common raw layout when the streaming pass can carry the
+/// records of `points.laz` (module docs), with the spool to use in `out`.
+pub(super) fn carry_plan(
+    clouds: &[PathBuf],
+    infos: &[crate::io::CloudInfo],
+    choice: PointsChoice,
+    out: &Path,
+) -> Result<Option<(Carry, RawLayout)>> {
+    if !matches!(choice, PointsChoice::Roi | PointsChoice::Steps)
+        || !infos
+            .iter()
+            .all(|i| matches!(i.format, CloudFormat::Las | CloudFormat::Laz))
+    {
+        return Ok(None);
+    }
+    let mut layouts = Vec::new();
+    for c in clouds {
+        layouts.push(LasSource::open(c)?.raw_layout());
+    }
+    if !layouts.windows(2).all(|w| las_key(&w[0]) == las_key(&w[1])) {
+        return Ok(None);
+    }
+    let layout = layouts.swap_remove(0);
+    let carry = Carry {
+        record_len: layout.record_len,
+        spool: out.join(format!(".umbral-points-{}.spool", std::process::id())),
+    };
+    Ok(Some((carry, layout)))
+}
+
+/// Writes `points.laz` from the records carried by the streaming pass:
+/// the spooled labelled points, in stretch order, with their final labels;
+/// returns the file and the number of points.
+pub(super) fn write_carried(
+    spool: &mut RecordSpool,
+    layout: &RawLayout,
+    labels: &LabelStore,
+    choice: PointsChoice,
+    out: &Path,
+    progress: &Progress,
+) -> Result<(Vec<PathBuf>, u64)> {
+    let dest = out.join("points.laz");
+    let mut w = LabelledLasWriter::create(&dest, layout, true)?;
+    let len = spool.record_len();
+    let mut r = spool.reader()?;
+    let (mut ids, mut records) = (Vec::new(), Vec::new());
+    let (mut kept, mut lab) = (Vec::new(), Vec::new());
+    loop {
+        let n = r.next_batch(stream::producer::CHUNK, &mut ids, &mut records)?;
+        if n == 0 {
+            break;
+        }
+        progress.points(n);
+        kept.clear();
+        lab.clear();
+        for (k, id) in ids.iter().enumerate() {
+            let l = labels.get(*id);
+            if choice.keeps(l) {
+                kept.extend_from_slice(&records[k * len..(k + 1) * len]);
+                lab.push(l);
+            }
+        }
+        w.write(&kept, &lab)?;
+    }
+    let total = w.finish()?;
+    Ok((vec![dest], total))
+}
+
+/// Writes the chosen points of every input with their labels, reading the
+/// inputs again; returns the files written and the number of points.
 pub(super) fn write_points(
     clouds: &[PathBuf],
     passes: &[CloudPass],

@@ -379,6 +379,46 @@ impl LasSource {
         })
     }
 
+    /// [`PointSource::read_chunk`] that also leaves in `raw` the raw bytes
+    /// of the same records (as [`LasSource::read_raw_chunk`] gives them), in
+    /// one pass over the decoded data: for a caller that writes some of the
+    /// records out again without decoding the file a second time.
+    pub fn read_chunk_raw(
+        &mut self,
+        max: usize,
+        out: &mut PointColumns,
+        raw: &mut Vec<u8>,
+    ) -> Result<usize> {
+        out.clear();
+        raw.clear();
+        self.decoder.prepare(out);
+        self.read_sticky(max, |s, want| {
+            let decoder = &s.decoder;
+            read_records(
+                &mut s.backend,
+                decoder.record_len,
+                s.next,
+                s.count,
+                want,
+                |records, at| {
+                    raw.extend_from_slice(records);
+                    guarded(|| decoder.decode(records, at, out)).map_err(|p| {
+                        format!("decoding points from {at} failed unexpectedly ({p})")
+                    })
+                },
+            )
+            .inspect_err(|_| {
+                out.clear();
+                raw.clear();
+            })
+        })
+    }
+
+    /// Bytes per point record of the file.
+    pub fn record_len(&self) -> usize {
+        self.decoder.record_len
+    }
+
     /// Reads the next `min(max, points left)` points with `read` (which
     /// leaves its output empty when it fails) and advances past them; returns
     /// how many. A failure is sticky: it is returned again by every later

@@ -25,6 +25,7 @@
 //! stretch's points are put in a canonical order (by time, then position)
 //! before the stages, and results are emitted in stretch order.
 
+use super::carry::{kept_records, Carry, RecordSpool};
 use super::labels::LabelStore;
 use super::producer::{produce, CloudPass, Msg};
 use super::progress::Progress;
@@ -68,6 +69,10 @@ pub struct EngineInput<'a> {
     pub method: Method,
     /// Where to spill open stretches past the point budget (None: never).
     pub spill_dir: Option<PathBuf>,
+    /// Carry the raw records of the labelled points into a spool for
+    /// `points.laz` (see [`super::carry`]); every input must then be
+    /// LAS/LAZ with `record_len`-byte records.
+    pub carry: Option<Carry>,
 }
 
 /// Points (owned and overlap copies, 40 bytes each) the router may hold
@@ -118,16 +123,23 @@ pub struct EngineOutput {
     /// Per input: the shift from trajectory to cloud time base used for
     /// closing (from its first timed chunk).
     pub shifts: Vec<Option<f64>>,
+    /// The raw records of the labelled points, in stretch order, when
+    /// carried ([`EngineInput::carry`]).
+    pub spool: Option<RecordSpool>,
 }
 
 /// One diagnosed stretch.
 struct Done {
     result: StretchResult,
     labelled: Vec<(u64, u8)>,
+    /// Raw records of the `labelled` points, same order (when carried).
+    records: Vec<u8>,
 }
 
-/// Orders `r` of `p` by (time, x, y, z, id), unless it already is.
-fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) {
+/// Orders `r` of `p` by (time, x, y, z, id), unless it already is; returns
+/// the permutation applied (`perm[k]`: the former index of the point now at
+/// `r.start + k`), None when the order was kept.
+fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) -> Option<Vec<usize>> {
     let cmp = |p: &StretchPoints, a: usize, b: usize| {
         p.gps_time[a]
             .total_cmp(&p.gps_time[b])
@@ -140,7 +152,7 @@ fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) {
         .skip(1)
         .all(|i| cmp(p, i - 1, i) != Ordering::Greater)
     {
-        return;
+        return None;
     }
     let mut perm: Vec<usize> = r.clone().collect();
     perm.sort_unstable_by(|&a, &b| cmp(p, a, b));
@@ -153,22 +165,37 @@ fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) {
     apply(&mut p.z, r.start, &perm);
     apply(&mut p.gps_time, r.start, &perm);
     apply(&mut p.id, r.start, &perm);
+    Some(perm)
 }
 
-/// The stages on one stretch, its points first put in canonical order.
-fn work(mut s: Stretch, cfg: &PipelineConfig, profile: &Profile, method: Method) -> Done {
+/// The stages on one stretch, its points first put in canonical order;
+/// `records` are the raw records of its owned points in arrival order,
+/// `len` bytes each (empty when not carried).
+fn work(
+    mut s: Stretch,
+    records: Vec<u8>,
+    len: usize,
+    cfg: &PipelineConfig,
+    profile: &Profile,
+    method: Method,
+) -> Done {
     let n = s.points.len();
-    canonical_range(&mut s.points, 0..s.owned);
-    canonical_range(&mut s.points, s.owned..n);
+    let perm = canonical_range(&mut s.points, 0..s.owned);
+    let _ = canonical_range(&mut s.points, s.owned..n);
     let mut result = detect_stretch(&s, cfg, profile, method);
-    let labelled = s.points.id[..s.owned]
-        .iter()
-        .zip(&result.labels)
-        .filter(|(_, l)| **l != crate::model::label::OUTSIDE)
-        .map(|(i, l)| (*i, *l))
-        .collect();
-    result.labels = Vec::new();
-    Done { result, labelled }
+    let labels = std::mem::take(&mut result.labels);
+    let (labelled, records) = kept_records(
+        &s.points.id[..s.owned],
+        &labels,
+        &records,
+        len,
+        perm.as_deref(),
+    );
+    Done {
+        result,
+        labelled,
+        records,
+    }
 }
 
 /// Per-input reading state.
@@ -185,18 +212,23 @@ struct Sink {
     next: usize,
     results: Vec<StretchResult>,
     labels: LabelStore,
+    spool: Option<RecordSpool>,
 }
 
 impl Sink {
-    fn take(&mut self, d: Done) {
+    fn take(&mut self, d: Done) -> Result<()> {
         let _ = self.pending.insert(d.result.stretch, d);
         while let Some(d) = self.pending.remove(&self.next) {
+            if let Some(sp) = &mut self.spool {
+                sp.push(d.labelled.iter().map(|(id, _)| *id), &d.records)?;
+            }
             for (id, l) in d.labelled {
                 self.labels.push(id, l);
             }
             self.results.push(d.result);
             self.next += 1;
         }
+        Ok(())
     }
 }
 
@@ -228,8 +260,7 @@ impl<'a> Driver<'a> {
         self.in_flight -= 1;
         progress.stretch_done();
         let d = r.map_err(|e| Error::Internal(format!("a stage failed: {e}")))?;
-        self.sink.take(d);
-        Ok(())
+        self.sink.take(d)
     }
 
     /// Closes every stretch the schedule allows and hands it to a worker.
@@ -261,13 +292,14 @@ impl<'a> Driver<'a> {
             while self.in_flight >= self.cap {
                 self.receive(progress)?;
             }
-            let s = self.router.close(i, &self.input.frames[i])?;
+            let (s, records) = self.router.close_carried(i, &self.input.frames[i])?;
             self.in_flight += 1;
             let (cfg, profile, method) = (self.input.cfg, self.input.profile, self.input.method);
+            let len = self.input.carry.as_ref().map_or(0, |c| c.record_len);
             let tx = self.reply_tx.clone();
             rs.spawn(move |_| {
                 let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    work(s, cfg, profile, method)
+                    work(s, records, len, cfg, profile, method)
                 }))
                 .map_err(|p| {
                     p.downcast_ref::<String>()
@@ -301,7 +333,12 @@ impl<'a> Driver<'a> {
         self.close_ready(None, false, rs, progress)?;
         for msg in rx {
             match msg {
-                Msg::Chunk { file, cols, times } => {
+                Msg::Chunk {
+                    file,
+                    cols,
+                    times,
+                    raw,
+                } => {
                     let st = &mut self.files[file];
                     st.ordered &= times.ordered && (st.last.is_nan() || times.first >= st.last);
                     st.last = times.last;
@@ -313,10 +350,10 @@ impl<'a> Driver<'a> {
                     }
                     let watermark =
                         (st.ordered && self.input.traj_range.is_some()).then_some(times.last);
-                    self.router.route(file, &cols);
+                    self.router.route_raw(file, &cols, &raw);
                     let _ = self.router.spill_if_over()?;
                     progress.points(cols.len());
-                    drop(cols);
+                    drop((cols, raw));
                     let cur = Cursor {
                         file,
                         watermark,
@@ -348,18 +385,30 @@ pub fn run(input: &EngineInput<'_>, progress: &mut Progress) -> Result<EngineOut
     let threads = rayon::current_num_threads().max(1);
     let (reply_tx, replies) = unbounded();
     let nfiles = input.clouds.len();
+    let spool = input
+        .carry
+        .as_ref()
+        .map(|c| RecordSpool::create(&c.spool, c.record_len))
+        .transpose()?;
+    let mut router = match &input.spill_dir {
+        Some(dir) => Router::new(input.index).with_spill(dir.clone(), SPILL_BUDGET_POINTS),
+        None => Router::new(input.index),
+    };
+    if let Some(c) = &input.carry {
+        router = router.with_records(c.record_len);
+    }
     let mut d = Driver {
         input,
         sched,
-        router: match &input.spill_dir {
-            Some(dir) => Router::new(input.index).with_spill(dir.clone(), SPILL_BUDGET_POINTS),
-            None => Router::new(input.index),
-        },
+        router,
         lo: 0,
         in_flight: 0,
         max_in_flight: 0,
         cap: 2 * threads,
-        sink: Sink::default(),
+        sink: Sink {
+            spool,
+            ..Sink::default()
+        },
         stats: EngineStats {
             read_order: order.clone(),
             ..EngineStats::default()
@@ -378,9 +427,10 @@ pub fn run(input: &EngineInput<'_>, progress: &mut Progress) -> Result<EngineOut
     };
     let (tx, rx) = bounded::<Msg>(CHUNKS_IN_FLIGHT);
     let clouds = input.clouds;
+    let carry = input.carry.is_some();
     std::thread::scope(|ts| {
         let order = &order;
-        let producer = ts.spawn(move || produce(clouds, order, &tx));
+        let producer = ts.spawn(move || produce(clouds, order, carry, &tx));
         let out = rayon::in_place_scope(|rs| d.drive(rx, rs, progress));
         let joined = producer.join();
         out?;
@@ -406,6 +456,7 @@ pub fn run(input: &EngineInput<'_>, progress: &mut Progress) -> Result<EngineOut
         stats,
         max_in_flight: d.max_in_flight,
         shifts: d.shifts,
+        spool: d.sink.spool,
     })
 }
 
@@ -420,7 +471,8 @@ mod tests {
         p.push(0.0, 0.0, 0.0, 1.0, 11);
         p.push(0.5, 0.0, 0.0, 1.0, 12);
         p.push(9.0, 0.0, 0.0, 0.0, 13);
-        canonical_range(&mut p, 0..3);
+        assert_eq!(canonical_range(&mut p, 0..3), Some(vec![1, 2, 0]));
+        assert_eq!(canonical_range(&mut p, 0..3), None);
         assert_eq!(p.id, vec![11, 12, 10, 13]);
         assert_eq!(p.x, vec![0.0, 0.5, 1.0, 9.0]);
     }

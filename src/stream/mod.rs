@@ -22,6 +22,7 @@
 //! Results never depend on the number of threads or on how the points are
 //! split into files (see [`engine`]).
 
+pub mod carry;
 pub mod engine;
 pub mod labels;
 pub mod merge;

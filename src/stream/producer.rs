@@ -7,7 +7,8 @@
 //! GPS times, which the router needs to close stretches.
 
 use crate::error::{Error, Result};
-use crate::io::{open_cloud, CloudInfo};
+use crate::io::las::LasSource;
+use crate::io::{open_cloud, CloudInfo, PointSource};
 use crate::model::PointColumns;
 use crossbeam_channel::Sender;
 use std::path::PathBuf;
@@ -76,6 +77,9 @@ pub enum Msg {
         cols: PointColumns,
         /// Their times.
         times: ChunkTimes,
+        /// The raw LAS records of the same points, concatenated, when the
+        /// producer carries them (else empty).
+        raw: Vec<u8>,
     },
     /// Input `file` has been read to its end.
     Done {
@@ -90,23 +94,39 @@ pub enum Msg {
 
 /// Reads the inputs `paths` in `order` and sends their chunks, then a
 /// [`Msg::Done`] per file, to `tx`; stops at the first error (sent as
-/// [`Msg::Failed`]) or when the receiver has gone.
-pub fn produce(paths: &[PathBuf], order: &[usize], tx: &Sender<Msg>) {
-    if let Err(e) = produce_all(paths, order, tx) {
+/// [`Msg::Failed`]) or when the receiver has gone. With `carry`, every
+/// input must be LAS/LAZ and each chunk also carries its raw records
+/// (decoded once: the columns and the bytes come from the same pass).
+pub fn produce(paths: &[PathBuf], order: &[usize], carry: bool, tx: &Sender<Msg>) {
+    if let Err(e) = produce_all(paths, order, carry, tx) {
         let _ = tx.send(Msg::Failed(e));
     }
 }
 
-fn produce_all(paths: &[PathBuf], order: &[usize], tx: &Sender<Msg>) -> Result<()> {
+/// An input opened for the producer.
+enum Input {
+    Columns(Box<dyn crate::io::PointSource>),
+    Raw(LasSource),
+}
+
+fn produce_all(paths: &[PathBuf], order: &[usize], carry: bool, tx: &Sender<Msg>) -> Result<()> {
     let gone = || Error::Internal("the router stopped".into());
     for &k in order {
         let p = &paths[k];
-        let mut src = open_cloud(p)?;
+        let mut src = if carry {
+            Input::Raw(LasSource::open(p)?)
+        } else {
+            Input::Columns(open_cloud(p)?)
+        };
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         let mut n = 0u64;
         loop {
             let mut cols = PointColumns::default();
-            let got = src.read_chunk(CHUNK, &mut cols)?;
+            let mut raw = Vec::new();
+            let got = match &mut src {
+                Input::Columns(s) => s.read_chunk(CHUNK, &mut cols)?,
+                Input::Raw(s) => s.read_chunk_raw(CHUNK, &mut cols, &mut raw)?,
+            };
             if got == 0 {
                 break;
             }
@@ -120,11 +140,16 @@ fn produce_all(paths: &[PathBuf], order: &[usize], tx: &Sender<Msg>) -> Result<(
                 file: k,
                 cols,
                 times,
+                raw,
             })
             .map_err(|_| gone())?;
         }
+        let info = match &src {
+            Input::Columns(s) => s.info().clone(),
+            Input::Raw(s) => s.info().clone(),
+        };
         let pass = CloudPass {
-            info: src.info().clone(),
+            info,
             points: n,
             time_range: (lo <= hi).then_some([lo, hi]),
         };

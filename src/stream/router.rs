@@ -57,6 +57,8 @@ impl RouteCounts {
 struct Buffers {
     owned: StretchPoints,
     overlap: StretchPoints,
+    /// Raw records of the owned points, in the same order, when carried.
+    records: Vec<u8>,
 }
 
 /// Routes points into per-stretch buffers with a [`StretchIndex`].
@@ -74,6 +76,8 @@ pub struct Router<'a> {
     spill: Option<(SpillDir, usize)>,
     spilled: Vec<bool>,
     spill_rounds: u64,
+    /// Bytes per carried raw record (0: records are not carried).
+    record_len: usize,
 }
 
 impl<'a> Router<'a> {
@@ -93,7 +97,16 @@ impl<'a> Router<'a> {
             spill: None,
             spilled: vec![false; n],
             spill_rounds: 0,
+            record_len: 0,
         }
+    }
+
+    /// Carries the raw records (`record_len` bytes each) of the owned
+    /// points: [`Router::route_raw`] takes them beside the columns and
+    /// [`Router::close_carried`] hands them out with the stretch.
+    pub fn with_records(mut self, record_len: usize) -> Self {
+        self.record_len = record_len;
+        self
     }
 
     /// Spills the open stretches into buckets under `dir` whenever more than
@@ -116,6 +129,7 @@ impl<'a> Router<'a> {
             if let Some(b) = b {
                 dir.append(i, false, &b.owned)?;
                 dir.append(i, true, &b.overlap)?;
+                dir.append_raw(i, &b.records)?;
                 *b = Buffers::default();
                 self.spilled[i] = true;
             }
@@ -144,6 +158,15 @@ impl<'a> Router<'a> {
     /// Routes a chunk of file number `file`: each point goes to its owning
     /// stretch and, near a cutting plane, also to the neighbour's overlap.
     pub fn route(&mut self, file: usize, cols: &PointColumns) {
+        self.route_raw(file, cols, &[]);
+    }
+
+    /// [`Router::route`], with the raw records of the chunk's points
+    /// (`raw`, concatenated; used when the router carries records, see
+    /// [`Router::with_records`], and then it must hold every point's).
+    pub fn route_raw(&mut self, file: usize, cols: &PointColumns, raw: &[u8]) {
+        let len = self.record_len;
+        debug_assert!(len == 0 || raw.len() == len * cols.len());
         for i in 0..cols.len() {
             let (x, y, z) = (cols.x[i], cols.y[i], cols.z[i]);
             self.counts.read += 1;
@@ -158,7 +181,11 @@ impl<'a> Router<'a> {
                     self.held += 1;
                     let id = point_id(file, cols.index[i]);
                     let t = cols.gps_time.get(i).copied().unwrap_or(f64::NAN);
-                    self.buffers(loc.stretch).owned.push(x, y, z, t, id);
+                    let b = self.buffers(loc.stretch);
+                    b.owned.push(x, y, z, t, id);
+                    if len > 0 {
+                        b.records.extend_from_slice(&raw[i * len..(i + 1) * len]);
+                    }
                     for j in self.index.overlap_targets(&loc).iter() {
                         if self.closed[j] {
                             self.counts.late_overlap += 1;
@@ -185,6 +212,12 @@ impl<'a> Router<'a> {
     /// Closes stretch `i` and hands out its points (owned first, then
     /// overlap) with `frame`; later points for it are late.
     pub fn close(&mut self, i: usize, frame: &StretchFrame) -> Result<Stretch> {
+        Ok(self.close_carried(i, frame)?.0)
+    }
+
+    /// [`Router::close`], also handing out the raw records of the owned
+    /// points (in the order of `points`; empty unless carried).
+    pub fn close_carried(&mut self, i: usize, frame: &StretchFrame) -> Result<(Stretch, Vec<u8>)> {
         debug_assert!(!self.closed[i]);
         self.closed[i] = true;
         let b = match self.buffers[i].take() {
@@ -195,7 +228,7 @@ impl<'a> Router<'a> {
             None => Buffers::default(),
         };
         self.held -= b.owned.len() + b.overlap.len();
-        let (mut points, mut o) = (b.owned, b.overlap);
+        let (mut points, mut o, mut records) = (b.owned, b.overlap, b.records);
         if self.spilled[i] {
             if let Some((dir, _)) = &mut self.spill {
                 let mut own = dir.take(i, false)?;
@@ -204,15 +237,21 @@ impl<'a> Router<'a> {
                 let mut ovl = dir.take(i, true)?;
                 append(&mut ovl, o);
                 o = ovl;
+                let mut rec = dir.take_raw(i)?;
+                rec.extend_from_slice(&records);
+                records = rec;
             }
         }
         let owned = points.len();
         append(&mut points, o);
-        Ok(Stretch {
-            frame: frame.clone(),
-            points,
-            owned,
-        })
+        Ok((
+            Stretch {
+                frame: frame.clone(),
+                points,
+                owned,
+            },
+            records,
+        ))
     }
 
     /// The counts so far.

@@ -37,6 +37,47 @@ impl SpillDir {
         }
     }
 
+    fn ensure(&mut self) -> Result<()> {
+        if !self.created {
+            std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
+            self.created = true;
+        }
+        Ok(())
+    }
+
+    /// Appends raw point records (carried for `points.laz`) to the record
+    /// bucket of `stretch` (`s<i>.rec`, the bytes as they are).
+    pub fn append_raw(&mut self, stretch: usize, bytes: &[u8]) -> Result<()> {
+        if bytes.is_empty() {
+            return Ok(());
+        }
+        self.ensure()?;
+        let path = self.dir.join(format!("s{stretch}.rec"));
+        let mut f = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        f.write_all(bytes).map_err(|e| Error::io(&path, e))
+    }
+
+    /// Takes the record bucket of `stretch` (empty when it has none),
+    /// removing its file.
+    pub fn take_raw(&mut self, stretch: usize) -> Result<Vec<u8>> {
+        if !self.created {
+            return Ok(Vec::new());
+        }
+        let path = self.dir.join(format!("s{stretch}.rec"));
+        match std::fs::read(&path) {
+            Ok(b) => {
+                std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+                Ok(b)
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
+            Err(e) => Err(Error::io(&path, e)),
+        }
+    }
+
     fn bucket(&self, stretch: usize, overlap: bool) -> PathBuf {
         self.dir.join(format!(
             "s{stretch}.{}",
@@ -49,10 +90,7 @@ impl SpillDir {
         if p.is_empty() {
             return Ok(());
         }
-        if !self.created {
-            std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
-            self.created = true;
-        }
+        self.ensure()?;
         let path = self.bucket(stretch, overlap);
         let f = OpenOptions::new()
             .create(true)
