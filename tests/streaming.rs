@@ -373,3 +373,59 @@ fn a_step_cut_by_a_stretch_border_is_found_whole() {
         "width {w:.3} m, true {true_w:.3} m"
     );
 }
+
+/// Raw records of a LAS/LAZ file, one `Vec` per point, in file order.
+fn raw_records(path: &Path) -> Vec<Vec<u8>> {
+    let mut src = umbral::io::las::LasSource::open(path).unwrap();
+    let len = src.raw_layout().record_len;
+    let mut out = Vec::new();
+    let mut buf = Vec::new();
+    while src.read_raw_chunk(1 << 16, &mut buf).unwrap() > 0 {
+        out.extend(buf.chunks_exact(len).map(<[u8]>::to_vec));
+    }
+    out
+}
+
+#[test]
+fn carried_roi_records_are_the_records_of_the_second_pass() {
+    // `--points roi` writes points.laz from the records the streaming pass
+    // carried (no second decode); `--points all` reads the input again.
+    // The ROI points of the latter, bytes and label, are the former's.
+    let (all, _) = one_file_run();
+    let (_, tiles) = layouts();
+    let base = tempfile::tempdir().unwrap();
+    let (one, tl) = (base.path().join("one"), base.path().join("tiles"));
+    let s = diagnose(
+        &[street().join("cloud.laz")],
+        &one,
+        &["--points", "roi", "--threads", "1"],
+    );
+    let st = diagnose(tiles, &tl, &["--points", "roi", "--threads", "2"]);
+    let mut want: Vec<Vec<u8>> = raw_records(&all.join("points.laz"))
+        .into_iter()
+        .filter(|r| *r.last().unwrap() != 0)
+        .collect();
+    let mut got = raw_records(&one.join("points.laz"));
+    assert!(got.len() > 1000, "{} ROI points", got.len());
+    assert_eq!(s["counts"]["points_written"].as_u64(), Some(got.len() as u64));
+    assert_eq!(s["counts"]["in_roi"].as_u64(), Some(got.len() as u64));
+    want.sort_unstable();
+    got.sort_unstable();
+    assert!(got == want, "carried records differ from the second pass's");
+    // Stretch order, canonical within: the same file from 4 tiles read
+    // with 2 threads, and no spool left behind.
+    assert!(
+        std::fs::read(one.join("points.laz")).unwrap()
+            == std::fs::read(tl.join("points.laz")).unwrap(),
+        "points.laz: one file (1 thread) vs 4 tiles (2 threads)"
+    );
+    assert_eq!(s["counts"], st["counts"]);
+    for d in [&one, &tl] {
+        let left: Vec<_> = std::fs::read_dir(d)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().starts_with(".umbral"))
+            .collect();
+        assert!(left.is_empty(), "left in {}: {left:?}", d.display());
+    }
+}
