@@ -98,8 +98,11 @@ pub struct SideModel {
 
 impl SideModel {
     fn bin_of(&self, a: f64) -> usize {
-        let b = ((a - self.a0) / self.bin_m).floor();
-        (b.max(0.0) as usize).min(self.facade_x.len().saturating_sub(1))
+        // The float-to-int cast truncates, which is the floor here: a
+        // negative (or NaN) quotient saturates to bin 0, as the floor would
+        // after clamping. (`floor` is a libm call on the baseline target.)
+        let b = ((a - self.a0) / self.bin_m) as usize;
+        b.min(self.facade_x.len().saturating_sub(1))
     }
 
     /// Façade distance at `a` (piecewise constant: setbacks are sharp).
@@ -114,7 +117,8 @@ impl SideModel {
         if t <= 0.0 || n == 1 {
             return self.ground_h[0];
         }
-        let i = t.floor() as usize;
+        // t > 0: truncation is the floor.
+        let i = t as usize;
         if i + 1 >= n {
             return self.ground_h[n - 1];
         }

@@ -155,7 +155,29 @@ fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) -> Option<V
         return None;
     }
     let mut perm: Vec<usize> = r.clone().collect();
-    perm.sort_unstable_by(|&a, &b| cmp(p, a, b));
+    let by_time = r
+        .clone()
+        .skip(1)
+        .all(|i| p.gps_time[i - 1].total_cmp(&p.gps_time[i]) != Ordering::Greater);
+    if by_time {
+        // The usual case (a time-ordered stream): only points of equal time
+        // (returns of one pulse) are out of order; sorting each such run is
+        // the whole sort, since the order is total (ids are unique).
+        let mut s = 0;
+        while s < perm.len() {
+            let t = p.gps_time[perm[s]];
+            let mut e = s + 1;
+            while e < perm.len() && p.gps_time[perm[e]].total_cmp(&t) == Ordering::Equal {
+                e += 1;
+            }
+            if e - s > 1 {
+                perm[s..e].sort_unstable_by(|&a, &b| cmp(p, a, b));
+            }
+            s = e;
+        }
+    } else {
+        perm.sort_unstable_by(|&a, &b| cmp(p, a, b));
+    }
     fn apply<T: Copy>(v: &mut [T], start: usize, perm: &[usize]) {
         let tmp: Vec<T> = perm.iter().map(|&i| v[i]).collect();
         v[start..start + perm.len()].copy_from_slice(&tmp);
@@ -473,6 +495,17 @@ mod tests {
         p.push(9.0, 0.0, 0.0, 0.0, 13);
         assert_eq!(canonical_range(&mut p, 0..3), Some(vec![1, 2, 0]));
         assert_eq!(canonical_range(&mut p, 0..3), None);
+        // Time-ordered with ties: only the runs of equal time move.
+        let mut q = StretchPoints::default();
+        for (k, (t, x)) in [(0.0, 2.0), (0.0, 1.0), (1.0, 0.0), (2.0, 5.0), (2.0, 4.0), (2.0, 3.0)]
+            .into_iter()
+            .enumerate()
+        {
+            q.push(x, 0.0, 0.0, t, 20 + k as u64);
+        }
+        assert_eq!(canonical_range(&mut q, 0..6), Some(vec![1, 0, 2, 5, 4, 3]));
+        assert_eq!(q.x, vec![1.0, 2.0, 0.0, 3.0, 4.0, 5.0]);
+        assert_eq!(q.id, vec![21, 20, 22, 25, 24, 23]);
         assert_eq!(p.id, vec![11, 12, 10, 13]);
         assert_eq!(p.x, vec![0.0, 0.5, 1.0, 9.0]);
     }
