@@ -407,7 +407,10 @@ fn carried_roi_records_are_the_records_of_the_second_pass() {
         .collect();
     let mut got = raw_records(&one.join("points.laz"));
     assert!(got.len() > 1000, "{} ROI points", got.len());
-    assert_eq!(s["counts"]["points_written"].as_u64(), Some(got.len() as u64));
+    assert_eq!(
+        s["counts"]["points_written"].as_u64(),
+        Some(got.len() as u64)
+    );
     assert_eq!(s["counts"]["in_roi"].as_u64(), Some(got.len() as u64));
     want.sort_unstable();
     got.sort_unstable();

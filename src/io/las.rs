@@ -402,9 +402,8 @@ impl LasSource {
                 want,
                 |records, at| {
                     raw.extend_from_slice(records);
-                    guarded(|| decoder.decode(records, at, out)).map_err(|p| {
-                        format!("decoding points from {at} failed unexpectedly ({p})")
-                    })
+                    guarded(|| decoder.decode(records, at, out))
+                        .map_err(|p| format!("decoding points from {at} failed unexpectedly ({p})"))
                 },
             )
             .inspect_err(|_| {

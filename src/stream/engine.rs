@@ -497,9 +497,16 @@ mod tests {
         assert_eq!(canonical_range(&mut p, 0..3), None);
         // Time-ordered with ties: only the runs of equal time move.
         let mut q = StretchPoints::default();
-        for (k, (t, x)) in [(0.0, 2.0), (0.0, 1.0), (1.0, 0.0), (2.0, 5.0), (2.0, 4.0), (2.0, 3.0)]
-            .into_iter()
-            .enumerate()
+        for (k, (t, x)) in [
+            (0.0, 2.0),
+            (0.0, 1.0),
+            (1.0, 0.0),
+            (2.0, 5.0),
+            (2.0, 4.0),
+            (2.0, 3.0),
+        ]
+        .into_iter()
+        .enumerate()
         {
             q.push(x, 0.0, 0.0, t, 20 + k as u64);
         }

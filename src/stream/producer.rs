@@ -106,7 +106,7 @@ pub fn produce(paths: &[PathBuf], order: &[usize], carry: bool, tx: &Sender<Msg>
 /// An input opened for the producer.
 enum Input {
     Columns(Box<dyn crate::io::PointSource>),
-    Raw(LasSource),
+    Raw(Box<LasSource>),
 }
 
 fn produce_all(paths: &[PathBuf], order: &[usize], carry: bool, tx: &Sender<Msg>) -> Result<()> {
@@ -114,7 +114,7 @@ fn produce_all(paths: &[PathBuf], order: &[usize], carry: bool, tx: &Sender<Msg>
     for &k in order {
         let p = &paths[k];
         let mut src = if carry {
-            Input::Raw(LasSource::open(p)?)
+            Input::Raw(Box::new(LasSource::open(p)?))
         } else {
             Input::Columns(open_cloud(p)?)
         };

@@ -16,6 +16,14 @@ use crate::trajectory::{Outside, StretchIndex};
 use serde::Serialize;
 use std::path::PathBuf;
 
+fn reserve(p: &mut StretchPoints, n: usize) {
+    p.x.reserve_exact(n);
+    p.y.reserve_exact(n);
+    p.z.reserve_exact(n);
+    p.gps_time.reserve_exact(n);
+    p.id.reserve_exact(n);
+}
+
 fn append(a: &mut StretchPoints, b: StretchPoints) {
     a.x.extend(b.x);
     a.y.extend(b.y);
@@ -78,6 +86,10 @@ pub struct Router<'a> {
     spill_rounds: u64,
     /// Bytes per carried raw record (0: records are not carried).
     record_len: usize,
+    /// Owned and overlap points the last closed stretch held in memory: the
+    /// capacity a new stretch's buffers start with, so that they rarely
+    /// grow (each growth of a large column copies it).
+    size_hint: [usize; 2],
 }
 
 impl<'a> Router<'a> {
@@ -98,6 +110,7 @@ impl<'a> Router<'a> {
             spilled: vec![false; n],
             spill_rounds: 0,
             record_len: 0,
+            size_hint: [0; 2],
         }
     }
 
@@ -151,6 +164,12 @@ impl<'a> Router<'a> {
         if self.buffers[i].is_none() {
             self.open += 1;
             self.max_open = self.max_open.max(self.open);
+            let mut b = Buffers::default();
+            let [own, ovl] = self.size_hint;
+            reserve(&mut b.owned, own);
+            reserve(&mut b.overlap, ovl);
+            b.records.reserve_exact(own * self.record_len);
+            self.buffers[i] = Some(b);
         }
         self.buffers[i].get_or_insert_with(Buffers::default)
     }
@@ -228,6 +247,9 @@ impl<'a> Router<'a> {
             None => Buffers::default(),
         };
         self.held -= b.owned.len() + b.overlap.len();
+        if !b.owned.is_empty() {
+            self.size_hint = [b.owned.len(), b.overlap.len()];
+        }
         let (mut points, mut o, mut records) = (b.owned, b.overlap, b.records);
         if self.spilled[i] {
             if let Some((dir, _)) = &mut self.spill {
