@@ -14,7 +14,9 @@
 //! has not provably passed, see [`super::schedule`]), the stretches queued
 //! or in the workers (at most twice the thread count: when they lag, the
 //! router stops reading and the producer, whose channel is full, waits),
-//! the few chunks in the channel, and the results: steps and per-side
+//! the few chunks in the channel (with their raw records when carried,
+//! and then the open stretches' owned records too: record length bytes per
+//! owned point), and the results: steps and per-side
 //! reports (small) and the labels of the labelled points only
 //! ([`LabelStore`], 8 bytes per ROI point). For a time-ordered street this
 //! is flat in its length; for spatial tiles it is bounded by the stretches

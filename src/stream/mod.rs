@@ -17,7 +17,10 @@
 //! stretch order, labels go to a sorted map of the labelled points only
 //! ([`labels`]), and [`merge`] joins the steps that straddle a stretch
 //! border before the width test. [`progress`] shows it on stderr. Past a
-//! point budget, open stretches are spilled to disk ([`spill`]).
+//! point budget, open stretches are spilled to disk ([`spill`]). When
+//! `points.laz` holds labelled points only, the raw records travel with the
+//! points and the labelled ones are spooled in stretch order ([`carry`]),
+//! so that no input is decoded twice.
 //!
 //! Results never depend on the number of threads or on how the points are
 //! split into files (see [`engine`]).

@@ -325,8 +325,11 @@ mod tests {
         let (seg, c) = street();
         let index = StretchIndex::new(&seg);
         let dir = std::env::temp_dir().join(format!("umbral-spill-test-{}", std::process::id()));
-        let mut plain = Router::new(&index);
-        let mut spilling = Router::new(&index).with_spill(dir.clone(), 100);
+        // Each point's raw "record": its index in the file, 8 bytes.
+        let mut plain = Router::new(&index).with_records(8);
+        let mut spilling = Router::new(&index)
+            .with_spill(dir.clone(), 100)
+            .with_records(8);
         for part in 0..3 {
             let idx: Vec<usize> = (part * 1000..(part + 1) * 1000).collect();
             let mut chunk = PointColumns::default();
@@ -337,16 +340,24 @@ mod tests {
                 chunk.gps_time.push(c.gps_time[i]);
                 chunk.index.push(c.index[i]);
             }
-            plain.route(0, &chunk);
-            spilling.route(0, &chunk);
+            let raw: Vec<u8> = chunk.index.iter().flat_map(|i| i.to_le_bytes()).collect();
+            plain.route_raw(0, &chunk, &raw);
+            spilling.route_raw(0, &chunk, &raw);
             assert!(spilling.spill_if_over().unwrap());
         }
         assert_eq!(spilling.spill_counts().0, 3);
         assert!(dir.exists());
         for (i, f) in seg.stretches().iter().enumerate() {
-            let a = plain.close(i, f).unwrap();
-            let b = spilling.close(i, f).unwrap();
+            let (a, ra) = plain.close_carried(i, f).unwrap();
+            let (b, rb) = spilling.close_carried(i, f).unwrap();
             assert_eq!(a, b, "stretch {i}");
+            assert_eq!(ra, rb, "records of stretch {i}");
+            // One record per owned point, its own.
+            let own: Vec<u8> = a.points.id[..a.owned]
+                .iter()
+                .flat_map(|id| (id & ((1 << 40) - 1)).to_le_bytes())
+                .collect();
+            assert_eq!(ra, own, "stretch {i}");
             assert!(a.owned > 0 && a.points.len() > a.owned);
         }
         assert_eq!(plain.counts(), spilling.counts());
