@@ -56,7 +56,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 mod outputs;
-use outputs::{write_points, write_steps};
+use outputs::{carry_plan, write_carried, write_points, write_steps};
 
 /// Which points `points.laz` holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
@@ -462,6 +462,7 @@ pub(crate) fn prepare(a: &DiagnoseArgs) -> Result<Setup> {
 fn stream_pass(
     a: &DiagnoseArgs,
     s: &Setup,
+    carry: Option<stream::carry::Carry>,
     progress: &mut Progress,
     resume: stream::Resume,
 ) -> Result<EngineOutput> {
@@ -477,6 +478,7 @@ fn stream_pass(
         method: a.method,
         spill_dir: Some(a.out.join(format!(".umbral-spill-{}", std::process::id()))),
         keep_going: a.keep_going,
+        carry,
     };
     stream::engine::run_journalled(&input, progress, resume)
 }
@@ -505,15 +507,20 @@ fn run_identity(a: &DiagnoseArgs, s: &Setup) -> Result<RunIdentity> {
     RunIdentity::new(&a.clouds, &a.trajectory, settings, s.seg.stretches().len())
 }
 
-/// Removes the spill directories (`.umbral-spill-PID`) that a killed run
-/// left in `out`: those whose process is gone (Linux: no `/proc/PID`).
+/// Removes the spill directories (`.umbral-spill-PID`) and record spools
+/// (`.umbral-points-PID.spool`) that a killed run left in `out`: those
+/// whose process is gone (Linux: no `/proc/PID`).
 fn remove_stale_spills(out: &std::path::Path) {
     let Ok(entries) = std::fs::read_dir(out) else {
         return;
     };
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let Some(pid) = name.strip_prefix(".umbral-spill-") else {
+        // Spill directories and the carried-records spool of points.laz.
+        let Some(pid) = name.strip_prefix(".umbral-spill-").or_else(|| {
+            name.strip_prefix(".umbral-points-")
+                .and_then(|r| r.strip_suffix(".spool"))
+        }) else {
             continue;
         };
         let gone = pid.parse::<u32>().is_ok_and(|p| {
@@ -522,7 +529,7 @@ fn remove_stale_spills(out: &std::path::Path) {
                 && !std::path::Path::new("/proc").join(p.to_string()).exists()
         });
         if gone {
-            let _ = std::fs::remove_dir_all(e.path());
+            let _ = std::fs::remove_dir_all(e.path()).or_else(|_| std::fs::remove_file(e.path()));
         }
     }
 }
@@ -627,7 +634,8 @@ pub(crate) fn run_shard_pass(
     resume.owned = Some(owned);
     let total: Option<u64> = setup.infos.iter().map(|i| i.point_count).sum();
     let mut bar = Progress::new(progress, total, owned[1] - owned[0]);
-    let engine = stream_pass(a, &setup, &mut bar, resume)?;
+    // A shard writes no points.laz (the merge does): nothing to carry.
+    let engine = stream_pass(a, &setup, None, &mut bar, resume)?;
     bar.finish();
     let mut warnings = Vec::new();
     let (_, _) = check_time(&setup.traj, &engine.passes, &engine.route, &mut warnings)?;
@@ -841,7 +849,9 @@ fn run_prepared(
     *opened = true;
     let resumed = resume.committed.len();
     let mut bar = Progress::new(progress, total, setup.seg.stretches().len());
-    let engine = stream_pass(a, &setup, &mut bar, resume)?;
+    let plan = carry_plan(&setup.clouds, &setup.infos, a.points, &a.out)?;
+    let (carry, layout) = plan.unzip();
+    let engine = stream_pass(a, &setup, carry, &mut bar, resume)?;
     t = lock_stage(&mut times, "stream", t);
     let Setup {
         clouds,
@@ -862,6 +872,7 @@ fn run_prepared(
         stats,
         max_in_flight,
         shifts,
+        spool,
     } = engine;
 
     for p in &passes {
@@ -896,7 +907,10 @@ fn run_prepared(
 
     // Outputs.
     bar.phase("writing points");
-    let (mut files, written) = write_points(&clouds, &passes, &labels, a.points, &a.out, &bar)?;
+    let (mut files, written) = match (spool, &layout) {
+        (Some(mut sp), Some(l)) => write_carried(&mut sp, l, &labels, a.points, &a.out, &bar)?,
+        _ => write_points(&clouds, &passes, &labels, a.points, &a.out, &bar)?,
+    };
     bar.finish();
     t = lock_stage(&mut times, "write_points", t);
     let barriers: Vec<&Step> = merged.steps.iter().filter(|s| s.barrier).collect();

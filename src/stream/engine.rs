@@ -14,7 +14,9 @@
 //! has not provably passed, see [`super::schedule`]), the stretches queued
 //! or in the workers (at most twice the thread count: when they lag, the
 //! router stops reading and the producer, whose channel is full, waits),
-//! the few chunks in the channel, and the results: steps and per-side
+//! the few chunks in the channel (with their raw records when carried,
+//! and then the open stretches' owned records too: record length bytes per
+//! owned point), and the results: steps and per-side
 //! reports (small) and the labels of the labelled points only
 //! ([`LabelStore`], 8 bytes per ROI point). For a time-ordered street this
 //! is flat in its length; for spatial tiles it is bounded by the stretches
@@ -33,6 +35,7 @@
 //! stretch's points are put in a canonical order (by time, then position)
 //! before the stages, and results are emitted in stretch order.
 
+use super::carry::{kept_records, Carry, RecordSpool};
 use super::journal::{Committed, JournalWriter};
 use super::labels::LabelStore;
 use super::producer::{produce, CloudPass, Msg};
@@ -79,6 +82,10 @@ pub struct EngineInput<'a> {
     pub spill_dir: Option<PathBuf>,
     /// A read error ends that input only (`--keep-going`).
     pub keep_going: bool,
+    /// Carry the raw records of the labelled points into a spool for
+    /// `points.laz` (see [`super::carry`]); every input must then be
+    /// LAS/LAZ with `record_len`-byte records.
+    pub carry: Option<Carry>,
 }
 
 /// Points (owned and overlap copies, 40 bytes each) the router may hold
@@ -129,16 +136,23 @@ pub struct EngineOutput {
     /// Per input: the shift from trajectory to cloud time base used for
     /// closing (from its first timed chunk).
     pub shifts: Vec<Option<f64>>,
+    /// The raw records of the labelled points, in stretch order, when
+    /// carried ([`EngineInput::carry`]).
+    pub spool: Option<RecordSpool>,
 }
 
 /// One diagnosed stretch.
 struct Done {
     result: StretchResult,
     labelled: Vec<(u64, u8)>,
+    /// Raw records of the `labelled` points, same order (when carried).
+    records: Vec<u8>,
 }
 
-/// Orders `r` of `p` by (time, x, y, z, id), unless it already is.
-fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) {
+/// Orders `r` of `p` by (time, x, y, z, id), unless it already is; returns
+/// the permutation applied (`perm[k]`: the former index of the point now at
+/// `r.start + k`), None when the order was kept.
+fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) -> Option<Vec<usize>> {
     let cmp = |p: &StretchPoints, a: usize, b: usize| {
         p.gps_time[a]
             .total_cmp(&p.gps_time[b])
@@ -151,10 +165,32 @@ fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) {
         .skip(1)
         .all(|i| cmp(p, i - 1, i) != Ordering::Greater)
     {
-        return;
+        return None;
     }
     let mut perm: Vec<usize> = r.clone().collect();
-    perm.sort_unstable_by(|&a, &b| cmp(p, a, b));
+    let by_time = r
+        .clone()
+        .skip(1)
+        .all(|i| p.gps_time[i - 1].total_cmp(&p.gps_time[i]) != Ordering::Greater);
+    if by_time {
+        // The usual case (a time-ordered stream): only points of equal time
+        // (returns of one pulse) are out of order; sorting each such run is
+        // the whole sort, since the order is total (ids are unique).
+        let mut s = 0;
+        while s < perm.len() {
+            let t = p.gps_time[perm[s]];
+            let mut e = s + 1;
+            while e < perm.len() && p.gps_time[perm[e]].total_cmp(&t) == Ordering::Equal {
+                e += 1;
+            }
+            if e - s > 1 {
+                perm[s..e].sort_unstable_by(|&a, &b| cmp(p, a, b));
+            }
+            s = e;
+        }
+    } else {
+        perm.sort_unstable_by(|&a, &b| cmp(p, a, b));
+    }
     fn apply<T: Copy>(v: &mut [T], start: usize, perm: &[usize]) {
         let tmp: Vec<T> = perm.iter().map(|&i| v[i]).collect();
         v[start..start + perm.len()].copy_from_slice(&tmp);
@@ -164,22 +200,71 @@ fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) {
     apply(&mut p.z, r.start, &perm);
     apply(&mut p.gps_time, r.start, &perm);
     apply(&mut p.id, r.start, &perm);
+    Some(perm)
 }
 
-/// The stages on one stretch, its points first put in canonical order.
-fn work(mut s: Stretch, cfg: &PipelineConfig, profile: &Profile, method: Method) -> Done {
+/// The stages on one stretch, its points first put in canonical order;
+/// `records` are the raw records of its owned points in arrival order,
+/// `len` bytes each (empty when not carried).
+fn work(
+    mut s: Stretch,
+    records: Vec<u8>,
+    len: usize,
+    cfg: &PipelineConfig,
+    profile: &Profile,
+    method: Method,
+) -> Done {
     let n = s.points.len();
-    canonical_range(&mut s.points, 0..s.owned);
-    canonical_range(&mut s.points, s.owned..n);
+    let perm = canonical_range(&mut s.points, 0..s.owned);
+    let _ = canonical_range(&mut s.points, s.owned..n);
     let mut result = detect_stretch(&s, cfg, profile, method);
-    let labelled = s.points.id[..s.owned]
+    let labels = std::mem::take(&mut result.labels);
+    let (labelled, records) = kept_records(
+        &s.points.id[..s.owned],
+        &labels,
+        &records,
+        len,
+        perm.as_deref(),
+    );
+    Done {
+        result,
+        labelled,
+        records,
+    }
+}
+
+/// A stretch committed by an interrupted run, with carried records: its
+/// owned points are put in the canonical order [`work`] gives them, and the
+/// records of the points the journal labelled are kept, in that order.
+/// The journal's labels must be exactly the labelled points found: else
+/// the inputs are not those the journal was made from.
+fn replay(mut s: Stretch, records: Vec<u8>, len: usize, c: Committed) -> Result<Done> {
+    let perm = canonical_range(&mut s.points, 0..s.owned);
+    let ids = &s.points.id[..s.owned];
+    let by_id: std::collections::HashMap<u64, u8> = c.labelled.iter().copied().collect();
+    let labels: Vec<u8> = ids
         .iter()
-        .zip(&result.labels)
-        .filter(|(_, l)| **l != crate::model::label::OUTSIDE)
-        .map(|(i, l)| (*i, *l))
+        .map(|id| {
+            by_id
+                .get(id)
+                .copied()
+                .unwrap_or(crate::model::label::OUTSIDE)
+        })
         .collect();
-    result.labels = Vec::new();
-    Done { result, labelled }
+    let (labelled, records) = kept_records(ids, &labels, &records, len, perm.as_deref());
+    if labelled != c.labelled {
+        return Err(Error::Internal(format!(
+            "stretch {}: the journal labels {} points but the inputs hold {} of them in this stretch",
+            s.frame.index,
+            c.labelled.len(),
+            labelled.len()
+        )));
+    }
+    Ok(Done {
+        result: c.result,
+        labelled,
+        records,
+    })
 }
 
 /// Per-input reading state.
@@ -196,23 +281,28 @@ struct Sink {
     next: usize,
     results: Vec<StretchResult>,
     labels: LabelStore,
+    spool: Option<RecordSpool>,
 }
 
 impl Sink {
-    fn take(&mut self, d: Done) {
+    fn take(&mut self, d: Done) -> Result<()> {
         let _ = self.pending.insert(d.result.stretch, d);
-        self.drain();
+        self.drain()
     }
 
     /// Emits the pending results that come next in stretch order.
-    fn drain(&mut self) {
+    fn drain(&mut self) -> Result<()> {
         while let Some(d) = self.pending.remove(&self.next) {
+            if let Some(sp) = &mut self.spool {
+                sp.push(d.labelled.iter().map(|(id, _)| *id), &d.records)?;
+            }
             for (id, l) in d.labelled {
                 self.labels.push(id, l);
             }
             self.results.push(d.result);
             self.next += 1;
         }
+        Ok(())
     }
 }
 
@@ -249,6 +339,9 @@ struct Driver<'a> {
     reply_tx: Sender<Reply>,
     journal: Option<JournalWriter>,
     committed: Vec<bool>,
+    /// Committed stretches whose carried records are still to be taken
+    /// from their points ([`replay`]); empty when records are not carried.
+    replays: BTreeMap<usize, Committed>,
 }
 
 impl<'a> Driver<'a> {
@@ -263,8 +356,7 @@ impl<'a> Driver<'a> {
         if let Some(j) = &mut self.journal {
             j.commit(&d.result, &d.labelled)?;
         }
-        self.sink.take(d);
-        Ok(())
+        self.sink.take(d)
     }
 
     /// Closes every stretch the schedule allows and hands it to a worker.
@@ -294,22 +386,32 @@ impl<'a> Driver<'a> {
                 Closing::Time => self.stats.closed_by_time += 1,
             }
             if self.committed[i] {
-                // Diagnosed by the interrupted run: its result is already
-                // in the sink; only the buffers go.
-                drop(self.router.close(i, &self.input.frames[i])?);
+                match self.replays.remove(&i) {
+                    // Diagnosed by the interrupted run, records carried:
+                    // the result comes from the journal, the records of
+                    // its labelled points from the stretch's points.
+                    Some(c) => {
+                        let (s, records) = self.router.close_carried(i, &self.input.frames[i])?;
+                        let len = self.input.carry.as_ref().map_or(0, |c| c.record_len);
+                        self.sink.take(replay(s, records, len, c)?)?;
+                    }
+                    // Its result is already in the sink; only the buffers go.
+                    None => drop(self.router.close(i, &self.input.frames[i])?),
+                }
                 progress.stretch_done();
                 continue;
             }
             while self.in_flight >= self.cap {
                 self.receive(progress)?;
             }
-            let s = self.router.close(i, &self.input.frames[i])?;
+            let (s, records) = self.router.close_carried(i, &self.input.frames[i])?;
             self.in_flight += 1;
             let (cfg, profile, method) = (self.input.cfg, self.input.profile, self.input.method);
+            let len = self.input.carry.as_ref().map_or(0, |c| c.record_len);
             let tx = self.reply_tx.clone();
             rs.spawn(move |_| {
                 let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    work(s, cfg, profile, method)
+                    work(s, records, len, cfg, profile, method)
                 }))
                 .map_err(|p| {
                     p.downcast_ref::<String>()
@@ -343,7 +445,12 @@ impl<'a> Driver<'a> {
         self.close_ready(None, false, rs, progress)?;
         for msg in rx {
             match msg {
-                Msg::Chunk { file, cols, times } => {
+                Msg::Chunk {
+                    file,
+                    cols,
+                    times,
+                    raw,
+                } => {
                     let st = &mut self.files[file];
                     st.ordered &= times.ordered && (st.last.is_nan() || times.first >= st.last);
                     st.last = times.last;
@@ -355,10 +462,10 @@ impl<'a> Driver<'a> {
                     }
                     let watermark =
                         (st.ordered && self.input.traj_range.is_some()).then_some(times.last);
-                    self.router.route(file, &cols);
+                    self.router.route_raw(file, &cols, &raw);
                     let _ = self.router.spill_if_over()?;
                     progress.points(cols.len());
-                    drop(cols);
+                    drop((cols, raw));
                     let cur = Cursor {
                         file,
                         watermark,
@@ -400,18 +507,30 @@ pub fn run_journalled(
     let threads = rayon::current_num_threads().max(1);
     let (reply_tx, replies) = unbounded();
     let nfiles = input.clouds.len();
+    let spool = input
+        .carry
+        .as_ref()
+        .map(|c| RecordSpool::create(&c.spool, c.record_len))
+        .transpose()?;
+    let mut router = match &input.spill_dir {
+        Some(dir) => Router::new(input.index).with_spill(dir.clone(), SPILL_BUDGET_POINTS),
+        None => Router::new(input.index),
+    };
+    if let Some(c) = &input.carry {
+        router = router.with_records(c.record_len);
+    }
     let mut d = Driver {
         input,
         sched,
-        router: match &input.spill_dir {
-            Some(dir) => Router::new(input.index).with_spill(dir.clone(), SPILL_BUDGET_POINTS),
-            None => Router::new(input.index),
-        },
+        router,
         lo: 0,
         in_flight: 0,
         max_in_flight: 0,
         cap: 2 * threads,
-        sink: Sink::default(),
+        sink: Sink {
+            spool,
+            ..Sink::default()
+        },
         stats: EngineStats {
             read_order: order.clone(),
             ..EngineStats::default()
@@ -429,16 +548,24 @@ pub fn run_journalled(
         reply_tx,
         journal: resume.writer,
         committed: vec![false; input.frames.len()],
+        replays: BTreeMap::new(),
     };
     for (i, c) in resume.committed {
         if i < d.committed.len() {
             d.committed[i] = true;
+            if input.carry.is_some() {
+                // `points.laz` needs the records of its labelled points:
+                // its points are kept, and the result waits for them.
+                let _ = d.replays.insert(i, c);
+                continue;
+            }
             d.router.skip(i);
             let _ = d.sink.pending.insert(
                 i,
                 Done {
                     result: c.result,
                     labelled: c.labelled,
+                    records: Vec::new(),
                 },
             );
         }
@@ -462,15 +589,18 @@ pub fn run_journalled(
                         entrances: Default::default(),
                     },
                     labelled: Vec::new(),
+                    records: Vec::new(),
                 },
             );
         }
     }
     let (tx, rx) = bounded::<Msg>(CHUNKS_IN_FLIGHT);
     let clouds = input.clouds;
+    let carry = input.carry.is_some();
     std::thread::scope(|ts| {
         let order = &order;
-        let producer = ts.spawn(move || produce(clouds, order, input.keep_going, &tx));
+        let keep_going = input.keep_going;
+        let producer = ts.spawn(move || produce(clouds, order, keep_going, carry, &tx));
         let out = rayon::in_place_scope(|rs| d.drive(rx, rs, progress));
         let joined = producer.join();
         out?;
@@ -482,7 +612,7 @@ pub fn run_journalled(
         .collect::<Option<Vec<_>>>()
         .ok_or_else(|| Error::Internal("an input was not read to its end".into()))?;
     // Stretches taken from the journal after the last diagnosed one.
-    d.sink.drain();
+    d.sink.drain()?;
     if !d.sink.pending.is_empty() || d.sink.results.len() != input.frames.len() {
         return Err(Error::Internal(format!(
             "{} of {} stretches reached the sink",
@@ -506,6 +636,7 @@ pub fn run_journalled(
         stats,
         max_in_flight: d.max_in_flight,
         shifts: d.shifts,
+        spool: d.sink.spool,
     })
 }
 
@@ -520,7 +651,26 @@ mod tests {
         p.push(0.0, 0.0, 0.0, 1.0, 11);
         p.push(0.5, 0.0, 0.0, 1.0, 12);
         p.push(9.0, 0.0, 0.0, 0.0, 13);
-        canonical_range(&mut p, 0..3);
+        assert_eq!(canonical_range(&mut p, 0..3), Some(vec![1, 2, 0]));
+        assert_eq!(canonical_range(&mut p, 0..3), None);
+        // Time-ordered with ties: only the runs of equal time move.
+        let mut q = StretchPoints::default();
+        for (k, (t, x)) in [
+            (0.0, 2.0),
+            (0.0, 1.0),
+            (1.0, 0.0),
+            (2.0, 5.0),
+            (2.0, 4.0),
+            (2.0, 3.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            q.push(x, 0.0, 0.0, t, 20 + k as u64);
+        }
+        assert_eq!(canonical_range(&mut q, 0..6), Some(vec![1, 0, 2, 5, 4, 3]));
+        assert_eq!(q.x, vec![1.0, 2.0, 0.0, 3.0, 4.0, 5.0]);
+        assert_eq!(q.id, vec![21, 20, 22, 25, 24, 23]);
         assert_eq!(p.id, vec![11, 12, 10, 13]);
         assert_eq!(p.x, vec![0.0, 0.5, 1.0, 9.0]);
     }

@@ -7,7 +7,8 @@
 //! GPS times, which the router needs to close stretches.
 
 use crate::error::{Error, Result};
-use crate::io::{open_cloud, CloudInfo};
+use crate::io::las::LasSource;
+use crate::io::{open_cloud, CloudInfo, PointSource};
 use crate::model::PointColumns;
 use crossbeam_channel::Sender;
 use std::path::PathBuf;
@@ -79,6 +80,9 @@ pub enum Msg {
         cols: PointColumns,
         /// Their times.
         times: ChunkTimes,
+        /// The raw LAS records of the same points, concatenated, when the
+        /// producer carries them (else empty).
+        raw: Vec<u8>,
     },
     /// Input `file` has been read to its end.
     Done {
@@ -95,9 +99,17 @@ pub enum Msg {
 /// [`Msg::Done`] per file, to `tx`; stops at the first error (sent as
 /// [`Msg::Failed`]) or when the receiver has gone. With `keep_going`, a
 /// read error ends that file only: its [`CloudPass`] says why, and holds
-/// the points read before the break.
-pub fn produce(paths: &[PathBuf], order: &[usize], keep_going: bool, tx: &Sender<Msg>) {
-    if let Err(e) = produce_all(paths, order, keep_going, tx) {
+/// the points read before the break. With `carry`, every input must be
+/// LAS/LAZ and each chunk also carries its raw records (decoded once: the
+/// columns and the bytes come from the same pass).
+pub fn produce(
+    paths: &[PathBuf],
+    order: &[usize],
+    keep_going: bool,
+    carry: bool,
+    tx: &Sender<Msg>,
+) {
+    if let Err(e) = produce_all(paths, order, keep_going, carry, tx) {
         let _ = tx.send(Msg::Failed(e));
     }
 }
@@ -111,10 +123,17 @@ pub fn reason(e: &Error) -> String {
     }
 }
 
+/// An input opened for the producer.
+enum Input {
+    Columns(Box<dyn crate::io::PointSource>),
+    Raw(Box<LasSource>),
+}
+
 fn produce_all(
     paths: &[PathBuf],
     order: &[usize],
     keep_going: bool,
+    carry: bool,
     tx: &Sender<Msg>,
 ) -> Result<()> {
     let gone = || Error::Internal("the router stopped".into());
@@ -122,13 +141,22 @@ fn produce_all(
         let p = paths
             .get(k)
             .ok_or_else(|| Error::Internal("read order".into()))?;
-        let mut src = open_cloud(p)?;
+        let mut src = if carry {
+            Input::Raw(Box::new(LasSource::open(p)?))
+        } else {
+            Input::Columns(open_cloud(p)?)
+        };
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         let mut n = 0u64;
         let mut broken = None;
         loop {
             let mut cols = PointColumns::default();
-            let got = match src.read_chunk(CHUNK, &mut cols) {
+            let mut raw = Vec::new();
+            let read = match &mut src {
+                Input::Columns(s) => s.read_chunk(CHUNK, &mut cols),
+                Input::Raw(s) => s.read_chunk_raw(CHUNK, &mut cols, &mut raw),
+            };
+            let got = match read {
                 Ok(got) => got,
                 Err(e) if keep_going => {
                     broken = Some(reason(&e));
@@ -149,11 +177,16 @@ fn produce_all(
                 file: k,
                 cols,
                 times,
+                raw,
             })
             .map_err(|_| gone())?;
         }
+        let info = match &src {
+            Input::Columns(s) => s.info().clone(),
+            Input::Raw(s) => s.info().clone(),
+        };
         let pass = CloudPass {
-            info: src.info().clone(),
+            info,
             points: n,
             time_range: (lo <= hi).then_some([lo, hi]),
             broken,

@@ -16,6 +16,14 @@ use crate::trajectory::{Outside, StretchIndex};
 use serde::Serialize;
 use std::path::PathBuf;
 
+fn reserve(p: &mut StretchPoints, n: usize) {
+    p.x.reserve_exact(n);
+    p.y.reserve_exact(n);
+    p.z.reserve_exact(n);
+    p.gps_time.reserve_exact(n);
+    p.id.reserve_exact(n);
+}
+
 fn append(a: &mut StretchPoints, b: StretchPoints) {
     a.x.extend(b.x);
     a.y.extend(b.y);
@@ -57,6 +65,8 @@ impl RouteCounts {
 struct Buffers {
     owned: StretchPoints,
     overlap: StretchPoints,
+    /// Raw records of the owned points, in the same order, when carried.
+    records: Vec<u8>,
 }
 
 /// Routes points into per-stretch buffers with a [`StretchIndex`].
@@ -79,6 +89,12 @@ pub struct Router<'a> {
     skip: Vec<bool>,
     /// Points of each skipped stretch counted as held since its last spill.
     virt: Vec<usize>,
+    /// Bytes per carried raw record (0: records are not carried).
+    record_len: usize,
+    /// Owned and overlap points the last closed stretch held in memory: the
+    /// capacity a new stretch's buffers start with, so that they rarely
+    /// grow (each growth of a large column copies it).
+    size_hint: [usize; 2],
 }
 
 impl<'a> Router<'a> {
@@ -100,7 +116,17 @@ impl<'a> Router<'a> {
             spill_rounds: 0,
             skip: vec![false; n],
             virt: vec![0; n],
+            record_len: 0,
+            size_hint: [0; 2],
         }
+    }
+
+    /// Carries the raw records (`record_len` bytes each) of the owned
+    /// points: [`Router::route_raw`] takes them beside the columns and
+    /// [`Router::close_carried`] hands them out with the stretch.
+    pub fn with_records(mut self, record_len: usize) -> Self {
+        self.record_len = record_len;
+        self
     }
 
     /// Counts the points of stretch `i` (owned and overlap) without keeping
@@ -134,6 +160,7 @@ impl<'a> Router<'a> {
                 // Skipped points count as spilled, as they would have been.
                 dir.points += self.virt[i] as u64;
                 self.virt[i] = 0;
+                dir.append_raw(i, &b.records)?;
                 *b = Buffers::default();
                 self.spilled[i] = true;
             }
@@ -155,6 +182,12 @@ impl<'a> Router<'a> {
         if self.buffers[i].is_none() {
             self.open += 1;
             self.max_open = self.max_open.max(self.open);
+            let mut b = Buffers::default();
+            let [own, ovl] = self.size_hint;
+            reserve(&mut b.owned, own);
+            reserve(&mut b.overlap, ovl);
+            b.records.reserve_exact(own * self.record_len);
+            self.buffers[i] = Some(b);
         }
         self.buffers[i].get_or_insert_with(Buffers::default)
     }
@@ -162,6 +195,15 @@ impl<'a> Router<'a> {
     /// Routes a chunk of file number `file`: each point goes to its owning
     /// stretch and, near a cutting plane, also to the neighbour's overlap.
     pub fn route(&mut self, file: usize, cols: &PointColumns) {
+        self.route_raw(file, cols, &[]);
+    }
+
+    /// [`Router::route`], with the raw records of the chunk's points
+    /// (`raw`, concatenated; used when the router carries records, see
+    /// [`Router::with_records`], and then it must hold every point's).
+    pub fn route_raw(&mut self, file: usize, cols: &PointColumns, raw: &[u8]) {
+        let len = self.record_len;
+        debug_assert!(len == 0 || raw.len() == len * cols.len());
         for i in 0..cols.len() {
             let (x, y, z) = (cols.x[i], cols.y[i], cols.z[i]);
             self.counts.read += 1;
@@ -180,7 +222,11 @@ impl<'a> Router<'a> {
                         let _ = self.buffers(loc.stretch);
                         self.virt[loc.stretch] += 1;
                     } else {
-                        self.buffers(loc.stretch).owned.push(x, y, z, t, id);
+                        let b = self.buffers(loc.stretch);
+                        b.owned.push(x, y, z, t, id);
+                        if len > 0 {
+                            b.records.extend_from_slice(&raw[i * len..(i + 1) * len]);
+                        }
                     }
                     for j in self.index.overlap_targets(&loc).iter() {
                         if self.closed[j] {
@@ -214,6 +260,12 @@ impl<'a> Router<'a> {
     /// Closes stretch `i` and hands out its points (owned first, then
     /// overlap) with `frame`; later points for it are late.
     pub fn close(&mut self, i: usize, frame: &StretchFrame) -> Result<Stretch> {
+        Ok(self.close_carried(i, frame)?.0)
+    }
+
+    /// [`Router::close`], also handing out the raw records of the owned
+    /// points (in the order of `points`; empty unless carried).
+    pub fn close_carried(&mut self, i: usize, frame: &StretchFrame) -> Result<(Stretch, Vec<u8>)> {
         debug_assert!(!self.closed[i]);
         self.closed[i] = true;
         let b = match self.buffers[i].take() {
@@ -225,7 +277,10 @@ impl<'a> Router<'a> {
         };
         self.held -= b.owned.len() + b.overlap.len() + self.virt[i];
         self.virt[i] = 0;
-        let (mut points, mut o) = (b.owned, b.overlap);
+        if !b.owned.is_empty() {
+            self.size_hint = [b.owned.len(), b.overlap.len()];
+        }
+        let (mut points, mut o, mut records) = (b.owned, b.overlap, b.records);
         if self.spilled[i] {
             if let Some((dir, _)) = &mut self.spill {
                 let mut own = dir.take(i, false)?;
@@ -234,15 +289,21 @@ impl<'a> Router<'a> {
                 let mut ovl = dir.take(i, true)?;
                 append(&mut ovl, o);
                 o = ovl;
+                let mut rec = dir.take_raw(i)?;
+                rec.extend_from_slice(&records);
+                records = rec;
             }
         }
         let owned = points.len();
         append(&mut points, o);
-        Ok(Stretch {
-            frame: frame.clone(),
-            points,
-            owned,
-        })
+        Ok((
+            Stretch {
+                frame: frame.clone(),
+                points,
+                owned,
+            },
+            records,
+        ))
     }
 
     /// The counts so far.
@@ -294,8 +355,11 @@ mod tests {
         let (seg, c) = street();
         let index = StretchIndex::new(&seg);
         let dir = std::env::temp_dir().join(format!("umbral-spill-test-{}", std::process::id()));
-        let mut plain = Router::new(&index);
-        let mut spilling = Router::new(&index).with_spill(dir.clone(), 100);
+        // Each point's raw "record": its index in the file, 8 bytes.
+        let mut plain = Router::new(&index).with_records(8);
+        let mut spilling = Router::new(&index)
+            .with_spill(dir.clone(), 100)
+            .with_records(8);
         for part in 0..3 {
             let idx: Vec<usize> = (part * 1000..(part + 1) * 1000).collect();
             let mut chunk = PointColumns::default();
@@ -306,16 +370,24 @@ mod tests {
                 chunk.gps_time.push(c.gps_time[i]);
                 chunk.index.push(c.index[i]);
             }
-            plain.route(0, &chunk);
-            spilling.route(0, &chunk);
+            let raw: Vec<u8> = chunk.index.iter().flat_map(|i| i.to_le_bytes()).collect();
+            plain.route_raw(0, &chunk, &raw);
+            spilling.route_raw(0, &chunk, &raw);
             assert!(spilling.spill_if_over().unwrap());
         }
         assert_eq!(spilling.spill_counts().0, 3);
         assert!(dir.exists());
         for (i, f) in seg.stretches().iter().enumerate() {
-            let a = plain.close(i, f).unwrap();
-            let b = spilling.close(i, f).unwrap();
+            let (a, ra) = plain.close_carried(i, f).unwrap();
+            let (b, rb) = spilling.close_carried(i, f).unwrap();
             assert_eq!(a, b, "stretch {i}");
+            assert_eq!(ra, rb, "records of stretch {i}");
+            // One record per owned point, its own.
+            let own: Vec<u8> = a.points.id[..a.owned]
+                .iter()
+                .flat_map(|id| (id & ((1 << 40) - 1)).to_le_bytes())
+                .collect();
+            assert_eq!(ra, own, "stretch {i}");
             assert!(a.owned > 0 && a.points.len() > a.owned);
         }
         assert_eq!(plain.counts(), spilling.counts());
