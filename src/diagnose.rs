@@ -554,7 +554,7 @@ fn open_journal(
         remove_stale_spills(&a.out);
         if !quiet {
             eprintln!(
-                "resuming: {} of {} stretches were committed by the interrupted run{}",
+                "resuming: {} of {} stretches are committed in the journal{}",
                 loaded.committed.len(),
                 id.stretches,
                 if loaded.ignored_bytes > 0 {

@@ -147,6 +147,8 @@ struct Done {
     labelled: Vec<(u64, u8)>,
     /// Raw records of the `labelled` points, same order (when carried).
     records: Vec<u8>,
+    /// Taken from the journal ([`replay`]): not committed again.
+    replayed: bool,
 }
 
 /// Orders `r` of `p` by (time, x, y, z, id), unless it already is; returns
@@ -230,6 +232,7 @@ fn work(
         result,
         labelled,
         records,
+        replayed: false,
     }
 }
 
@@ -238,7 +241,12 @@ fn work(
 /// records of the points the journal labelled are kept, in that order.
 /// The journal's labels must be exactly the labelled points found: else
 /// the inputs are not those the journal was made from.
-fn replay(mut s: Stretch, records: Vec<u8>, len: usize, c: Committed) -> Result<Done> {
+fn replay(
+    mut s: Stretch,
+    records: Vec<u8>,
+    len: usize,
+    c: Committed,
+) -> std::result::Result<Done, String> {
     let perm = canonical_range(&mut s.points, 0..s.owned);
     let ids = &s.points.id[..s.owned];
     let by_id: std::collections::HashMap<u64, u8> = c.labelled.iter().copied().collect();
@@ -253,17 +261,18 @@ fn replay(mut s: Stretch, records: Vec<u8>, len: usize, c: Committed) -> Result<
         .collect();
     let (labelled, records) = kept_records(ids, &labels, &records, len, perm.as_deref());
     if labelled != c.labelled {
-        return Err(Error::Internal(format!(
+        return Err(format!(
             "stretch {}: the journal labels {} points but the inputs hold {} of them in this stretch",
             s.frame.index,
             c.labelled.len(),
             labelled.len()
-        )));
+        ));
     }
     Ok(Done {
         result: c.result,
         labelled,
         records,
+        replayed: true,
     })
 }
 
@@ -353,7 +362,7 @@ impl<'a> Driver<'a> {
         self.in_flight -= 1;
         progress.stretch_done();
         let d = r.map_err(|e| Error::Internal(format!("a stage failed: {e}")))?;
-        if let Some(j) = &mut self.journal {
+        if let (Some(j), false) = (&mut self.journal, d.replayed) {
             j.commit(&d.result, &d.labelled)?;
         }
         self.sink.take(d)
@@ -385,19 +394,13 @@ impl<'a> Driver<'a> {
                 Closing::Files => self.stats.closed_by_files += 1,
                 Closing::Time => self.stats.closed_by_time += 1,
             }
-            if self.committed[i] {
-                match self.replays.remove(&i) {
-                    // Diagnosed by the interrupted run, records carried:
-                    // the result comes from the journal, the records of
-                    // its labelled points from the stretch's points.
-                    Some(c) => {
-                        let (s, records) = self.router.close_carried(i, &self.input.frames[i])?;
-                        let len = self.input.carry.as_ref().map_or(0, |c| c.record_len);
-                        self.sink.take(replay(s, records, len, c)?)?;
-                    }
-                    // Its result is already in the sink; only the buffers go.
-                    None => drop(self.router.close(i, &self.input.frames[i])?),
-                }
+            // Diagnosed by the interrupted run, records carried: the result
+            // comes from the journal, the records of its labelled points
+            // from the stretch's points, on a worker ([`replay`]).
+            let replay_of = self.replays.remove(&i);
+            if self.committed[i] && replay_of.is_none() {
+                // Its result is already in the sink; only the buffers go.
+                drop(self.router.close(i, &self.input.frames[i])?);
                 progress.stretch_done();
                 continue;
             }
@@ -410,15 +413,18 @@ impl<'a> Driver<'a> {
             let len = self.input.carry.as_ref().map_or(0, |c| c.record_len);
             let tx = self.reply_tx.clone();
             rs.spawn(move |_| {
-                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    work(s, records, len, cfg, profile, method)
-                }))
-                .map_err(|p| {
-                    p.downcast_ref::<String>()
-                        .cloned()
-                        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                        .unwrap_or_else(|| "panic".into())
-                });
+                let r =
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match replay_of {
+                        Some(c) => replay(s, records, len, c),
+                        None => Ok(work(s, records, len, cfg, profile, method)),
+                    }))
+                    .map_err(|p| {
+                        p.downcast_ref::<String>()
+                            .cloned()
+                            .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                            .unwrap_or_else(|| "panic".into())
+                    })
+                    .and_then(|r| r);
                 let _ = tx.send(r);
             });
             self.max_in_flight = self.max_in_flight.max(self.in_flight + self.router_open());
@@ -566,6 +572,7 @@ pub fn run_journalled(
                     result: c.result,
                     labelled: c.labelled,
                     records: Vec::new(),
+                    replayed: true,
                 },
             );
         }
@@ -590,6 +597,7 @@ pub fn run_journalled(
                     },
                     labelled: Vec::new(),
                     records: Vec::new(),
+                    replayed: true,
                 },
             );
         }
