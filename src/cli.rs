@@ -61,9 +61,10 @@ pub struct PlanArgs {
     /// Number of shards (at most one per stretch).
     #[arg(long, value_name = "N")]
     pub shards: Option<usize>,
-    /// Path length per shard, metres (instead of --shards): shard k starts
-    /// at the first stretch border at or past k × M along the path.
-    #[arg(long = "shard-length", value_name = "M")]
+    /// Path length per shard (instead of --shards), in metres or with a
+    /// unit: `2000`, `2000m`, `2km`, `1.5 km`. Shard k starts at the first
+    /// stretch border at or past k × the length along the path.
+    #[arg(long = "shard-length", value_name = "LENGTH", value_parser = parse_length_m)]
     pub shard_length_m: Option<f64>,
     /// Slurm requests (TOML) instead of the shipped config/cluster.toml.
     #[arg(long, value_name = "FILE")]
@@ -180,6 +181,24 @@ pub struct DiagnoseArgs {
     /// The shard of --plan to run (0-based; Slurm: $SLURM_ARRAY_TASK_ID).
     #[arg(long, value_name = "K", requires = "plan")]
     pub shard: Option<usize>,
+}
+
+/// A length in metres: a number, optionally followed by `m` or `km`.
+fn parse_length_m(s: &str) -> std::result::Result<f64, String> {
+    let t = s.trim().to_ascii_lowercase();
+    let (num, factor) = if let Some(n) = t.strip_suffix("km") {
+        (n, 1000.0)
+    } else if let Some(n) = t.strip_suffix('m') {
+        (n, 1.0)
+    } else {
+        (t.as_str(), 1.0)
+    };
+    match num.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v * factor),
+        _ => Err(format!(
+            "'{s}' is not a positive length (write e.g. 2000, 2000m or 2km)"
+        )),
+    }
 }
 
 fn parse_method(s: &str) -> std::result::Result<crate::detect::Method, String> {
@@ -319,5 +338,21 @@ pub fn run_status(cli: Cli) -> Result<i32> {
         Command::Plan(a) => crate::plan::run(&a).map(|()| 0),
         Command::Merge(a) => crate::plan::merge(&a, progress).map(|_| 0),
         Command::RunPlan(a) => crate::plan::run_plan(&a, cli.threads, progress).map(|()| 0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_length_m;
+
+    #[test]
+    fn shard_lengths_take_metres_or_kilometres() {
+        assert_eq!(parse_length_m("2000"), Ok(2000.0));
+        assert_eq!(parse_length_m("2000m"), Ok(2000.0));
+        assert_eq!(parse_length_m("2km"), Ok(2000.0));
+        assert_eq!(parse_length_m(" 1.5 KM "), Ok(1500.0));
+        for bad in ["", "km", "-2km", "0", "2 miles", "nan", "inf"] {
+            assert!(parse_length_m(bad).is_err(), "{bad}");
+        }
     }
 }

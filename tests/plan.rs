@@ -185,7 +185,7 @@ fn three_shards_cover_every_stretch_once_and_name_their_tiles() {
 fn shard_length_and_config_hash_follow_the_options() {
     let work = tempfile::tempdir().unwrap();
     let a = work.path().join("by-length");
-    let o = plan(&a, &["--shard-length", "40"]);
+    let o = plan(&a, &["--shard-length", "0.04km"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let pa = read_json(&a.join("plan.json"));
     // 120 m in 40 m shards: borders at 40 and 80 m.
@@ -310,6 +310,45 @@ fn shards_then_merge_equal_one_run_byte_for_byte() {
         "{err}"
     );
     assert!(!merged.join("summary.json").exists());
+    // A failed task: its error log's last line is quoted.
+    std::fs::write(
+        p.join("logs").join("shard-1.err"),
+        "slurmstepd: error: *** JOB 7 ON node1 CANCELLED DUE TO TIME LIMIT ***\n\n",
+    )
+    .unwrap();
+    let o = umbral(&[
+        "merge".as_ref(),
+        p.as_os_str(),
+        "-o".as_ref(),
+        merged.as_os_str(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("shard 1: not finished; its log ends: slurmstepd: error: *** JOB 7"),
+        "{err}"
+    );
+    // A shard made with another configuration is refused, and named.
+    let done2 = p.join("shards").join("2").join("shard.json");
+    let kept = std::fs::read_to_string(&done2).unwrap();
+    let mut foreign: Value = serde_json::from_str(&kept).unwrap();
+    foreign["config_hash"] = Value::String("0123456789abcdef".into());
+    std::fs::write(&done2, foreign.to_string()).unwrap();
+    let o = umbral(&[
+        "merge".as_ref(),
+        p.as_os_str(),
+        "-o".as_ref(),
+        merged.as_os_str(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("2 of 3 shards cannot be merged")
+            && err.contains("shard 2: made with another configuration (hash 0123456789abcdef"),
+        "{err}"
+    );
+    assert!(!merged.join("summary.json").exists());
+    std::fs::write(&done2, kept).unwrap();
 
     // Shard 1 on its own (as a resubmitted array task), then the merge.
     let o = umbral(&[
