@@ -33,20 +33,13 @@ fn main() {
     for d in &args[2..] {
         let dir = PathBuf::from(d);
         let a = DiagnoseArgs {
-            clouds: vec![dir.join("cloud.laz")],
-            trajectory: dir.join("trajectory.csv"),
-            out: dir.join(format!("diag-entrances-{prof}")),
-            method: umbral::detect::Method::Umbral,
             profile: prof.clone(),
-            config: None,
             points: umbral::diagnose::PointsChoice::None,
-            traj_columns: None,
-            traj_no_time: false,
-            crs: None,
-            keep_going: false,
-            resume: false,
-            plan: None,
-            shard: None,
+            ..DiagnoseArgs::new(
+                vec![dir.join("cloud.laz")],
+                dir.join("trajectory.csv"),
+                dir.join(format!("diag-entrances-{prof}")),
+            )
         };
         let rep = umbral::diagnose::run(&a, true).unwrap_or_else(|e| {
             eprintln!("{}: {e}", dir.display());

@@ -183,6 +183,29 @@ pub struct DiagnoseArgs {
     pub shard: Option<usize>,
 }
 
+impl DiagnoseArgs {
+    /// The defaults of `umbral diagnose CLOUD.. -t TRAJECTORY -o OUT`:
+    /// umbral's method, profile `paper`, `--points roi`, no other option.
+    pub fn new(clouds: Vec<PathBuf>, trajectory: PathBuf, out: PathBuf) -> Self {
+        DiagnoseArgs {
+            clouds,
+            trajectory,
+            out,
+            method: crate::detect::Method::Umbral,
+            profile: "paper".into(),
+            config: None,
+            points: crate::diagnose::PointsChoice::Roi,
+            traj_columns: None,
+            traj_no_time: false,
+            crs: None,
+            keep_going: false,
+            resume: false,
+            plan: None,
+            shard: None,
+        }
+    }
+}
+
 /// A length in metres: a number, optionally followed by `m` or `km`.
 fn parse_length_m(s: &str) -> std::result::Result<f64, String> {
     let t = s.trim().to_ascii_lowercase();

@@ -106,22 +106,11 @@ pub fn demo(a: &DemoArgs, progress: bool) -> Result<()> {
     })?;
     println!();
     let out = a.out.join("diagnosis");
-    let d = DiagnoseArgs {
-        clouds: vec![street.join("cloud.laz")],
-        trajectory: street.join("trajectory.csv"),
-        out: out.clone(),
-        method: crate::detect::Method::Umbral,
-        profile: "paper".into(),
-        config: None,
-        points: crate::diagnose::PointsChoice::Roi,
-        traj_columns: None,
-        traj_no_time: false,
-        crs: None,
-        keep_going: false,
-        resume: false,
-        plan: None,
-        shard: None,
-    };
+    let d = DiagnoseArgs::new(
+        vec![street.join("cloud.laz")],
+        street.join("trajectory.csv"),
+        out.clone(),
+    );
     let _ = crate::diagnose::run(&d, false)?;
     println!();
     crate::eval::run(&EvaluateArgs {

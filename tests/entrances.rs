@@ -33,20 +33,13 @@ fn run() -> &'static Run {
         let _ = umbral::sim::run(&cfg, &street, false).unwrap();
         let out = street.join("diag");
         let a = DiagnoseArgs {
-            clouds: vec![street.join("cloud.laz")],
-            trajectory: street.join("trajectory.csv"),
-            out: out.clone(),
-            method: umbral::detect::Method::Umbral,
             profile: "uk".into(),
-            config: None,
             points: umbral::diagnose::PointsChoice::None,
-            traj_columns: None,
-            traj_no_time: false,
-            crs: None,
-            keep_going: false,
-            resume: false,
-            plan: None,
-            shard: None,
+            ..DiagnoseArgs::new(
+                vec![street.join("cloud.laz")],
+                street.join("trajectory.csv"),
+                out.clone(),
+            )
         };
         let rep = umbral::diagnose::run(&a, true).unwrap();
         Run {
@@ -286,20 +279,13 @@ fn kerbs_baseboards_plinths_and_window_bases_are_no_entrance_under_any_profile()
     for prof in ["paper", "uk", "eu-20mm", "us-ada", "es"] {
         let out = street.path().join(format!("diag-{prof}"));
         let a = DiagnoseArgs {
-            clouds: vec![street.path().join("cloud.laz")],
-            trajectory: street.path().join("trajectory.csv"),
-            out,
-            method: umbral::detect::Method::Umbral,
             profile: prof.into(),
-            config: None,
             points: umbral::diagnose::PointsChoice::None,
-            traj_columns: None,
-            traj_no_time: false,
-            crs: None,
-            keep_going: false,
-            resume: false,
-            plan: None,
-            shard: None,
+            ..DiagnoseArgs::new(
+                vec![street.path().join("cloud.laz")],
+                street.path().join("trajectory.csv"),
+                out,
+            )
         };
         let rep = umbral::diagnose::run(&a, true).unwrap();
         let found = &rep.entrances.entrances;
