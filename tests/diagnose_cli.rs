@@ -136,7 +136,7 @@ fn every_file_is_written_and_points_keep_their_attributes() {
         );
     }
     let labels = output.extra("umbral_label").expect("umbral_label");
-    assert!(labels.iter().all(|l| (0.0..=7.0).contains(l)));
+    assert!(labels.iter().all(|l| (0.0..=8.0).contains(l)));
     // Byte for byte: every attribute of the record, then the label byte.
     let (li, ri) = raw_records(&street().join("cloud.laz"));
     let (lo, ro) = raw_records(&dir.join("points.laz"));
@@ -190,8 +190,20 @@ fn summary_counts_add_up_and_steps_are_in_lon_lat() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("steps.geojson")).unwrap()).unwrap();
     assert_eq!(g["type"], "FeatureCollection");
     let feats = g["features"].as_array().unwrap();
-    assert_eq!(feats.len() as u64, n("steps"));
+    // Barrier steps, and the steps demoted for being lower than the
+    // detectable height (kept, flagged, not counted as steps).
+    assert_eq!(feats.len() as u64, n("steps") + n("below_detectable_steps"));
+    let barriers = feats
+        .iter()
+        .filter(|f| f["properties"]["barrier"] == Value::Bool(true))
+        .count();
+    assert_eq!(barriers as u64, n("steps"));
     for f in feats {
+        let pr = &f["properties"];
+        assert_eq!(
+            pr["barrier"].as_bool(),
+            pr["below_detectable"].as_bool().map(|b| !b)
+        );
         assert_eq!(f["geometry"]["type"], "LineString");
         for p in f["geometry"]["coordinates"].as_array().unwrap() {
             let (lon, lat) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
@@ -208,7 +220,7 @@ fn summary_counts_add_up_and_steps_are_in_lon_lat() {
         assert_eq!(pr["profile"], "paper");
     }
     let csv = std::fs::read_to_string(dir.join("steps.csv")).unwrap();
-    assert_eq!(csv.lines().count() as u64, n("steps") + 1);
+    assert_eq!(csv.lines().count() as u64, feats.len() as u64 + 1);
     assert!(csv.starts_with("id,stretch,side,x,y,"));
     // The step points of the file are exactly the barrier steps' points.
     let out = read_all(&dir.join("points.laz"));
