@@ -9,7 +9,8 @@
 #
 # Defaults: 5000 m, density scale 0.1, seed 1, all threads, a temporary
 # work directory (kept, its path printed). Prints a figures table; the RSS
-# samples are in WORK/rss-full.csv and WORK/rss-killed.csv (seconds, kB).
+# samples are in WORK/rss-full.csv and WORK/rss-killed.csv (seconds; VmRSS,
+# RssAnon and RssFile in kB).
 # Needs python3 (to count journal records and compare summaries).
 # Exit 0 when the resumed outputs match, 1 when they do not.
 set -euo pipefail
@@ -62,14 +63,17 @@ since() {
     awk -v a="$1" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }'
 }
 
-# Polls VmRSS of pid $1 once a second into $2 until it exits.
+# Polls the resident memory of pid $1 once a second into $2 until it
+# exits: VmRSS, and its anonymous (heap) and file-backed (the binary, the
+# memory-mapped input) parts, in kB.
 poll_rss() {
     local pid="$1" csv="$2" t0
     t0=$(date +%s.%N)
-    echo "seconds,rss_kb" >"$csv"
+    echo "seconds,rss_kb,anon_kb,file_kb" >"$csv"
     while kill -0 "$pid" 2>/dev/null; do
         local rss
-        rss=$(awk '/^VmRSS:/ {print $2}' "/proc/$pid/status" 2>/dev/null || true)
+        rss=$(awk '/^VmRSS:/ {r = $2} /^RssAnon:/ {a = $2} /^RssFile:/ {f = $2}
+                   END {if (r != "") print r "," a "," f}' "/proc/$pid/status" 2>/dev/null || true)
         [ -n "$rss" ] && echo "$(since "$t0"),$rss" >>"$csv"
         sleep 1
     done
@@ -149,13 +153,17 @@ python3 - "$work" "$length" "$density" "$stretches" "$full_s" "$killed_s" "$comm
 import csv, json, sys
 work, length, density, stretches, full_s, killed_s, committed, jbytes, resume_s, same = sys.argv[1:]
 s = json.load(open(f"{work}/full/summary.json"))
-rows = [(float(r['seconds']), int(r['rss_kb'])) for r in csv.DictReader(open(f"{work}/rss-full.csv"))]
-rss = [r for _, r in rows]
-n = len(rss)
-q = lambda a, b: max(rss[int(n * a):max(int(n * b), int(n * a) + 1)]) / 1024 if n else float('nan')
+rows = list(csv.DictReader(open(f"{work}/rss-full.csv")))
+n = len(rows)
+def q(col, a, b):
+    part = rows[int(n * a):max(int(n * b), int(n * a) + 1)]
+    return max(int(r[col] or 0) for r in part) / 1024 if part else float('nan')
+quarters = lambda col: " / ".join(f"{q(col, k / 4, (k + 1) / 4):.0f}" for k in range(4))
 print(f"street                 {length} m, density scale {density}, {s['counts']['points_read']} points, {stretches} stretches")
 print(f"uninterrupted run      {float(full_s):.1f} s, peak RSS {s['run']['peak_rss_bytes'] / 2**20:.0f} MB (VmHWM)")
-print(f"RSS by quarter of run  {q(0, .25):.0f} / {q(.25, .5):.0f} / {q(.5, .75):.0f} / {q(.75, 1):.0f} MB (max of 1 s samples, {n} samples)")
+print(f"RSS by quarter of run  {quarters('rss_kb')} MB (max of 1 s samples, {n} samples)")
+print(f"  anonymous (heap)     {quarters('anon_kb')} MB")
+print(f"  file-backed          {quarters('file_kb')} MB")
 print(f"killed run             SIGKILL after {float(killed_s):.1f} s, {committed} of {stretches} stretches committed, journal {int(jbytes) / 2**20:.1f} MB")
 print(f"resumed run            {float(resume_s):.1f} s")
 print(f"outputs identical      {same}")

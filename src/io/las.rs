@@ -89,6 +89,26 @@ impl SharedMap {
         }
         *released = end;
     }
+
+    /// Gives every resident page of the map back to the kernel. Opening a
+    /// LAZ file reads a little at the start of every chunk (the layer
+    /// checks) and at its end (the chunk table); each of those reads faults
+    /// in a window of pages around it (the kernel's fault-around, 64 KiB
+    /// by default), which stayed resident until the sequential release
+    /// reached them: tens of MB for a large file, growing with its size.
+    /// Pages needed again are read again from the file.
+    fn release_all(&self) {
+        #[cfg(unix)]
+        {
+            // SAFETY: as in `release`; the range is the whole map, which
+            // starts on a page boundary (the kernel rounds the length up to
+            // whole pages).
+            let _ = unsafe {
+                self.0
+                    .unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, 0, self.0.len())
+            };
+        }
+    }
 }
 
 impl AsRef<[u8]> for SharedMap {
@@ -319,6 +339,7 @@ impl LasSource {
                 released: 0,
             }
         };
+        map.release_all();
         Ok(LasSource {
             info,
             decoder,
@@ -1038,6 +1059,38 @@ mod fuzz_regressions {
             "{msg}"
         );
         assert!(msg.contains("the compressed data is corrupt"), "{msg}");
+    }
+
+    /// A 1,206-byte LAZ 1.2 file (point format 3, no usable chunk table)
+    /// whose compressed GPS times decode as one switch of time sequence
+    /// after another: the `laz` decoder recursed without bound and the
+    /// process died of a stack overflow (SIGSEGV). With the patched `laz`
+    /// (vendor/laz/UMBRAL-PATCH.md) the read fails with a bad-input error
+    /// that names the file, and the failure is sticky.
+    #[test]
+    fn runaway_gps_time_switches_are_an_error_not_a_stack_overflow() {
+        let bytes = include_bytes!("../../fuzz/regressions/las/gps-time-switch-recursion.laz");
+        let (_dir, path, r) = open_bytes("gps.laz", bytes);
+        let mut src = r.expect("the header and VLRs are readable");
+        let count = src.info().point_count.unwrap();
+        let mut cols = PointColumns::default();
+        let mut read = 0u64;
+        let e = loop {
+            match src.read_chunk(4096, &mut cols) {
+                Ok(0) => panic!("read all {read} of {count} points without an error"),
+                Ok(n) => read += n as u64,
+                Err(e) => break e,
+            }
+        };
+        let msg = e.to_string();
+        assert_eq!(e.exit_code(), 2, "{msg}");
+        assert!(!msg.contains('\n'), "{msg:?}");
+        assert!(msg.starts_with(&path.display().to_string()), "{msg}");
+        assert!(
+            msg.contains("corrupt GPS time data: more than 4 time sequence switches for one point"),
+            "{msg}"
+        );
+        assert!(src.read_chunk(4096, &mut cols).is_err(), "not sticky");
     }
 
     /// The layer check passes good layered files and pointwise ones.
