@@ -1061,16 +1061,11 @@ mod fuzz_regressions {
         assert!(msg.contains("the compressed data is corrupt"), "{msg}");
     }
 
-    /// A 1,206-byte LAZ 1.2 file (point format 3, no usable chunk table)
-    /// whose compressed GPS times decode as one switch of time sequence
-    /// after another: the `laz` decoder recursed without bound and the
-    /// process died of a stack overflow (SIGSEGV). With the patched `laz`
-    /// (vendor/laz/UMBRAL-PATCH.md) the read fails with a bad-input error
-    /// that names the file, and the failure is sticky.
-    #[test]
-    fn runaway_gps_time_switches_are_an_error_not_a_stack_overflow() {
-        let bytes = include_bytes!("../../fuzz/regressions/las/gps-time-switch-recursion.laz");
-        let (_dir, path, r) = open_bytes("gps.laz", bytes);
+    /// Reads `bytes` (a file that opens) until the read fails, and checks
+    /// that the failure is a bad-input error naming the file, on one line,
+    /// that says the GPS times are corrupt, and that it is sticky.
+    fn fails_with_corrupt_gps_times(name: &str, bytes: &[u8]) {
+        let (_dir, path, r) = open_bytes(name, bytes);
         let mut src = r.expect("the header and VLRs are readable");
         let count = src.info().point_count.unwrap();
         let mut cols = PointColumns::default();
@@ -1091,6 +1086,31 @@ mod fuzz_regressions {
             "{msg}"
         );
         assert!(src.read_chunk(4096, &mut cols).is_err(), "not sticky");
+    }
+
+    /// A 1,206-byte LAZ 1.2 file (point format 3, no usable chunk table)
+    /// whose compressed GPS times decode as one switch of time sequence
+    /// after another: the `laz` decoder (item version 2) recursed without
+    /// bound and the process died of a stack overflow (SIGSEGV). With the
+    /// patched `laz` (vendor/laz/UMBRAL-PATCH.md) the read fails with a
+    /// bad-input error.
+    #[test]
+    fn runaway_gps_time_switches_are_an_error_not_a_stack_overflow() {
+        fails_with_corrupt_gps_times(
+            "gps.laz",
+            include_bytes!("../../fuzz/regressions/las/gps-time-switch-recursion.laz"),
+        );
+    }
+
+    /// The same in the layered decoder of LAS 1.4 point formats (an
+    /// 8,948-byte file), which ran on a rayon worker of the parallel
+    /// decompressor.
+    #[test]
+    fn runaway_layered_gps_time_switches_are_an_error_not_a_stack_overflow() {
+        fails_with_corrupt_gps_times(
+            "gps14.laz",
+            include_bytes!("../../fuzz/regressions/las/gps-time-switch-recursion-14.laz"),
+        );
     }
 
     /// The layer check passes good layered files and pointwise ones.
