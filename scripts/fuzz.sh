@@ -90,6 +90,17 @@ for t in "${targets[@]}"; do
   units=$(find "$work" -type f | wc -l)
   if [ "$rc" -ne 0 ]; then
     crash=$(grep -o "Test unit written to [^ ]*" "$log" | tail -n 1 | sed 's/Test unit written to //')
+    if [ -z "$crash" ]; then
+      # Killed by a signal (SIGSEGV: a stack overflow): libFuzzer wrote no
+      # unit, but the input is the target's last scratch file (fuzz/src/lib.rs),
+      # in the newest umbral-fuzz-PID directory; keep a copy as the artifact.
+      scratch=$(ls -td /dev/shm/umbral-fuzz-*/ "${TMPDIR:-/tmp}"/umbral-fuzz-*/ 2>/dev/null | head -n 1 || true)
+      last=$( [ -n "$scratch" ] && ls -t "$scratch" | head -n 1 || true)
+      if [ -n "$last" ]; then
+        crash="$artifacts/signal-$(date +%Y%m%d-%H%M%S)-$last"
+        cp "$scratch$last" "$crash"
+      fi
+    fi
     echo "scripts/fuzz.sh: target $t FAILED (exit $rc) after ${execs:-?} executions" >&2
     grep -m 5 -E "panicked at|ERROR: libFuzzer|SUMMARY" "$log" >&2 || tail -n 20 "$log" >&2
     echo "scripts/fuzz.sh: crash input: ${crash:-see $log}" >&2
