@@ -180,17 +180,6 @@ pub struct SlurmRequest {
     pub time_limit: String,
 }
 
-/// FNV-1a, 64 bits: a stable hash (the same on every machine and version),
-/// enough to tell two configurations apart; not a security measure.
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= u64::from(*b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
 /// Hash of what decides a shard's results: the effective pipeline
 /// configuration, the profile and the method, as their TOML/JSON text.
 pub fn config_hash(
@@ -206,7 +195,7 @@ pub fn config_hash(
     );
     text.push('\n');
     text.push_str(&serde_json::to_string(&method).unwrap_or_default());
-    Ok(format!("{:016x}", fnv1a64(text.as_bytes())))
+    Ok(format!("{:016x}", journal::Fnv64::of(text.as_bytes())))
 }
 
 /// Splits `n` stretches into `shards` contiguous runs as even as possible;
@@ -872,9 +861,9 @@ mod tests {
 
     #[test]
     fn fnv_is_stable() {
-        // Reference values of FNV-1a 64.
-        assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
-        assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
+        // Reference values of FNV-1a 64 (the plan's configuration hash).
+        assert_eq!(journal::Fnv64::of(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(journal::Fnv64::of(b"a"), 0xaf63_dc4c_8601_ec8c);
     }
 
     #[test]

@@ -13,7 +13,7 @@ use std::sync::OnceLock;
 use umbral::io::las_writer::LasWriter;
 use umbral::io::open_cloud;
 use umbral::io::trajectory::{read_trajectory, TrajectoryOptions};
-use umbral::model::{ExtraColumn, PointColumns};
+use umbral::model::PointColumns;
 use umbral::trajectory::{segment, PathSample, SegmentParams};
 
 const BIN: &str = env!("CARGO_BIN_EXE_umbral");
@@ -48,30 +48,6 @@ fn read_all(path: &Path) -> PointColumns {
     all
 }
 
-fn subset(all: &PointColumns, idx: &[usize]) -> PointColumns {
-    let pick = |v: &Vec<f64>| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
-    PointColumns {
-        x: pick(&all.x),
-        y: pick(&all.y),
-        z: pick(&all.z),
-        gps_time: pick(&all.gps_time),
-        intensity: idx.iter().map(|&i| all.intensity[i]).collect(),
-        classification: idx.iter().map(|&i| all.classification[i]).collect(),
-        return_number: idx.iter().map(|&i| all.return_number[i]).collect(),
-        number_of_returns: idx.iter().map(|&i| all.number_of_returns[i]).collect(),
-        point_source_id: idx.iter().map(|&i| all.point_source_id[i]).collect(),
-        index: (0..idx.len() as u64).collect(),
-        extra: all
-            .extra
-            .iter()
-            .map(|e| ExtraColumn {
-                name: e.name.clone(),
-                values: pick(&e.values),
-            })
-            .collect(),
-    }
-}
-
 fn write_cloud(path: &Path, pts: &PointColumns) {
     let mut w = LasWriter::create(path, &umbral::sim::cloud_writer_config(&sim_config())).unwrap();
     w.write(pts).unwrap();
@@ -91,7 +67,7 @@ fn layouts() -> &'static (Vec<PathBuf>, Vec<PathBuf>) {
         for k in 0..4 {
             let idx: Vec<usize> = (k * n / 4..(k + 1) * n / 4).collect();
             let p = dir.join(format!("piece-{k}.laz"));
-            write_cloud(&p, &subset(&all, &idx));
+            write_cloud(&p, &all.select(&idx));
             pieces.push(p);
         }
         // Along-street coordinate: the street runs from the first to the
@@ -124,7 +100,7 @@ fn layouts() -> &'static (Vec<PathBuf>, Vec<PathBuf>) {
                     .then(all.y[p].total_cmp(&all.y[q]))
             });
             let p = dir.join(format!("tile-{k}.laz"));
-            write_cloud(&p, &subset(&all, &idx));
+            write_cloud(&p, &all.select(&idx));
             tiles.push(p);
         }
         (pieces, tiles)
