@@ -83,18 +83,23 @@ pub(super) fn write_carried(
     let mut w = LabelledLasWriter::create(&dest, layout, true)?;
     let len = spool.record_len();
     let mut r = spool.reader()?;
-    let (mut ids, mut records) = (Vec::new(), Vec::new());
+    let (mut ids, mut carried, mut records) = (Vec::new(), Vec::new(), Vec::new());
     let (mut kept, mut lab) = (Vec::new(), Vec::new());
     loop {
-        let n = r.next_batch(stream::producer::CHUNK, &mut ids, &mut records)?;
+        let n = r.next_batch(
+            stream::producer::CHUNK,
+            &mut ids,
+            &mut carried,
+            &mut records,
+        )?;
         if n == 0 {
             break;
         }
         progress.points(n);
         kept.clear();
         lab.clear();
-        for (k, id) in ids.iter().enumerate() {
-            let l = labels.get(*id);
+        for (k, (id, c)) in ids.iter().zip(&carried).enumerate() {
+            let l = labels.resolve(*id, *c);
             if choice.keeps(l) {
                 kept.extend_from_slice(&records[k * len..(k + 1) * len]);
                 lab.push(l);

@@ -7,11 +7,13 @@
 //! stretch, and a worker, once the stretch is diagnosed, keeps the records
 //! of its labelled points only ([`kept_records`]). The sink appends those,
 //! stretch by stretch in stretch order, to a spool file in the output
-//! directory ([`RecordSpool`]: the point id, then the record). The border
-//! merge can still relabel points (7 → 5) after every stretch is done, so
-//! the labels are looked up once the run is over, when the spool is read
-//! back and compressed into `points.laz`. Memory stays flat: the spool is
-//! on disk and read back in batches.
+//! directory ([`RecordSpool`]: the point id, its label at the end of the
+//! pass, then the record). The border merge and the detectability
+//! demotion can still relabel step points (7 → 5, 5 → 8) after every
+//! stretch is done, so those few are looked up in the step-point labels
+//! ([`super::LabelStore::resolve`]) when the spool is read back and
+//! compressed into `points.laz`. Memory stays flat: the spool and the ROI
+//! points' labels are on disk and read back in batches.
 
 use crate::error::{Error, Result};
 use crate::model::label;
@@ -95,9 +97,10 @@ impl RecordSpool {
         self.count == 0
     }
 
-    /// Appends the records of `ids` (concatenated in `records`).
-    pub fn push(&mut self, ids: impl ExactSizeIterator<Item = u64>, records: &[u8]) -> Result<()> {
-        let n = ids.len();
+    /// Appends the records of the `labelled` points (id and label each;
+    /// records concatenated in `records`, same order).
+    pub fn push(&mut self, labelled: &[(u64, u8)], records: &[u8]) -> Result<()> {
+        let n = labelled.len();
         if records.len() != n * self.record_len {
             return Err(Error::Internal(format!(
                 "{}: {} record bytes for {n} records of {} bytes",
@@ -111,8 +114,9 @@ impl RecordSpool {
             .as_mut()
             .ok_or_else(|| Error::Internal("spool written after reading".into()))?;
         let len = self.record_len;
-        for (k, id) in ids.enumerate() {
+        for (k, (id, l)) in labelled.iter().enumerate() {
             w.write_all(&id.to_le_bytes())
+                .and_then(|_| w.write_all(&[*l]))
                 .and_then(|_| w.write_all(&records[k * len..(k + 1) * len]))
                 .map_err(|e| Error::io(&self.path, e))?;
         }
@@ -155,12 +159,13 @@ pub struct SpoolReader<'a> {
 }
 
 impl SpoolReader<'_> {
-    /// Clears `ids` and `records` and fills them with up to `max` next
-    /// records; returns how many (0 at the end).
+    /// Clears `ids`, `labels` and `records` and fills them with up to
+    /// `max` next records; returns how many (0 at the end).
     pub fn next_batch(
         &mut self,
         max: usize,
         ids: &mut Vec<u64>,
+        labels: &mut Vec<u8>,
         records: &mut Vec<u8>,
     ) -> Result<usize> {
         if !self.started {
@@ -168,18 +173,21 @@ impl SpoolReader<'_> {
             self.started = true;
         }
         ids.clear();
+        labels.clear();
         records.clear();
         let n = (max as u64).min(self.left) as usize;
         let len = self.spool.record_len;
         records.resize(n * len, 0);
         let path = &self.spool.path;
-        let mut id = [0u8; 8];
+        let mut head = [0u8; 9];
         for k in 0..n {
             self.reader
-                .read_exact(&mut id)
+                .read_exact(&mut head)
                 .and_then(|_| self.reader.read_exact(&mut records[k * len..(k + 1) * len]))
                 .map_err(|e| Error::io(path, e))?;
-            ids.push(u64::from_le_bytes(id));
+            let [i0, i1, i2, i3, i4, i5, i6, i7, l] = head;
+            ids.push(u64::from_le_bytes([i0, i1, i2, i3, i4, i5, i6, i7]));
+            labels.push(l);
         }
         self.left -= n as u64;
         Ok(n)
@@ -213,17 +221,23 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("s.spool");
         let mut s = RecordSpool::create(&path, 3).unwrap();
-        s.push([7u64, 9].into_iter(), b"abcdef").unwrap();
-        s.push([1u64].into_iter(), b"xyz").unwrap();
-        assert!(s.push([2u64].into_iter(), b"xy").is_err());
+        s.push(&[(7, 1), (9, 5)], b"abcdef").unwrap();
+        s.push(&[(1, 2)], b"xyz").unwrap();
+        assert!(s.push(&[(2, 1)], b"xy").is_err());
         assert_eq!(s.len(), 3);
-        let (mut ids, mut rec) = (Vec::new(), Vec::new());
+        let (mut ids, mut lab, mut rec) = (Vec::new(), Vec::new(), Vec::new());
         let mut r = s.reader().unwrap();
-        assert_eq!(r.next_batch(2, &mut ids, &mut rec).unwrap(), 2);
-        assert_eq!((ids.clone(), rec.clone()), (vec![7, 9], b"abcdef".to_vec()));
-        assert_eq!(r.next_batch(2, &mut ids, &mut rec).unwrap(), 1);
-        assert_eq!((ids.clone(), rec.clone()), (vec![1], b"xyz".to_vec()));
-        assert_eq!(r.next_batch(2, &mut ids, &mut rec).unwrap(), 0);
+        assert_eq!(r.next_batch(2, &mut ids, &mut lab, &mut rec).unwrap(), 2);
+        assert_eq!(
+            (ids.clone(), lab.clone(), rec.clone()),
+            (vec![7, 9], vec![1, 5], b"abcdef".to_vec())
+        );
+        assert_eq!(r.next_batch(2, &mut ids, &mut lab, &mut rec).unwrap(), 1);
+        assert_eq!(
+            (ids.clone(), lab.clone(), rec.clone()),
+            (vec![1], vec![2], b"xyz".to_vec())
+        );
+        assert_eq!(r.next_batch(2, &mut ids, &mut lab, &mut rec).unwrap(), 0);
         drop(s);
         assert!(!path.exists());
     }

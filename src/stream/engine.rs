@@ -17,10 +17,13 @@
 //! the few chunks in the channel (with their raw records when carried,
 //! and then the open stretches' owned records too: record length bytes per
 //! owned point), and the results: steps and per-side
-//! reports (small) and the labels of the labelled points only
-//! ([`LabelStore`], 8 bytes per ROI point). For a time-ordered street this
-//! is flat in its length; for spatial tiles it is bounded by the stretches
-//! one tile touches.
+//! reports (small) and the labels of the labelled points
+//! ([`LabelStore`], 8 bytes per point kept: every ROI point when
+//! `points.laz` is written by reading the inputs again, only the step
+//! points when the records are carried, their labels then going to the
+//! on-disk spool with them). For a time-ordered street this is flat in its
+//! length (but for the step points); for spatial tiles it is bounded by the
+//! stretches one tile touches.
 //!
 //! With a run journal ([`super::journal`], [`run_journalled`]) each
 //! diagnosed stretch is committed to disk as the sink receives it, and the
@@ -303,7 +306,7 @@ impl Sink {
     fn drain(&mut self) -> Result<()> {
         while let Some(d) = self.pending.remove(&self.next) {
             if let Some(sp) = &mut self.spool {
-                sp.push(d.labelled.iter().map(|(id, _)| *id), &d.records)?;
+                sp.push(&d.labelled, &d.records)?;
             }
             for (id, l) in d.labelled {
                 self.labels.push(id, l);
@@ -534,6 +537,13 @@ pub fn run_journalled(
         max_in_flight: 0,
         cap: 2 * threads,
         sink: Sink {
+            // With a spool, the labels of the ROI points travel with their
+            // records; the map keeps the step points' only.
+            labels: if spool.is_some() {
+                LabelStore::steps_only()
+            } else {
+                LabelStore::default()
+            },
             spool,
             ..Sink::default()
         },

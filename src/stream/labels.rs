@@ -7,6 +7,15 @@
 //! (`id << 8 | label`), so it costs 8 bytes per ROI point and nothing for
 //! the rest. Sorted, it answers a look-up by binary search and gives each
 //! file's labels in file order for the writing pass.
+//!
+//! When the raw records of the labelled points are carried to an on-disk
+//! spool with their labels ([`super::carry`]), the map need not hold every
+//! labelled point: [`LabelStore::steps_only`] keeps the points of steps
+//! only (labels 5, 7 and 8, the only ones the border merge and the
+//! detectability demotion change after the pass) and counts the others per
+//! label. Its memory is then that of the step points, a small share of the
+//! ROI, and the writing pass takes each point's label from the spool unless
+//! it is a step point ([`LabelStore::resolve`]).
 
 use crate::model::label;
 
@@ -20,15 +29,60 @@ pub struct LabelStore {
     /// `id << 8 | label`; sorted once [`LabelStore::seal`] has run.
     keys: Vec<u64>,
     sealed: bool,
+    /// Only step points are kept (see [`LabelStore::steps_only`]).
+    steps_only: bool,
+    /// Points pushed but not kept, per label (index = code).
+    counted: Vec<u64>,
+}
+
+/// Labels that can change once every stretch is done: a narrow step (7)
+/// joined across a border becomes a barrier (5), a barrier below the
+/// detectable height becomes 8.
+fn may_change(l: u8) -> bool {
+    matches!(
+        l,
+        label::NARROW_STEP | label::BARRIER_STEP | label::BELOW_DETECTABLE
+    )
 }
 
 impl LabelStore {
+    /// A store that keeps the points of steps only (labels 5, 7, 8) and
+    /// counts the other labelled points: for runs whose labels are carried
+    /// beside the records (the spool), where the writing pass needs only
+    /// the labels that changed after the pass ([`LabelStore::resolve`]).
+    pub fn steps_only() -> Self {
+        LabelStore {
+            steps_only: true,
+            ..LabelStore::default()
+        }
+    }
+
     /// Records `label` (non-zero) for point `id`; label 0 is not stored.
     pub fn push(&mut self, id: u64, l: u8) {
         debug_assert!(id < (1u64 << ID_BITS));
-        if l != label::OUTSIDE {
-            self.keys.push((id << 8) | u64::from(l));
-            self.sealed = false;
+        if l == label::OUTSIDE {
+            return;
+        }
+        if self.steps_only && !may_change(l) {
+            let at = usize::from(l);
+            if at >= self.counted.len() {
+                self.counted.resize(at + 1, 0);
+            }
+            self.counted[at] += 1;
+            return;
+        }
+        self.keys.push((id << 8) | u64::from(l));
+        self.sealed = false;
+    }
+
+    /// The final label of point `id`, whose label at the end of the pass
+    /// was `carried` (as spooled with its record): the stored label for a
+    /// step point, `carried` for the others in a steps-only store.
+    pub fn resolve(&self, id: u64, carried: u8) -> u8 {
+        if self.steps_only && !may_change(carried) {
+            carried
+        } else {
+            self.get(id)
         }
     }
 
@@ -41,14 +95,19 @@ impl LabelStore {
         }
     }
 
-    /// Number of labelled points.
+    /// Number of labelled points (kept or counted).
     pub fn len(&self) -> usize {
-        self.keys.len()
+        self.keys.len() + self.counted.iter().sum::<u64>() as usize
     }
 
     /// True when no point is labelled.
     pub fn is_empty(&self) -> bool {
-        self.keys.is_empty()
+        self.len() == 0
+    }
+
+    /// Number of points whose label is kept in the map.
+    pub fn kept(&self) -> usize {
+        self.keys.len()
     }
 
     /// Bytes held (the memory this map costs).
@@ -61,7 +120,8 @@ impl LabelStore {
         self.keys.binary_search_by(|k| (k >> 8).cmp(&id))
     }
 
-    /// The label of point `id` (0 when it has none).
+    /// The label of point `id` (0 when it has none). In a steps-only
+    /// store, exact for step points only: any other gives 0.
     pub fn get(&self, id: u64) -> u8 {
         self.position(id)
             .map_or(label::OUTSIDE, |p| (self.keys[p] & 0xff) as u8)
@@ -79,6 +139,12 @@ impl LabelStore {
     /// left at 0).
     pub fn per_label(&self) -> Vec<u64> {
         let mut out = vec![0u64; 8];
+        if out.len() < self.counted.len() {
+            out.resize(self.counted.len(), 0);
+        }
+        for (o, c) in out.iter_mut().zip(&self.counted) {
+            *o += c;
+        }
         for k in &self.keys {
             let l = (k & 0xff) as usize;
             if l >= out.len() {
@@ -90,8 +156,9 @@ impl LabelStore {
     }
 
     /// A cursor over the labels of file `file`, for reading its points in
-    /// file order.
+    /// file order (a store holding every labelled point: not steps-only).
     pub fn file_cursor(&self, file: usize) -> FileLabels<'_> {
+        debug_assert!(!self.steps_only);
         let lo = crate::model::point_id(file, 0);
         let hi = crate::model::point_id(file + 1, 0);
         let a = self.keys.partition_point(|k| (k >> 8) < lo);
@@ -163,5 +230,42 @@ mod tests {
         assert_eq!(c1.label_at(5), 3);
         assert!(c1.any(|l| l == 3));
         assert!(!s.file_cursor(2).any(|_| true));
+    }
+
+    #[test]
+    fn a_steps_only_store_keeps_step_points_and_counts_the_rest() {
+        let mut s = LabelStore::steps_only();
+        s.push(point_id(0, 1), label::ROI);
+        s.push(point_id(0, 2), label::ROI_GROUND);
+        s.push(point_id(0, 3), label::NARROW_STEP);
+        s.push(point_id(0, 4), label::BARRIER_STEP);
+        s.push(point_id(0, 5), label::OUTSIDE);
+        s.push(point_id(0, 6), label::ROI_GROUND);
+        s.seal();
+        assert_eq!(s.len(), 5);
+        assert_eq!(s.kept(), 2);
+        s.set(point_id(0, 3), label::BARRIER_STEP);
+        s.set(point_id(0, 4), label::BELOW_DETECTABLE);
+        assert_eq!(s.resolve(point_id(0, 1), label::ROI), label::ROI);
+        assert_eq!(
+            s.resolve(point_id(0, 3), label::NARROW_STEP),
+            label::BARRIER_STEP
+        );
+        assert_eq!(
+            s.resolve(point_id(0, 4), label::BARRIER_STEP),
+            label::BELOW_DETECTABLE
+        );
+        assert_eq!(s.get(point_id(0, 2)), label::OUTSIDE);
+        let per = s.per_label();
+        assert_eq!(per[1], 1);
+        assert_eq!(per[2], 2);
+        assert_eq!(per[5], 1);
+        assert_eq!(per[7], 0);
+        assert_eq!(per[8], 1);
+        // A full store resolves from its own map whatever was carried.
+        let mut f = LabelStore::default();
+        f.push(point_id(0, 1), label::ROI);
+        f.seal();
+        assert_eq!(f.resolve(point_id(0, 1), label::ROI_GROUND), label::ROI);
     }
 }
