@@ -9,8 +9,8 @@
 #
 # Defaults: 5000 m, density scale 0.1, seed 1, all threads, a temporary
 # work directory (kept, its path printed). Prints a figures table; the RSS
-# samples are in WORK/rss-full.csv and WORK/rss-killed.csv (seconds; VmRSS,
-# RssAnon and RssFile in kB).
+# samples are in WORK/rss-full.csv, WORK/rss-killed.csv and
+# WORK/rss-resumed.csv (seconds; VmRSS, RssAnon and RssFile in kB).
 # Needs python3 (to count journal records and compare summaries).
 # Exit 0 when the resumed outputs match, 1 when they do not.
 set -euo pipefail
@@ -127,7 +127,10 @@ journal_bytes=$(stat -c %s "$work/killed/.umbral-journal/stretches.bin")
 
 # 3. Resumed.
 t=$(date +%s.%N)
-(diag "$work/killed" --resume) >"$work/resumed.txt" 2>&1
+(diag "$work/killed" --resume) >"$work/resumed.txt" 2>&1 &
+pid=$!
+poll_rss "$pid" "$work/rss-resumed.csv"
+wait "$pid" || { echo "soak.sh: the resumed run failed (see $work/resumed.txt)" >&2; exit 1; }
 resume_s=$(since "$t")
 
 # Compare.
@@ -165,7 +168,8 @@ print(f"RSS by quarter of run  {quarters('rss_kb')} MB (max of 1 s samples, {n} 
 print(f"  anonymous (heap)     {quarters('anon_kb')} MB")
 print(f"  file-backed          {quarters('file_kb')} MB")
 print(f"killed run             SIGKILL after {float(killed_s):.1f} s, {committed} of {stretches} stretches committed, journal {int(jbytes) / 2**20:.1f} MB")
-print(f"resumed run            {float(resume_s):.1f} s")
+res = [int(r['rss_kb'] or 0) for r in csv.DictReader(open(f"{work}/rss-resumed.csv"))]
+print(f"resumed run            {float(resume_s):.1f} s, peak RSS {max(res, default=0) / 1024:.0f} MB (max of 1 s samples)")
 print(f"outputs identical      {same}")
 EOF
 echo "work directory: $work" >&2
