@@ -45,7 +45,10 @@ pub fn detect_stretch(
     let mut steps = Vec::new();
     let mut sides = Vec::new();
     let mut entrances = crate::entrance::StretchEntrances::default();
-    for roi in crate::roi::isolate(stretch, &cfg.roi) {
+    // Local coordinates of every point, shared by the ROI isolation and the
+    // entrance candidates (each would otherwise transform the whole stretch).
+    let local = crate::roi::LocalCoords::of(stretch);
+    for roi in crate::roi::isolate_in(stretch, &local, &cfg.roi) {
         let mut det = match method {
             Method::Paper => crate::steps::detect(stretch, &roi, &cfg.steps, &profile.step),
             Method::Umbral => {
@@ -53,8 +56,9 @@ pub fn detect_stretch(
             }
         };
         // Entrance candidates (openings, ramps: label 6) at this side's foot.
-        let (cands, foot) = crate::entrance::find::side_candidates(
+        let (cands, foot) = crate::entrance::find::side_candidates_in(
             stretch,
+            &local,
             &roi,
             &det.steps,
             &mut det.labels,

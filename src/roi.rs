@@ -199,24 +199,67 @@ pub fn percentile(v: &mut [f64], q: f64) -> f64 {
     *m
 }
 
+/// Every point of a stretch in its [`LocalFrame`]: computed once per
+/// stretch and shared by the stages that need the local coordinates of all
+/// its points (ROI isolation, door openings, entrance cross-sections), so
+/// that none of them transforms the whole stretch again. The values are
+/// exactly those of [`LocalFrame::local`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocalCoords {
+    /// Along the street.
+    pub a: Vec<f64>,
+    /// Across the street (positive left).
+    pub c: Vec<f64>,
+    /// Height above the frame's origin.
+    pub h: Vec<f64>,
+}
+
+impl LocalCoords {
+    /// The local coordinates of every point of `stretch` (owned, then
+    /// overlap).
+    pub fn of(stretch: &Stretch) -> LocalCoords {
+        let fr = LocalFrame::of(stretch);
+        let pts = &stretch.points;
+        let n = pts.len();
+        let (mut a, mut c, mut h) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        for ((&x, &y), &z) in pts.x.iter().zip(&pts.y).zip(&pts.z) {
+            let (la, lc, lh) = fr.local(x, y, z);
+            a.push(la);
+            c.push(lc);
+            h.push(lh);
+        }
+        LocalCoords { a, c, h }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.a.len()
+    }
+
+    /// True without points.
+    pub fn is_empty(&self) -> bool {
+        self.a.is_empty()
+    }
+}
+
 /// Isolates the ROI of both sides of `stretch` (left first).
 pub fn isolate(stretch: &Stretch, p: &RoiParams) -> [SideRoi; 2] {
-    let fr = LocalFrame::of(stretch);
-    let pts = &stretch.points;
-    let n = pts.len();
-    let mut la = Vec::with_capacity(n);
-    let mut lc = Vec::with_capacity(n);
-    let mut lh = Vec::with_capacity(n);
+    isolate_in(stretch, &LocalCoords::of(stretch), p)
+}
+
+/// [`isolate`] with the stretch's local coordinates already computed
+/// (`local` must be `LocalCoords::of(stretch)`).
+pub fn isolate_in(stretch: &Stretch, local: &LocalCoords, p: &RoiParams) -> [SideRoi; 2] {
+    debug_assert_eq!(local.len(), stretch.points.len());
+    let (la, lc, lh) = (&local.a[..], &local.c[..], &local.h[..]);
     let (mut oa0, mut oa1) = (f64::INFINITY, f64::NEG_INFINITY);
-    for i in 0..n {
-        let (a, c, h) = fr.local(pts.x[i], pts.y[i], pts.z[i]);
-        la.push(a);
-        lc.push(c);
-        lh.push(h);
-        if i < stretch.owned {
-            oa0 = oa0.min(a);
-            oa1 = oa1.max(a);
-        }
+    for &a in &la[..stretch.owned.min(la.len())] {
+        oa0 = oa0.min(a);
+        oa1 = oa1.max(a);
     }
     if oa0 > oa1 {
         oa0 = 0.0;
@@ -225,7 +268,7 @@ pub fn isolate(stretch: &Stretch, p: &RoiParams) -> [SideRoi; 2] {
     let owned_a = (oa0, oa1);
     [Side::Left, Side::Right].map(|side| {
         let sign = if side == Side::Left { 1.0 } else { -1.0 };
-        isolate_side(stretch, side, sign, &la, &lc, &lh, owned_a, p)
+        isolate_side(stretch, side, sign, la, lc, lh, owned_a, p)
     })
 }
 

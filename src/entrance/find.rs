@@ -26,7 +26,7 @@ use super::model::{ProfilePoint, Ramp};
 use super::ramp::Profile as Section;
 use crate::config::EntranceParams;
 use crate::model::{label, Side, Step, Stretch};
-use crate::roi::{percentile, LocalFrame, SideRoi};
+use crate::roi::{percentile, LocalCoords, LocalFrame, SideRoi};
 
 /// One entrance candidate of one stretch and side.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -104,11 +104,10 @@ fn density(plan: Vec<[f64; 2]>) -> f64 {
 
 /// Door openings of one side: `(a0, a1, recess, wall)` along the stretch
 /// frame, `wall` the plan distance of the wall line beside the opening.
-fn openings(stretch: &Stretch, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64, f64, f64, f64)> {
+fn openings(local: &LocalCoords, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64, f64, f64, f64)> {
     let Some(model) = &roi.model else {
         return Vec::new();
     };
-    let fr = LocalFrame::of(stretch);
     let sign = if roi.report.side == Side::Left {
         1.0
     } else {
@@ -119,13 +118,26 @@ fn openings(stretch: &Stretch, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64, f
     let nb = (((a1 - a0) / p.bin_m).ceil() as usize).max(1);
     let mut wall: Vec<Vec<f64>> = vec![Vec::new(); nb];
     let mut door: Vec<Vec<f64>> = vec![Vec::new(); nb];
-    let pts = &stretch.points;
-    for i in 0..pts.len() {
-        let (a, c, h) = fr.local(pts.x[i], pts.y[i], pts.z[i]);
+    // No point beyond these bounds passes the façade test below.
+    let (fmin, fmax) = model
+        .facade_x
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &f| {
+            (l.min(f), h.max(f))
+        });
+    let (x_lo, x_hi) = (
+        fmin - p.front_window_m - p.max_recess_m,
+        fmax + p.max_recess_m,
+    );
+    for i in 0..local.len() {
+        let x = sign * local.c[i];
+        if x < x_lo || x > x_hi {
+            continue;
+        }
+        let (a, h) = (local.a[i], local.h[i]);
         if a < a0 || a >= a1 {
             continue;
         }
-        let x = sign * c;
         let f = model.facade_at(a);
         if x < f - p.front_window_m - p.max_recess_m || x > f + p.max_recess_m {
             continue;
@@ -222,6 +234,23 @@ pub fn side_candidates(
     labels: &mut [u8],
     p: &EntranceParams,
 ) -> (Vec<Candidate>, Option<SideFoot>) {
+    if roi.model.is_none() {
+        return (Vec::new(), None);
+    }
+    side_candidates_in(stretch, &LocalCoords::of(stretch), roi, steps, labels, p)
+}
+
+/// [`side_candidates`] with the stretch's local coordinates already
+/// computed (`local` must be `LocalCoords::of(stretch)`).
+pub fn side_candidates_in(
+    stretch: &Stretch,
+    local: &LocalCoords,
+    roi: &SideRoi,
+    steps: &[Step],
+    labels: &mut [u8],
+    p: &EntranceParams,
+) -> (Vec<Candidate>, Option<SideFoot>) {
+    debug_assert_eq!(local.len(), stretch.points.len());
     let Some(model) = &roi.model else {
         return (Vec::new(), None);
     };
@@ -237,7 +266,7 @@ pub fn side_candidates(
     // overlap along the façade, as the risers of one stair do).
     // (a0, a1, recess, wall line) per span.
     type Span = (f64, f64, Option<f64>, Option<f64>);
-    let mut spans: Vec<Span> = openings(stretch, roi, p)
+    let mut spans: Vec<Span> = openings(local, roi, p)
         .into_iter()
         .map(|(a, b, r, w)| (a, b, Some(r), Some(w)))
         .collect();
@@ -292,13 +321,13 @@ pub fn side_candidates(
         let back = recess.unwrap_or(0.0) + p.ramp_cell_m;
         // The cross-section from all the stretch's points of the span (the
         // ROI's height band may cut the sidewalk off beyond a ramp).
-        let sec_pts: Vec<(f64, f64)> = (0..stretch.points.len())
+        let sec_pts: Vec<(f64, f64)> = (0..local.len())
             .filter_map(|i| {
-                let pts = &stretch.points;
-                let (a, c, h) = fr.local(pts.x[i], pts.y[i], pts.z[i]);
+                let a = local.a[i];
                 if a < a0 || a >= a1 {
                     return None;
                 }
+                let (c, h) = (local.c[i], local.h[i]);
                 let d = wall.unwrap_or_else(|| model.facade_at(a)) - sign * c;
                 let hg = h - model.ground_at(a);
                 (d >= -back && d < p.ramp_depth_m && hg.abs() <= p.door_band_low_m)

@@ -207,7 +207,8 @@ fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) -> Option<V
 
 /// The stages on one stretch, its points first put in canonical order;
 /// `records` are the raw records of its owned points in arrival order,
-/// `len` bytes each (empty when not carried).
+/// `len` bytes each (empty when not carried). The stretch's buffers go
+/// back to the router through `back` for new stretches to reuse.
 fn work(
     mut s: Stretch,
     records: Vec<u8>,
@@ -215,26 +216,32 @@ fn work(
     cfg: &PipelineConfig,
     profile: &Profile,
     method: Method,
+    back: &Sender<Buffers>,
 ) -> Done {
     let n = s.points.len();
     let perm = canonical_range(&mut s.points, 0..s.owned);
     let _ = canonical_range(&mut s.points, s.owned..n);
     let mut result = detect_stretch(&s, cfg, profile, method);
     let labels = std::mem::take(&mut result.labels);
-    let (labelled, records) = kept_records(
+    let (labelled, kept) = kept_records(
         &s.points.id[..s.owned],
         &labels,
         &records,
         len,
         perm.as_deref(),
     );
+    // The router may be gone (an error ended the run): then they are freed.
+    let _ = back.send((s.points, records));
     Done {
         result,
         labelled,
-        records,
+        records: kept,
         replayed: false,
     }
 }
+
+/// A diagnosed stretch's point columns and record buffer, for reuse.
+type Buffers = (StretchPoints, Vec<u8>);
 
 /// A stretch committed by an interrupted run, with carried records: its
 /// owned points are put in the canonical order [`work`] gives them, and the
@@ -346,6 +353,11 @@ struct Driver<'a> {
     passes: Vec<Option<CloudPass>>,
     replies: Receiver<Reply>,
     reply_tx: Sender<Reply>,
+    /// Buffers of diagnosed stretches coming back from the workers.
+    recycled: Receiver<Buffers>,
+    recycle_tx: Sender<Buffers>,
+    /// Routed chunks' buffers going back to the producer.
+    free_chunks: Sender<(crate::model::PointColumns, Vec<u8>)>,
     journal: Option<JournalWriter>,
     committed: Vec<bool>,
     /// Committed stretches whose carried records are still to be taken
@@ -412,11 +424,12 @@ impl<'a> Driver<'a> {
             let (cfg, profile, method) = (self.input.cfg, self.input.profile, self.input.method);
             let len = self.input.carry.as_ref().map_or(0, |c| c.record_len);
             let tx = self.reply_tx.clone();
+            let back = self.recycle_tx.clone();
             rs.spawn(move |_| {
                 let r =
                     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match replay_of {
                         Some(c) => replay(s, records, len, c),
-                        None => Ok(work(s, records, len, cfg, profile, method)),
+                        None => Ok(work(s, records, len, cfg, profile, method, &back)),
                     }))
                     .map_err(|p| {
                         p.downcast_ref::<String>()
@@ -468,10 +481,15 @@ impl<'a> Driver<'a> {
                     }
                     let watermark =
                         (st.ordered && self.input.traj_range.is_some()).then_some(times.last);
+                    while let Ok((p, r)) = self.recycled.try_recv() {
+                        self.router.recycle(p, r);
+                    }
                     self.router.route_raw(file, &cols, &raw);
                     let _ = self.router.spill_if_over()?;
                     progress.points(cols.len());
-                    drop((cols, raw));
+                    // The producer fills them again; never waits (when it
+                    // has enough, or has finished, they are freed here).
+                    let _ = self.free_chunks.try_send((cols, raw));
                     let cur = Cursor {
                         file,
                         watermark,
@@ -512,6 +530,10 @@ pub fn run_journalled(
     let order = sched.read_order().to_vec();
     let threads = rayon::current_num_threads().max(1);
     let (reply_tx, replies) = unbounded();
+    let (recycle_tx, recycled) = unbounded();
+    // Bounded like the chunk channel: at most as many chunk buffers wait
+    // to be refilled as chunks wait to be routed.
+    let (free_chunks, free_rx) = bounded(CHUNKS_IN_FLIGHT);
     let nfiles = input.clouds.len();
     let spool = input
         .carry
@@ -552,6 +574,9 @@ pub fn run_journalled(
         passes: vec![None; nfiles],
         replies,
         reply_tx,
+        recycled,
+        recycle_tx,
+        free_chunks,
         journal: resume.writer,
         committed: vec![false; input.frames.len()],
         replays: BTreeMap::new(),
@@ -608,7 +633,7 @@ pub fn run_journalled(
     std::thread::scope(|ts| {
         let order = &order;
         let keep_going = input.keep_going;
-        let producer = ts.spawn(move || produce(clouds, order, keep_going, carry, &tx));
+        let producer = ts.spawn(move || produce(clouds, order, keep_going, carry, &tx, &free_rx));
         let out = rayon::in_place_scope(|rs| d.drive(rx, rs, progress));
         let joined = producer.join();
         out?;

@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::io::las::LasSource;
 use crate::io::{open_cloud, CloudInfo, PointSource};
 use crate::model::PointColumns;
-use crossbeam_channel::Sender;
+use crossbeam_channel::{Receiver, Sender};
 use std::path::PathBuf;
 
 /// Points per read call.
@@ -101,15 +101,18 @@ pub enum Msg {
 /// read error ends that file only: its [`CloudPass`] says why, and holds
 /// the points read before the break. With `carry`, every input must be
 /// LAS/LAZ and each chunk also carries its raw records (decoded once: the
-/// columns and the bytes come from the same pass).
+/// columns and the bytes come from the same pass). Chunk buffers the
+/// receiver is done with may come back on `free`, to be filled again
+/// instead of allocating new ones.
 pub fn produce(
     paths: &[PathBuf],
     order: &[usize],
     keep_going: bool,
     carry: bool,
     tx: &Sender<Msg>,
+    free: &Receiver<(PointColumns, Vec<u8>)>,
 ) {
-    if let Err(e) = produce_all(paths, order, keep_going, carry, tx) {
+    if let Err(e) = produce_all(paths, order, keep_going, carry, tx, free) {
         let _ = tx.send(Msg::Failed(e));
     }
 }
@@ -135,6 +138,7 @@ fn produce_all(
     keep_going: bool,
     carry: bool,
     tx: &Sender<Msg>,
+    free: &Receiver<(PointColumns, Vec<u8>)>,
 ) -> Result<()> {
     let gone = || Error::Internal("the router stopped".into());
     for &k in order {
@@ -150,8 +154,8 @@ fn produce_all(
         let mut n = 0u64;
         let mut broken = None;
         loop {
-            let mut cols = PointColumns::default();
-            let mut raw = Vec::new();
+            // Both are cleared by the read.
+            let (mut cols, mut raw) = free.try_recv().unwrap_or_default();
             let read = match &mut src {
                 Input::Columns(s) => s.read_chunk(CHUNK, &mut cols),
                 Input::Raw(s) => s.read_chunk_raw(CHUNK, &mut cols, &mut raw),

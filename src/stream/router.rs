@@ -16,6 +16,8 @@ use crate::trajectory::{Outside, StretchIndex};
 use serde::Serialize;
 use std::path::PathBuf;
 
+/// Makes room for `n` more points in every column (`reserve_exact` does
+/// nothing when they fit already).
 fn reserve(p: &mut StretchPoints, n: usize) {
     p.x.reserve_exact(n);
     p.y.reserve_exact(n);
@@ -24,13 +26,28 @@ fn reserve(p: &mut StretchPoints, n: usize) {
     p.id.reserve_exact(n);
 }
 
-fn append(a: &mut StretchPoints, b: StretchPoints) {
-    a.x.extend(b.x);
-    a.y.extend(b.y);
-    a.z.extend(b.z);
-    a.gps_time.extend(b.gps_time);
-    a.id.extend(b.id);
+/// Appends the points of `b` to `a`, leaving `b` empty (its capacity kept).
+fn append(a: &mut StretchPoints, b: &mut StretchPoints) {
+    a.x.append(&mut b.x);
+    a.y.append(&mut b.y);
+    a.z.append(&mut b.z);
+    a.gps_time.append(&mut b.gps_time);
+    a.id.append(&mut b.id);
 }
+
+fn clear(p: &mut StretchPoints) {
+    p.x.clear();
+    p.y.clear();
+    p.z.clear();
+    p.gps_time.clear();
+    p.id.clear();
+}
+
+/// Column sets (and record buffers) kept for reuse by new stretches: a
+/// stretch closes about as often as one opens, so two of each are enough
+/// to avoid nearly every fresh allocation of large columns (each a fresh
+/// mapping whose pages the kernel zeroes on first touch).
+const POOL_MAX: usize = 2;
 
 /// How many points went where.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
@@ -95,6 +112,10 @@ pub struct Router<'a> {
     /// capacity a new stretch's buffers start with, so that they rarely
     /// grow (each growth of a large column copies it).
     size_hint: [usize; 2],
+    /// Emptied buffers for new stretches ([`Router::recycle`]).
+    pool: Vec<StretchPoints>,
+    /// Emptied record buffers for new stretches.
+    record_pool: Vec<Vec<u8>>,
 }
 
 impl<'a> Router<'a> {
@@ -118,7 +139,32 @@ impl<'a> Router<'a> {
             virt: vec![0; n],
             record_len: 0,
             size_hint: [0; 2],
+            pool: Vec::new(),
+            record_pool: Vec::new(),
         }
+    }
+
+    /// Gives back the buffers of a diagnosed stretch (its points, and the
+    /// raw records of its owned points) for new stretches to reuse; at most
+    /// [`POOL_MAX`] of each are kept, the others are freed.
+    pub fn recycle(&mut self, mut points: StretchPoints, mut records: Vec<u8>) {
+        if self.pool.len() < POOL_MAX && points.x.capacity() > 0 {
+            clear(&mut points);
+            self.pool.push(points);
+        }
+        if self.record_pool.len() < POOL_MAX && records.capacity() > 0 {
+            records.clear();
+            self.record_pool.push(records);
+        }
+    }
+
+    /// An empty column set with room for `n` points, from the pool when it
+    /// holds one (the largest, for the owned points).
+    fn fresh(&mut self, n: usize) -> StretchPoints {
+        let k = (0..self.pool.len()).max_by_key(|&k| self.pool[k].x.capacity());
+        let mut p = k.map(|k| self.pool.swap_remove(k)).unwrap_or_default();
+        reserve(&mut p, n);
+        p
     }
 
     /// Carries the raw records (`record_len` bytes each) of the owned
@@ -182,12 +228,18 @@ impl<'a> Router<'a> {
         if self.buffers[i].is_none() {
             self.open += 1;
             self.max_open = self.max_open.max(self.open);
-            let mut b = Buffers::default();
             let [own, ovl] = self.size_hint;
-            reserve(&mut b.owned, own);
-            reserve(&mut b.overlap, ovl);
-            b.records.reserve_exact(own * self.record_len);
-            self.buffers[i] = Some(b);
+            // The owned columns have room for the overlap too, which is
+            // appended to them when the stretch closes.
+            let owned = self.fresh(own + ovl);
+            let overlap = self.fresh(ovl);
+            let mut records = self.record_pool.pop().unwrap_or_default();
+            records.reserve_exact(own * self.record_len);
+            self.buffers[i] = Some(Buffers {
+                owned,
+                overlap,
+                records,
+            });
         }
         self.buffers[i].get_or_insert_with(Buffers::default)
     }
@@ -284,10 +336,10 @@ impl<'a> Router<'a> {
         if self.spilled[i] {
             if let Some((dir, _)) = &mut self.spill {
                 let mut own = dir.take(i, false)?;
-                append(&mut own, points);
+                append(&mut own, &mut points);
                 points = own;
                 let mut ovl = dir.take(i, true)?;
-                append(&mut ovl, o);
+                append(&mut ovl, &mut o);
                 o = ovl;
                 let mut rec = dir.take_raw(i)?;
                 rec.extend_from_slice(&records);
@@ -295,7 +347,10 @@ impl<'a> Router<'a> {
             }
         }
         let owned = points.len();
-        append(&mut points, o);
+        append(&mut points, &mut o);
+        if self.pool.len() < POOL_MAX && o.x.capacity() > 0 {
+            self.pool.push(o);
+        }
         Ok((
             Stretch {
                 frame: frame.clone(),
