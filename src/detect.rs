@@ -46,8 +46,13 @@ pub fn detect_stretch(
     let mut sides = Vec::new();
     let mut entrances = crate::entrance::StretchEntrances::default();
     // Local coordinates of every point, shared by the ROI isolation and the
-    // entrance candidates (each would otherwise transform the whole stretch).
-    let local = crate::roi::LocalCoords::of(stretch);
+    // entrance candidates (each would otherwise transform the whole stretch),
+    // in buffers this thread reuses from one stretch to the next.
+    thread_local! {
+        static LOCAL: std::cell::RefCell<crate::roi::LocalCoords> = Default::default();
+    }
+    let mut local = LOCAL.with(|l| std::mem::take(&mut *l.borrow_mut()));
+    local.fill(stretch);
     for roi in crate::roi::isolate_in(stretch, &local, &cfg.roi) {
         let mut det = match method {
             Method::Paper => crate::steps::detect(stretch, &roi, &cfg.steps, &profile.step),
@@ -76,6 +81,7 @@ pub fn detect_stretch(
         report.vertical_points = det.vertical_points;
         sides.push(report);
     }
+    LOCAL.with(|l| *l.borrow_mut() = local);
     StretchResult {
         stretch: stretch.frame.index,
         labels,

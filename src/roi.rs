@@ -112,8 +112,14 @@ impl SideModel {
 
     /// Ground height at `a` (linear between bin centres).
     pub fn ground_at(&self, a: f64) -> f64 {
+        self.ground_at_q((a - self.a0) / self.bin_m)
+    }
+
+    /// [`SideModel::ground_at`] from `q = (a - a0) / bin_m`, the position in
+    /// bins (for a caller that has it already).
+    fn ground_at_q(&self, q: f64) -> f64 {
         let n = self.ground_h.len();
-        let t = (a - self.a0) / self.bin_m - 0.5;
+        let t = q - 0.5;
         if t <= 0.0 || n == 1 {
             return self.ground_h[0];
         }
@@ -204,7 +210,7 @@ pub fn percentile(v: &mut [f64], q: f64) -> f64 {
 /// its points (ROI isolation, door openings, entrance cross-sections), so
 /// that none of them transforms the whole stretch again. The values are
 /// exactly those of [`LocalFrame::local`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct LocalCoords {
     /// Along the street.
     pub a: Vec<f64>,
@@ -218,21 +224,27 @@ impl LocalCoords {
     /// The local coordinates of every point of `stretch` (owned, then
     /// overlap).
     pub fn of(stretch: &Stretch) -> LocalCoords {
+        let mut l = LocalCoords::default();
+        l.fill(stretch);
+        l
+    }
+
+    /// Replaces the coordinates by those of `stretch`, reusing the buffers.
+    pub fn fill(&mut self, stretch: &Stretch) {
         let fr = LocalFrame::of(stretch);
         let pts = &stretch.points;
         let n = pts.len();
-        let (mut a, mut c, mut h) = (
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-        );
+        let LocalCoords { a, c, h } = self;
+        for v in [&mut *a, &mut *c, &mut *h] {
+            v.clear();
+            v.reserve(n);
+        }
         for ((&x, &y), &z) in pts.x.iter().zip(&pts.y).zip(&pts.z) {
             let (la, lc, lh) = fr.local(x, y, z);
             a.push(la);
             c.push(lc);
             h.push(lh);
         }
-        LocalCoords { a, c, h }
     }
 
     /// Number of points.
@@ -299,21 +311,35 @@ fn isolate_side(
         x_hi = x_hi.max(sign * lc[i as usize]);
     }
     let nb = (((a_hi - a_lo) / p.bin_m).floor() as usize + 1).max(1);
-    let bin = |a: f64| (((a - a_lo) / p.bin_m) as usize).min(nb - 1);
-    // Counting sort of the side's points by bin.
+    // Per candidate (in `cand` order): its position in bins `(a - a_lo) /
+    // bin_m` (the model's `bin_of` and `ground_at` compute the same
+    // quotient, its `a0` being `a_lo`) and its bin.
+    let cq: Vec<f64> = cand
+        .iter()
+        .map(|&i| (la[i as usize] - a_lo) / p.bin_m)
+        .collect();
+    let cb: Vec<u32> = cq
+        .iter()
+        .map(|&q| (q as usize).min(nb - 1) as u32)
+        .collect();
+    // Counting sort of the side's points by bin, gathering their across
+    // (`sign * c`) and height into bin-ordered columns: the passes per bin
+    // below then read contiguous memory.
     let mut start = vec![0usize; nb + 1];
-    for &i in &cand {
-        start[bin(la[i as usize]) + 1] += 1;
+    for &b in &cb {
+        start[b as usize + 1] += 1;
     }
     for b in 0..nb {
         start[b + 1] += start[b];
     }
     let mut fill = start.clone();
-    let mut by_bin = vec![0u32; cand.len()];
-    for &i in &cand {
-        let b = bin(la[i as usize]);
-        by_bin[fill[b]] = i;
-        fill[b] += 1;
+    let mut bx = vec![0.0f64; cand.len()];
+    let mut bh = vec![0.0f64; cand.len()];
+    for (&i, &b) in cand.iter().zip(&cb) {
+        let k = &mut fill[b as usize];
+        bx[*k] = sign * lc[i as usize];
+        bh[*k] = lh[i as usize];
+        *k += 1;
     }
 
     // Façade per bin.
@@ -328,21 +354,21 @@ fn isolate_side(
     let mut facade: Vec<Option<f64>> = vec![None; nb];
     let mut rough = vec![0.0; nb];
     for b in 0..nb {
-        let ids = &by_bin[start[b]..start[b + 1]];
-        if ids.is_empty() {
+        let (bxs, bhs) = (&bx[start[b]..start[b + 1]], &bh[start[b]..start[b + 1]]);
+        if bxs.is_empty() {
             continue;
         }
         hs.clear();
-        hs.extend(ids.iter().map(|&i| lh[i as usize]));
+        hs.extend_from_slice(bhs);
         let g0 = percentile(&mut hs, 5.0);
         rough[b] = g0;
         masks.iter_mut().for_each(|m| *m = 0);
-        for &i in ids {
-            let hr = lh[i as usize] - g0 - p.facade_band_low_m;
+        for (&x, &h) in bxs.iter().zip(bhs) {
+            let hr = h - g0 - p.facade_band_low_m;
             if hr < 0.0 || hr >= p.facade_band_high_m - p.facade_band_low_m {
                 continue;
             }
-            let k = ((sign * lc[i as usize] - p.min_distance_m) / p.facade_cell_m) as usize;
+            let k = ((x - p.min_distance_m) / p.facade_cell_m) as usize;
             let hk = ((hr / p.facade_height_cell_m) as usize).min(nh - 1);
             masks[k.min(ncell - 1)] |= 1u64 << hk;
         }
@@ -350,9 +376,8 @@ fn isolate_side(
             let lo = p.min_distance_m + (k as f64 - 1.0) * p.facade_cell_m;
             let hi = p.min_distance_m + (k as f64 + 2.0) * p.facade_cell_m;
             xs.clear();
-            for &i in ids {
-                let x = sign * lc[i as usize];
-                let hr = lh[i as usize] - g0;
+            for (&x, &h) in bxs.iter().zip(bhs) {
+                let hr = h - g0;
                 if x >= lo && x < hi && hr >= p.facade_band_low_m && hr < p.facade_band_high_m {
                     xs.push(x);
                 }
@@ -393,15 +418,16 @@ fn isolate_side(
     // Ground per bin.
     let mut gh: Vec<Option<f64>> = vec![None; nb];
     for b in 0..nb {
-        let ids = &by_bin[start[b]..start[b + 1]];
         hs.clear();
-        for &i in ids {
-            let d = facade_x[b] - sign * lc[i as usize];
-            let h = lh[i as usize];
+        for (&x, &h) in bx[start[b]..start[b + 1]]
+            .iter()
+            .zip(&bh[start[b]..start[b + 1]])
+        {
+            let d = facade_x[b] - x;
             if (p.ground_clearance_m..=p.ground_band_m).contains(&d)
                 && h <= rough[b] + p.facade_band_low_m
             {
-                hs.push(lh[i as usize]);
+                hs.push(h);
             }
         }
         if hs.len() < 5 {
@@ -441,14 +467,16 @@ fn isolate_side(
     roi.report.note = None;
     let mut foot = 0usize;
     let mut gz: Vec<f64> = Vec::new();
-    for &i in &cand {
+    for (k, &i) in cand.iter().enumerate() {
         let iu = i as usize;
         let (a, x, h) = (la[iu], sign * lc[iu], lh[iu]);
-        let d = model.facade_at(a) - x;
+        // `model.facade_at(a)` and `model.ground_at(a)`, from the bin and
+        // quotient computed above.
+        let d = model.facade_x[cb[k] as usize] - x;
         if d < -p.behind_m || d > p.front_m {
             continue;
         }
-        let hg = h - model.ground_at(a);
+        let hg = h - model.ground_at_q(cq[k]);
         if hg < -p.below_ground_m || hg > p.above_ground_m {
             continue;
         }

@@ -43,11 +43,27 @@ fn clear(p: &mut StretchPoints) {
     p.id.clear();
 }
 
-/// Column sets (and record buffers) kept for reuse by new stretches: a
-/// stretch closes about as often as one opens, so two of each are enough
-/// to avoid nearly every fresh allocation of large columns (each a fresh
-/// mapping whose pages the kernel zeroes on first touch).
+/// Column sets (and record buffers) of each kind kept for reuse by new
+/// stretches: a stretch closes about as often as one opens, so two are
+/// enough to avoid nearly every fresh allocation of large columns (each a
+/// fresh mapping whose pages the kernel zeroes on first touch). Owned and
+/// overlap columns are pooled apart (the overlap ones are smaller), so that
+/// reuse does not make a stretch hold more memory than it fills.
 const POOL_MAX: usize = 2;
+
+/// Keeps `v` in `pool` if there is room, or in place of a smaller one.
+fn keep_largest<T>(pool: &mut Vec<T>, v: T, cap: impl Fn(&T) -> usize) {
+    if cap(&v) == 0 {
+        return;
+    }
+    if pool.len() < POOL_MAX {
+        pool.push(v);
+    } else if let Some(k) = (0..pool.len()).min_by_key(|&k| cap(&pool[k])) {
+        if cap(&pool[k]) < cap(&v) {
+            pool[k] = v;
+        }
+    }
+}
 
 /// How many points went where.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
@@ -112,8 +128,10 @@ pub struct Router<'a> {
     /// capacity a new stretch's buffers start with, so that they rarely
     /// grow (each growth of a large column copies it).
     size_hint: [usize; 2],
-    /// Emptied buffers for new stretches ([`Router::recycle`]).
-    pool: Vec<StretchPoints>,
+    /// Emptied buffers for new stretches' owned points (diagnosed
+    /// stretches' points, [`Router::recycle`]) and overlap points (closed
+    /// stretches' overlap buffers).
+    pool: [Vec<StretchPoints>; 2],
     /// Emptied record buffers for new stretches.
     record_pool: Vec<Vec<u8>>,
 }
@@ -139,7 +157,7 @@ impl<'a> Router<'a> {
             virt: vec![0; n],
             record_len: 0,
             size_hint: [0; 2],
-            pool: Vec::new(),
+            pool: [Vec::new(), Vec::new()],
             record_pool: Vec::new(),
         }
     }
@@ -148,21 +166,18 @@ impl<'a> Router<'a> {
     /// raw records of its owned points) for new stretches to reuse; at most
     /// [`POOL_MAX`] of each are kept, the others are freed.
     pub fn recycle(&mut self, mut points: StretchPoints, mut records: Vec<u8>) {
-        if self.pool.len() < POOL_MAX && points.x.capacity() > 0 {
-            clear(&mut points);
-            self.pool.push(points);
-        }
-        if self.record_pool.len() < POOL_MAX && records.capacity() > 0 {
-            records.clear();
-            self.record_pool.push(records);
-        }
+        clear(&mut points);
+        keep_largest(&mut self.pool[0], points, |p| p.x.capacity());
+        records.clear();
+        keep_largest(&mut self.record_pool, records, Vec::capacity);
     }
 
-    /// An empty column set with room for `n` points, from the pool when it
-    /// holds one (the largest, for the owned points).
-    fn fresh(&mut self, n: usize) -> StretchPoints {
-        let k = (0..self.pool.len()).max_by_key(|&k| self.pool[k].x.capacity());
-        let mut p = k.map(|k| self.pool.swap_remove(k)).unwrap_or_default();
+    /// An empty column set with room for `n` points, from pool `kind` (0
+    /// owned, 1 overlap) when it holds one (the largest).
+    fn fresh(&mut self, kind: usize, n: usize) -> StretchPoints {
+        let pool = &mut self.pool[kind];
+        let k = (0..pool.len()).max_by_key(|&k| pool[k].x.capacity());
+        let mut p = k.map(|k| pool.swap_remove(k)).unwrap_or_default();
         reserve(&mut p, n);
         p
     }
@@ -231,9 +246,12 @@ impl<'a> Router<'a> {
             let [own, ovl] = self.size_hint;
             // The owned columns have room for the overlap too, which is
             // appended to them when the stretch closes.
-            let owned = self.fresh(own + ovl);
-            let overlap = self.fresh(ovl);
-            let mut records = self.record_pool.pop().unwrap_or_default();
+            let owned = self.fresh(0, own + ovl);
+            let overlap = self.fresh(1, ovl);
+            let k = (0..self.record_pool.len()).max_by_key(|&k| self.record_pool[k].capacity());
+            let mut records = k
+                .map(|k| self.record_pool.swap_remove(k))
+                .unwrap_or_default();
             records.reserve_exact(own * self.record_len);
             self.buffers[i] = Some(Buffers {
                 owned,
@@ -348,9 +366,7 @@ impl<'a> Router<'a> {
         }
         let owned = points.len();
         append(&mut points, &mut o);
-        if self.pool.len() < POOL_MAX && o.x.capacity() > 0 {
-            self.pool.push(o);
-        }
+        keep_largest(&mut self.pool[1], o, |p| p.x.capacity());
         Ok((
             Stretch {
                 frame: frame.clone(),
