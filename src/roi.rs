@@ -117,6 +117,7 @@ impl SideModel {
 
     /// [`SideModel::ground_at`] from `q = (a - a0) / bin_m`, the position in
     /// bins (for a caller that has it already).
+    #[inline]
     fn ground_at_q(&self, q: f64) -> f64 {
         let n = self.ground_h.len();
         let t = q - 0.5;
@@ -278,10 +279,29 @@ pub fn isolate_in(stretch: &Stretch, local: &LocalCoords, p: &RoiParams) -> [Sid
         oa1 = stretch.frame.length_m();
     }
     let owned_a = (oa0, oa1);
-    [Side::Left, Side::Right].map(|side| {
+    // Working columns, reused by this thread from one side and stretch to
+    // the next.
+    thread_local! {
+        static SCRATCH: std::cell::RefCell<SideScratch> = Default::default();
+    }
+    let mut scratch = SCRATCH.with(|s| std::mem::take(&mut *s.borrow_mut()));
+    let out = [Side::Left, Side::Right].map(|side| {
         let sign = if side == Side::Left { 1.0 } else { -1.0 };
-        isolate_side(stretch, side, sign, la, lc, lh, owned_a, p)
-    })
+        isolate_side(stretch, side, sign, la, lc, lh, owned_a, p, &mut scratch)
+    });
+    SCRATCH.with(|s| *s.borrow_mut() = scratch);
+    out
+}
+
+/// Per-side working columns of [`isolate_side`] (their contents do not
+/// outlive a call).
+#[derive(Debug, Default)]
+struct SideScratch {
+    cand: Vec<u32>,
+    cq: Vec<f64>,
+    cb: Vec<u32>,
+    bx: Vec<f64>,
+    bh: Vec<f64>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -294,18 +314,29 @@ fn isolate_side(
     lh: &[f64],
     owned_a: (f64, f64),
     p: &RoiParams,
+    scratch: &mut SideScratch,
 ) -> SideRoi {
+    let SideScratch {
+        cand,
+        cq,
+        cb,
+        bx,
+        bh,
+    } = scratch;
     // Points of this side, beyond the scanner's own lane.
-    let cand: Vec<u32> = (0..la.len())
-        .filter(|&i| sign * lc[i] >= p.min_distance_m)
-        .map(|i| i as u32)
-        .collect();
+    cand.clear();
+    cand.extend(
+        (0..la.len())
+            .filter(|&i| sign * lc[i] >= p.min_distance_m)
+            .map(|i| i as u32),
+    );
+    let cand = &cand[..];
     if cand.is_empty() {
         return SideRoi::empty(side, "no points on this side".into(), owned_a);
     }
     let (mut a_lo, mut a_hi) = (f64::INFINITY, f64::NEG_INFINITY);
     let mut x_hi = f64::NEG_INFINITY;
-    for &i in &cand {
+    for &i in cand {
         a_lo = a_lo.min(la[i as usize]);
         a_hi = a_hi.max(la[i as usize]);
         x_hi = x_hi.max(sign * lc[i as usize]);
@@ -314,28 +345,27 @@ fn isolate_side(
     // Per candidate (in `cand` order): its position in bins `(a - a_lo) /
     // bin_m` (the model's `bin_of` and `ground_at` compute the same
     // quotient, its `a0` being `a_lo`) and its bin.
-    let cq: Vec<f64> = cand
-        .iter()
-        .map(|&i| (la[i as usize] - a_lo) / p.bin_m)
-        .collect();
-    let cb: Vec<u32> = cq
-        .iter()
-        .map(|&q| (q as usize).min(nb - 1) as u32)
-        .collect();
+    cq.clear();
+    cq.extend(cand.iter().map(|&i| (la[i as usize] - a_lo) / p.bin_m));
+    cb.clear();
+    cb.extend(cq.iter().map(|&q| (q as usize).min(nb - 1) as u32));
+    let (cq, cb) = (&cq[..], &cb[..]);
     // Counting sort of the side's points by bin, gathering their across
     // (`sign * c`) and height into bin-ordered columns: the passes per bin
     // below then read contiguous memory.
     let mut start = vec![0usize; nb + 1];
-    for &b in &cb {
+    for &b in cb {
         start[b as usize + 1] += 1;
     }
     for b in 0..nb {
         start[b + 1] += start[b];
     }
     let mut fill = start.clone();
-    let mut bx = vec![0.0f64; cand.len()];
-    let mut bh = vec![0.0f64; cand.len()];
-    for (&i, &b) in cand.iter().zip(&cb) {
+    bx.clear();
+    bx.resize(cand.len(), 0.0);
+    bh.clear();
+    bh.resize(cand.len(), 0.0);
+    for (&i, &b) in cand.iter().zip(cb) {
         let k = &mut fill[b as usize];
         bx[*k] = sign * lc[i as usize];
         bh[*k] = lh[i as usize];

@@ -413,6 +413,29 @@ impl LasSource {
         out: &mut PointColumns,
         raw: &mut Vec<u8>,
     ) -> Result<usize> {
+        self.read_raw_with(max, out, raw, false)
+    }
+
+    /// [`LasSource::read_chunk_raw`] that decodes only `x`, `y`, `z`,
+    /// `gps_time` and `index` (the other columns stay empty): for a caller
+    /// that routes the points by position and time and keeps their raw
+    /// records for everything else.
+    pub fn read_geometry_raw(
+        &mut self,
+        max: usize,
+        out: &mut PointColumns,
+        raw: &mut Vec<u8>,
+    ) -> Result<usize> {
+        self.read_raw_with(max, out, raw, true)
+    }
+
+    fn read_raw_with(
+        &mut self,
+        max: usize,
+        out: &mut PointColumns,
+        raw: &mut Vec<u8>,
+        geometry_only: bool,
+    ) -> Result<usize> {
         out.clear();
         raw.clear();
         self.decoder.prepare(out);
@@ -426,7 +449,13 @@ impl LasSource {
                 want,
                 |records, at| {
                     raw.extend_from_slice(records);
-                    guarded(|| decoder.decode(records, at, out))
+                    guarded(|| {
+                        if geometry_only {
+                            decoder.decode_geometry(records, at, out)
+                        } else {
+                            decoder.decode(records, at, out)
+                        }
+                    })
                         .map_err(|p| format!("decoding points from {at} failed unexpectedly ({p})"))
                 },
             )

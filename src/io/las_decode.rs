@@ -42,16 +42,10 @@ impl RecordDecoder {
     /// Each column is filled in its own pass over the records, which is
     /// about twice as fast as one pass pushing to every column.
     pub fn decode(&self, records: &[u8], first_index: u64, out: &mut PointColumns) {
+        self.decode_geometry(records, first_index, out);
         let len = self.record_len.max(1);
-        let n = records.len() / len;
         let recs = || records.chunks_exact(len);
-        let coord = |o: usize, scale: f64, offset: f64| {
-            recs().map(move |r| f64::from(u32_at(r, o).unwrap_or(0) as i32) * scale + offset)
-        };
         let byte = |o: usize| recs().map(move |r| r.get(o).copied().unwrap_or(0));
-        out.x.extend(coord(0, self.scale[0], self.offset[0]));
-        out.y.extend(coord(4, self.scale[1], self.offset[1]));
-        out.z.extend(coord(8, self.scale[2], self.offset[2]));
         out.intensity
             .extend(recs().map(|r| u16_at(r, 12).unwrap_or(0)));
         if self.layout.extended {
@@ -67,6 +61,24 @@ impl RecordDecoder {
         let psid = if self.layout.extended { 20 } else { 18 };
         out.point_source_id
             .extend(recs().map(|r| u16_at(r, psid).unwrap_or(0)));
+        for (f, c) in self.extras.iter().zip(out.extra.iter_mut()) {
+            c.values.extend(recs().map(|r| f.value(r)));
+        }
+    }
+
+    /// The part of [`Self::decode`] that fills `x`, `y`, `z`, `gps_time`
+    /// and `index` only (the other columns are left as they are): all that
+    /// routing points to stretches needs.
+    pub fn decode_geometry(&self, records: &[u8], first_index: u64, out: &mut PointColumns) {
+        let len = self.record_len.max(1);
+        let n = records.len() / len;
+        let recs = || records.chunks_exact(len);
+        let coord = |o: usize, scale: f64, offset: f64| {
+            recs().map(move |r| f64::from(u32_at(r, o).unwrap_or(0) as i32) * scale + offset)
+        };
+        out.x.extend(coord(0, self.scale[0], self.offset[0]));
+        out.y.extend(coord(4, self.scale[1], self.offset[1]));
+        out.z.extend(coord(8, self.scale[2], self.offset[2]));
         match self.layout.gps_time {
             Some(o) => out
                 .gps_time
@@ -74,8 +86,5 @@ impl RecordDecoder {
             None => out.gps_time.resize(out.gps_time.len() + n, f64::NAN),
         }
         out.index.extend(first_index..first_index + n as u64);
-        for (f, c) in self.extras.iter().zip(out.extra.iter_mut()) {
-            c.values.extend(recs().map(|r| f.value(r)));
-        }
     }
 }

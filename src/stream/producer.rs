@@ -158,7 +158,9 @@ fn produce_all(
             let (mut cols, mut raw) = free.try_recv().unwrap_or_default();
             let read = match &mut src {
                 Input::Columns(s) => s.read_chunk(CHUNK, &mut cols),
-                Input::Raw(s) => s.read_chunk_raw(CHUNK, &mut cols, &mut raw),
+                // The router needs positions, times and indices only; the
+                // records carry the rest.
+                Input::Raw(s) => s.read_geometry_raw(CHUNK, &mut cols, &mut raw),
             };
             let got = match read {
                 Ok(got) => got,
