@@ -6,7 +6,11 @@
 //! and overlap routing (`StretchIndex`), ROI isolation, the umbral and paper
 //! detectors on the middle stretch, the paper's normals alone (the grid k-NN
 //! now, the former kiddo code as "before"), and the LAZ write of the ROI
-//! points with their labels.
+//! points with their labels. Added with the streaming engine's speed-ups:
+//! the producer's decode (geometry and raw records, `read_geometry_raw`),
+//! the router over every chunk (`Router::route_raw` with records, closing
+//! and recycling each stretch's buffers), the whole per-stretch stage
+//! (`detect_stretch`) and the entrance candidates alone.
 
 #[path = "../tests/support/normals_kiddo.rs"]
 mod normals_kiddo;
@@ -31,6 +35,8 @@ const CHUNK: usize = 50_000;
 
 struct Fixture {
     dir: PathBuf,
+    /// Stretch frames of the segmentation.
+    frames: Vec<umbral::model::StretchFrame>,
     cfg: PipelineConfig,
     profile: Profile,
     street: sim_eval::Street,
@@ -62,7 +68,9 @@ fn fixture() -> Fixture {
         .iter()
         .map(|p| PathSample::timed(p.time, p.x, p.y, p.z))
         .collect();
-    let index = StretchIndex::new(&segment(&path, &cfg.segmentation).expect("segmentation"));
+    let seg = segment(&path, &cfg.segmentation).expect("segmentation");
+    let index = StretchIndex::new(&seg);
+    let frames = seg.stretches().to_vec();
     let mut src = open_cloud(&dir.join("cloud.laz")).expect("cloud");
     let mut cols = PointColumns::default();
     let mut xyz = Vec::new();
@@ -80,6 +88,7 @@ fn fixture() -> Fixture {
     );
     Fixture {
         dir,
+        frames,
         cfg,
         profile,
         street,
@@ -109,6 +118,64 @@ fn stages(c: &mut Criterion) {
                 }
                 total += got;
             }
+        })
+    });
+    // What the engine's producer does: positions, times and indices only,
+    // with the raw records of the same points.
+    g.bench_function("laz_read_geometry_raw", |b| {
+        b.iter(|| {
+            let mut src = LasSource::open(&cloud).expect("cloud");
+            let (mut cols, mut raw) = (PointColumns::default(), Vec::new());
+            let mut total = 0usize;
+            loop {
+                let got = src
+                    .read_geometry_raw(CHUNK, &mut cols, &mut raw)
+                    .expect("read");
+                if got == 0 {
+                    break total;
+                }
+                total += got;
+            }
+        })
+    });
+    g.finish();
+
+    // The router over the whole cloud, as the engine drives it on a
+    // time-ordered file: chunks in file order, a stretch closed once the
+    // stream is three stretches past it (the engine decides by GPS time;
+    // points arriving later are counted as late), its buffers given back
+    // as a worker gives them.
+    let chunks = geometry_chunks(&cloud);
+    let record_len = LasSource::open(&cloud).expect("cloud").record_len();
+    let mut g = c.benchmark_group("router");
+    g.throughput(Throughput::Elements(n));
+    g.bench_function("router_route_raw_close", |b| {
+        b.iter(|| {
+            let mut r = umbral::stream::Router::new(&f.index).with_records(record_len);
+            let (mut next, mut kept) = (0usize, 0usize);
+            let (mut hint, nf) = (0usize, f.frames.len());
+            for (cols, raw) in &chunks {
+                r.route_raw(0, cols, raw);
+                let last = cols.len() - 1;
+                if let Some(loc) =
+                    f.index
+                        .locate_near(hint, cols.x[last], cols.y[last], cols.z[last])
+                {
+                    hint = loc.stretch;
+                }
+                while next + 3 <= hint {
+                    let (s, rec) = r.close_carried(next, &f.frames[next]).expect("close");
+                    kept += s.points.len();
+                    r.recycle(s.points, rec);
+                    next += 1;
+                }
+            }
+            while next < nf {
+                let (s, _) = r.close_carried(next, &f.frames[next]).expect("close");
+                kept += s.points.len();
+                next += 1;
+            }
+            black_box((kept, r.counts().late))
         })
     });
     g.finish();
@@ -150,6 +217,36 @@ fn stages(c: &mut Criterion) {
                 .collect::<Vec<_>>()
         })
     });
+    // Door openings, cross-sections, ramps and foot densities of both
+    // sides, from the stretch's local coordinates (computed once, as
+    // `detect_stretch` does).
+    let local = umbral::roi::LocalCoords::of(st);
+    let dets: Vec<_> = rois
+        .iter()
+        .map(|r| umbral::steps_umbral::detect(st, r, &f.cfg.umbral, &f.profile.step))
+        .collect();
+    g.bench_function("entrance_candidates", |b| {
+        b.iter(|| {
+            rois.iter()
+                .zip(&dets)
+                .map(|(r, d)| {
+                    let mut labels = d.labels.clone();
+                    umbral::entrance::find::side_candidates_in(
+                        st,
+                        &local,
+                        r,
+                        &d.steps,
+                        &mut labels,
+                        &f.cfg.entrances,
+                    )
+                })
+                .collect::<Vec<_>>()
+        })
+    });
+    // The whole per-stretch stage a worker runs.
+    g.bench_function("detect_stretch", |b| {
+        b.iter(|| detect_stretch(black_box(st), &f.cfg, &f.profile, Method::Umbral))
+    });
     g.finish();
 
     // The paper's normals alone, on the larger ROI side of the stretch.
@@ -187,6 +284,24 @@ fn stages(c: &mut Criterion) {
         )
     });
     g.finish();
+}
+
+/// The cloud as the engine's producer reads it: per chunk, the positions,
+/// times and indices, and the raw records.
+fn geometry_chunks(cloud: &std::path::Path) -> Vec<(PointColumns, Vec<u8>)> {
+    let mut src = LasSource::open(cloud).expect("cloud");
+    let mut out = Vec::new();
+    loop {
+        let (mut cols, mut raw) = (PointColumns::default(), Vec::new());
+        if src
+            .read_geometry_raw(CHUNK, &mut cols, &mut raw)
+            .expect("read")
+            == 0
+        {
+            break out;
+        }
+        out.push((cols, raw));
+    }
 }
 
 /// Raw records and umbral labels of the points some ROI holds.

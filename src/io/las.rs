@@ -456,7 +456,7 @@ impl LasSource {
                             decoder.decode(records, at, out)
                         }
                     })
-                        .map_err(|p| format!("decoding points from {at} failed unexpectedly ({p})"))
+                    .map_err(|p| format!("decoding points from {at} failed unexpectedly ({p})"))
                 },
             )
             .inspect_err(|_| {
