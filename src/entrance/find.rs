@@ -302,10 +302,36 @@ pub fn side_candidates_in(
         outward = [-outward[0], -outward[1]];
     }
     let mut out = Vec::new();
-    for (a0, a1, recess, wall) in spans {
-        if overlap((a0, a1), owned) <= 0.0 {
+    spans.retain(|s| overlap((s.0, s.1), owned) > 0.0);
+    // The cross-section of each span, from all the stretch's points of the
+    // span (the ROI's height band may cut the sidewalk off beyond a ramp):
+    // one pass over the points for every span, each span's points in point
+    // order.
+    let mut sections: Vec<Vec<(f64, f64)>> = vec![Vec::new(); spans.len()];
+    let (lo, hi) = spans
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), s| {
+            (l.min(s.0), h.max(s.1))
+        });
+    for i in 0..local.len() {
+        let a = local.a[i];
+        if a < lo || a >= hi {
             continue;
         }
+        for (k, &(a0, a1, recess, wall)) in spans.iter().enumerate() {
+            if a < a0 || a >= a1 {
+                continue;
+            }
+            let back = recess.unwrap_or(0.0) + p.ramp_cell_m;
+            let (c, h) = (local.c[i], local.h[i]);
+            let d = wall.unwrap_or_else(|| model.facade_at(a)) - sign * c;
+            let hg = h - model.ground_at(a);
+            if d >= -back && d < p.ramp_depth_m && hg.abs() <= p.door_band_low_m {
+                sections[k].push((d, hg));
+            }
+        }
+    }
+    for ((a0, a1, recess, wall), sec_pts) in spans.into_iter().zip(sections) {
         let inside: Vec<usize> = (0..roi.len())
             .filter(|&k| roi.a[k] >= a0 && roi.a[k] < a1)
             .collect();
@@ -319,21 +345,6 @@ pub fn side_candidates_in(
             })
             .collect();
         let back = recess.unwrap_or(0.0) + p.ramp_cell_m;
-        // The cross-section from all the stretch's points of the span (the
-        // ROI's height band may cut the sidewalk off beyond a ramp).
-        let sec_pts: Vec<(f64, f64)> = (0..local.len())
-            .filter_map(|i| {
-                let a = local.a[i];
-                if a < a0 || a >= a1 {
-                    return None;
-                }
-                let (c, h) = (local.c[i], local.h[i]);
-                let d = wall.unwrap_or_else(|| model.facade_at(a)) - sign * c;
-                let hg = h - model.ground_at(a);
-                (d >= -back && d < p.ramp_depth_m && hg.abs() <= p.door_band_low_m)
-                    .then_some((d, hg))
-            })
-            .collect();
         let sec = Section::build(&sec_pts, -back, p.ramp_depth_m, p);
         let (ramp, walk) = sec.ramp(p);
         let ref0 = walk.map_or(0.0, |l| l.a);
