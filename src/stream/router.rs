@@ -16,6 +16,8 @@ use crate::trajectory::{Outside, StretchIndex};
 use serde::Serialize;
 use std::path::PathBuf;
 
+/// Makes room for `n` more points in every column (`reserve_exact` does
+/// nothing when they fit already).
 fn reserve(p: &mut StretchPoints, n: usize) {
     p.x.reserve_exact(n);
     p.y.reserve_exact(n);
@@ -24,12 +26,43 @@ fn reserve(p: &mut StretchPoints, n: usize) {
     p.id.reserve_exact(n);
 }
 
-fn append(a: &mut StretchPoints, b: StretchPoints) {
-    a.x.extend(b.x);
-    a.y.extend(b.y);
-    a.z.extend(b.z);
-    a.gps_time.extend(b.gps_time);
-    a.id.extend(b.id);
+/// Appends the points of `b` to `a`, leaving `b` empty (its capacity kept).
+fn append(a: &mut StretchPoints, b: &mut StretchPoints) {
+    a.x.append(&mut b.x);
+    a.y.append(&mut b.y);
+    a.z.append(&mut b.z);
+    a.gps_time.append(&mut b.gps_time);
+    a.id.append(&mut b.id);
+}
+
+fn clear(p: &mut StretchPoints) {
+    p.x.clear();
+    p.y.clear();
+    p.z.clear();
+    p.gps_time.clear();
+    p.id.clear();
+}
+
+/// Column sets (and record buffers) of each kind kept for reuse by new
+/// stretches: a stretch closes about as often as one opens, so two are
+/// enough to avoid nearly every fresh allocation of large columns (each a
+/// fresh mapping whose pages the kernel zeroes on first touch). Owned and
+/// overlap columns are pooled apart (the overlap ones are smaller), so that
+/// reuse does not make a stretch hold more memory than it fills.
+const POOL_MAX: usize = 2;
+
+/// Keeps `v` in `pool` if there is room, or in place of a smaller one.
+fn keep_largest<T>(pool: &mut Vec<T>, v: T, cap: impl Fn(&T) -> usize) {
+    if cap(&v) == 0 {
+        return;
+    }
+    if pool.len() < POOL_MAX {
+        pool.push(v);
+    } else if let Some(k) = (0..pool.len()).min_by_key(|&k| cap(&pool[k])) {
+        if cap(&pool[k]) < cap(&v) {
+            pool[k] = v;
+        }
+    }
 }
 
 /// How many points went where.
@@ -95,6 +128,12 @@ pub struct Router<'a> {
     /// capacity a new stretch's buffers start with, so that they rarely
     /// grow (each growth of a large column copies it).
     size_hint: [usize; 2],
+    /// Emptied buffers for new stretches' owned points (diagnosed
+    /// stretches' points, [`Router::recycle`]) and overlap points (closed
+    /// stretches' overlap buffers).
+    pool: [Vec<StretchPoints>; 2],
+    /// Emptied record buffers for new stretches.
+    record_pool: Vec<Vec<u8>>,
 }
 
 impl<'a> Router<'a> {
@@ -118,7 +157,29 @@ impl<'a> Router<'a> {
             virt: vec![0; n],
             record_len: 0,
             size_hint: [0; 2],
+            pool: [Vec::new(), Vec::new()],
+            record_pool: Vec::new(),
         }
+    }
+
+    /// Gives back the buffers of a diagnosed stretch (its points, and the
+    /// raw records of its owned points) for new stretches to reuse; at most
+    /// [`POOL_MAX`] of each are kept, the others are freed.
+    pub fn recycle(&mut self, mut points: StretchPoints, mut records: Vec<u8>) {
+        clear(&mut points);
+        keep_largest(&mut self.pool[0], points, |p| p.x.capacity());
+        records.clear();
+        keep_largest(&mut self.record_pool, records, Vec::capacity);
+    }
+
+    /// An empty column set with room for `n` points, from pool `kind` (0
+    /// owned, 1 overlap) when it holds one (the largest).
+    fn fresh(&mut self, kind: usize, n: usize) -> StretchPoints {
+        let pool = &mut self.pool[kind];
+        let k = (0..pool.len()).max_by_key(|&k| pool[k].x.capacity());
+        let mut p = k.map(|k| pool.swap_remove(k)).unwrap_or_default();
+        reserve(&mut p, n);
+        p
     }
 
     /// Carries the raw records (`record_len` bytes each) of the owned
@@ -182,12 +243,21 @@ impl<'a> Router<'a> {
         if self.buffers[i].is_none() {
             self.open += 1;
             self.max_open = self.max_open.max(self.open);
-            let mut b = Buffers::default();
             let [own, ovl] = self.size_hint;
-            reserve(&mut b.owned, own);
-            reserve(&mut b.overlap, ovl);
-            b.records.reserve_exact(own * self.record_len);
-            self.buffers[i] = Some(b);
+            // The owned columns have room for the overlap too, which is
+            // appended to them when the stretch closes.
+            let owned = self.fresh(0, own + ovl);
+            let overlap = self.fresh(1, ovl);
+            let k = (0..self.record_pool.len()).max_by_key(|&k| self.record_pool[k].capacity());
+            let mut records = k
+                .map(|k| self.record_pool.swap_remove(k))
+                .unwrap_or_default();
+            records.reserve_exact(own * self.record_len);
+            self.buffers[i] = Some(Buffers {
+                owned,
+                overlap,
+                records,
+            });
         }
         self.buffers[i].get_or_insert_with(Buffers::default)
     }
@@ -284,10 +354,10 @@ impl<'a> Router<'a> {
         if self.spilled[i] {
             if let Some((dir, _)) = &mut self.spill {
                 let mut own = dir.take(i, false)?;
-                append(&mut own, points);
+                append(&mut own, &mut points);
                 points = own;
                 let mut ovl = dir.take(i, true)?;
-                append(&mut ovl, o);
+                append(&mut ovl, &mut o);
                 o = ovl;
                 let mut rec = dir.take_raw(i)?;
                 rec.extend_from_slice(&records);
@@ -295,7 +365,8 @@ impl<'a> Router<'a> {
             }
         }
         let owned = points.len();
-        append(&mut points, o);
+        append(&mut points, &mut o);
+        keep_largest(&mut self.pool[1], o, |p| p.x.capacity());
         Ok((
             Stretch {
                 frame: frame.clone(),
