@@ -17,6 +17,8 @@
 //! shard, from `scripts/slurm/umbral-array.sbatch.in` with the
 //! requests of `config/cluster.toml`) and an empty `logs/`.
 
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
+
 use crate::cli::{DiagnoseArgs, MergeArgs, PlanArgs, RunPlanArgs};
 use crate::error::{Error, Result};
 use crate::io::CloudInfo;
@@ -228,14 +230,15 @@ pub fn split_by_length(frames: &[StretchFrame], length_m: f64) -> Vec<[usize; 2]
         k += 1.0;
     }
     cuts.push(frames.len());
-    cuts.windows(2).map(|w| [w[0], w[1]]).collect()
+    cuts.iter().zip(cuts.iter().skip(1)).map(|(a, e)| [*a, *e]).collect()
 }
 
 fn grow(b: &mut [f64; 4], x: f64, y: f64) {
-    b[0] = b[0].min(x);
-    b[1] = b[1].min(y);
-    b[2] = b[2].max(x);
-    b[3] = b[3].max(y);
+    let [x0, y0, x1, y1] = b;
+    *x0 = x0.min(x);
+    *y0 = y0.min(y);
+    *x1 = x1.max(x);
+    *y1 = y1.max(y);
 }
 
 /// Plan box of the owned stretches `[a, e)` grown by `margin`.
@@ -246,11 +249,12 @@ fn shard_bbox(frames: &[StretchFrame], a: usize, e: usize, margin: f64) -> [f64;
         f64::NEG_INFINITY,
         f64::NEG_INFINITY,
     ];
-    for f in &frames[a..e] {
+    for f in frames.iter().take(e).skip(a) {
         grow(&mut b, f.origin[0], f.origin[1]);
         grow(&mut b, f.end[0], f.end[1]);
     }
-    [b[0] - margin, b[1] - margin, b[2] + margin, b[3] + margin]
+    let [x0, y0, x1, y1] = b;
+    [x0 - margin, y0 - margin, x1 + margin, y1 + margin]
 }
 
 /// Points of `info` inside `bbox` if they fill the header box evenly;
@@ -345,23 +349,25 @@ pub fn make_plan(a: &PlanArgs, cluster: &ClusterConfig) -> Result<Plan> {
                 estimated += n;
             }
         }
-        let time_s = match (frames[s].t_enter, frames[e - 1].t_exit) {
+        // The split functions give non-empty runs inside the path.
+        let owned = frames.get(s..e).unwrap_or_default();
+        let (Some(first), Some(last)) = (owned.first(), owned.last()) else {
+            return Err(Error::Internal(format!(
+                "shard {id}: stretches {s}..{e} are not a non-empty run of the path's {}",
+                frames.len()
+            )));
+        };
+        let time_s = match (first.t_enter, last.t_exit) {
             (Some(t0), Some(t1)) => Some([
-                frames[s..e]
-                    .iter()
-                    .filter_map(|f| f.t_enter)
-                    .fold(t0, f64::min),
-                frames[s..e]
-                    .iter()
-                    .filter_map(|f| f.t_exit)
-                    .fold(t1, f64::max),
+                owned.iter().filter_map(|f| f.t_enter).fold(t0, f64::min),
+                owned.iter().filter_map(|f| f.t_exit).fold(t1, f64::max),
             ]),
             _ => None,
         };
         shards.push(Shard {
             id,
             stretches: [s, e],
-            station_m: [frames[s].station_start, frames[e - 1].station_end],
+            station_m: [first.station_start, last.station_end],
             time_s,
             bbox,
             inputs,
@@ -457,10 +463,63 @@ pub fn read_plan(dir: &Path) -> Result<Plan> {
             ),
         ));
     }
+    plan.check()
+        .map_err(|what| Error::bad_input(&path, format!("{what}: the plan was edited or damaged; make it again with `umbral plan`")))?;
     Ok(plan)
 }
 
 impl Plan {
+    /// What `umbral plan` guarantees and the shard runs and the merge rely
+    /// on: shard `k` has id `k`; the shards own non-empty, consecutive runs
+    /// of stretches that together are `0..stretches`; each lists plan
+    /// inputs in increasing order (so moving point ids from a shard's input
+    /// list to the plan's keeps their order). Says what is wrong otherwise.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        let mut next = 0usize;
+        for (k, sh) in self.shards.iter().enumerate() {
+            if sh.id != k {
+                return Err(format!("shard {k} of the list has id {}", sh.id));
+            }
+            let [s, e] = sh.stretches;
+            if s != next || e <= s {
+                return Err(format!(
+                    "shard {k} owns stretches {s}..{e}, but it must start at stretch {next} and own at least one"
+                ));
+            }
+            next = e;
+            if let Some(&i) = sh.inputs.iter().find(|&&i| i >= self.inputs.len()) {
+                return Err(format!(
+                    "shard {k} reads input {i}, but the plan has {} input(s)",
+                    self.inputs.len()
+                ));
+            }
+            if sh.inputs.iter().zip(sh.inputs.iter().skip(1)).any(|(a, b)| a >= b) {
+                return Err(format!(
+                    "shard {k} lists its inputs {:?} out of increasing order",
+                    sh.inputs
+                ));
+            }
+        }
+        if self.shards.is_empty() || next != self.stretches {
+            return Err(format!(
+                "the shards own stretches 0..{next}, but the plan has {} stretches",
+                self.stretches
+            ));
+        }
+        Ok(())
+    }
+
+    /// Input `i` of the plan (checked by [`Plan::check`]: every shard's
+    /// inputs are in range).
+    fn input(&self, i: usize, plan_dir: &Path) -> Result<&InputFile> {
+        self.inputs.get(i).ok_or_else(|| {
+            Error::bad_input(
+                plan_dir.join("plan.json"),
+                format!("no input {i} (the plan has {})", self.inputs.len()),
+            )
+        })
+    }
+
     /// The `diagnose` arguments of shard runs (output directory `out`).
     pub fn diagnose_args(&self, out: PathBuf) -> DiagnoseArgs {
         let d = &self.diagnose;
@@ -579,7 +638,7 @@ pub fn run_shard(a: &DiagnoseArgs, progress: bool) -> Result<()> {
         )));
     };
     for i in &shard.inputs {
-        let f = &plan.inputs[*i];
+        let f = plan.input(*i, dir)?;
         let size = std::fs::metadata(&f.path)
             .map_err(|e| Error::io(&f.path, e))?
             .len();
@@ -603,8 +662,8 @@ pub fn run_shard(a: &DiagnoseArgs, progress: bool) -> Result<()> {
     args.clouds = shard
         .inputs
         .iter()
-        .map(|&i| plan.inputs[i].path.clone())
-        .collect();
+        .map(|&i| plan.input(i, dir).map(|f| f.path.clone()))
+        .collect::<Result<_>>()?;
     let pass =
         crate::diagnose::run_shard_pass(&args, shard.stretches, &plan.config_hash, progress)?;
     let record = ShardDone {
@@ -654,16 +713,12 @@ fn log_tail(plan_dir: &Path, k: usize) -> Option<String> {
 
 /// Point id with its file index moved from the shard's input list to the
 /// plan's (`inputs[j]` is the plan index of the shard's file `j`). The map
-/// is increasing, so every order by id is kept.
-fn remap_id(id: u64, inputs: &[usize]) -> Result<u64> {
-    let file = (id >> 40) as usize;
-    let global = inputs.get(file).ok_or_else(|| {
-        Error::Internal(format!(
-            "a shard result names input {file} of {}",
-            inputs.len()
-        ))
-    })?;
-    Ok(crate::model::point_id(*global, id & ((1u64 << 40) - 1)))
+/// is increasing, so every order by id is kept. None when the id names a
+/// file the shard did not read.
+fn remap_id(id: u64, inputs: &[usize]) -> Option<u64> {
+    let file = usize::try_from(id >> 40).ok()?;
+    let global = inputs.get(file)?;
+    Some(crate::model::point_id(*global, id & ((1u64 << 40) - 1)))
 }
 
 /// Reads every shard's committed stretches, in the plan's point ids;
@@ -711,13 +766,24 @@ pub fn collect_shards(dir: &Path, plan: &Plan) -> Result<BTreeMap<usize, Committ
                 break;
             };
             let mut c = c.clone();
+            let foreign = |id: u64| {
+                Error::bad_input(
+                    &records,
+                    format!(
+                        "stretch {i}: point id {id} names input {} but shard {} read {} input(s): not this plan's shard journal",
+                        id >> 40,
+                        s.id,
+                        s.inputs.len()
+                    ),
+                )
+            };
             for step in &mut c.result.steps {
                 for id in &mut step.point_ids {
-                    *id = remap_id(*id, &s.inputs)?;
+                    *id = remap_id(*id, &s.inputs).ok_or_else(|| foreign(*id))?;
                 }
             }
             for (id, _) in &mut c.labelled {
-                *id = remap_id(*id, &s.inputs)?;
+                *id = remap_id(*id, &s.inputs).ok_or_else(|| foreign(*id))?;
             }
             let _ = all.insert(i, c);
         }
@@ -850,6 +916,119 @@ mod tests {
                 assert!(hi - lo <= 1 && *lo >= 1, "{n} in {k}: {sizes:?}");
             }
         }
+    }
+
+    fn sample_plan() -> Plan {
+        let shard = |id: usize, stretches: [usize; 2], inputs: Vec<usize>| Shard {
+            id,
+            stretches,
+            station_m: [0.0, 1.0],
+            time_s: None,
+            bbox: [0.0, 0.0, 1.0, 1.0],
+            inputs,
+            estimated_points: 10,
+        };
+        let input = |n: &str| InputFile {
+            path: PathBuf::from(n),
+            size: 100,
+            points: Some(10),
+        };
+        Plan {
+            format: PLAN_FORMAT.into(),
+            umbral_version: "0".into(),
+            inputs: vec![input("/a.laz"), input("/b.laz"), input("/c.laz")],
+            diagnose: PlannedDiagnose {
+                trajectory: PathBuf::from("/t.csv"),
+                method: crate::detect::Method::Umbral,
+                profile: "paper".into(),
+                config: None,
+                points: crate::diagnose::PointsChoice::Roi,
+                traj_columns: None,
+                traj_no_time: false,
+                crs: None,
+            },
+            config_hash: "0".into(),
+            stretches: 7,
+            length_m: 70.0,
+            shards: vec![shard(0, [0, 3], vec![0, 1]), shard(1, [3, 7], vec![1, 2])],
+            slurm: SlurmRequest {
+                script: "umbral-array.sbatch".into(),
+                cpus_per_task: 1,
+                mem_mb: 64,
+                time_limit: "00:10:00".into(),
+            },
+        }
+    }
+
+    /// Writes `plan` as `dir/plan.json` and reads it back.
+    fn round_trip(dir: &Path, plan: &Plan) -> Result<Plan> {
+        std::fs::write(
+            dir.join("plan.json"),
+            serde_json::to_string_pretty(plan).unwrap(),
+        )
+        .unwrap();
+        read_plan(dir)
+    }
+
+    #[test]
+    fn an_edited_plan_json_is_refused_naming_what_is_wrong() {
+        let dir = tempfile::tempdir().unwrap();
+        let good = sample_plan();
+        assert_eq!(round_trip(dir.path(), &good).unwrap(), good);
+        let cases: Vec<(&str, Box<dyn Fn(&mut Plan)>)> = vec![
+            (
+                "shard 1 reads input 3, but the plan has 3 input(s)",
+                Box::new(|p| p.shards[1].inputs = vec![1, 3]),
+            ),
+            (
+                "shard 0 lists its inputs [1, 0] out of increasing order",
+                Box::new(|p| p.shards[0].inputs = vec![1, 0]),
+            ),
+            (
+                "shard 1 of the list has id 4",
+                Box::new(|p| p.shards[1].id = 4),
+            ),
+            (
+                "shard 1 owns stretches 4..7, but it must start at stretch 3",
+                Box::new(|p| p.shards[1].stretches = [4, 7]),
+            ),
+            (
+                "shard 1 owns stretches 3..3, but it must start at stretch 3 and own at least one",
+                Box::new(|p| p.shards[1].stretches = [3, 3]),
+            ),
+            (
+                "the shards own stretches 0..9, but the plan has 7 stretches",
+                Box::new(|p| p.shards[1].stretches = [3, 9]),
+            ),
+            (
+                "the shards own stretches 0..7, but the plan has 8 stretches",
+                Box::new(|p| p.stretches = 8),
+            ),
+            (
+                "the shards own stretches 0..0, but the plan has 7 stretches",
+                Box::new(|p| p.shards.clear()),
+            ),
+        ];
+        for (want, edit) in cases {
+            let mut p = good.clone();
+            edit(&mut p);
+            let e = round_trip(dir.path(), &p).unwrap_err();
+            assert_eq!(e.exit_code(), 2);
+            let msg = e.to_string();
+            assert!(msg.contains("plan.json: "), "{msg}");
+            assert!(msg.contains(want), "{want}: {msg}");
+            assert!(msg.ends_with("make it again with `umbral plan`"), "{msg}");
+        }
+    }
+
+    #[test]
+    fn a_shard_journal_naming_an_unread_input_is_refused() {
+        assert_eq!(
+            remap_id(crate::model::point_id(1, 5), &[0, 2]),
+            Some(crate::model::point_id(2, 5))
+        );
+        assert_eq!(remap_id(crate::model::point_id(2, 5), &[0, 2]), None);
+        assert_eq!(remap_id(u64::MAX, &[0, 2]), None);
     }
 
     #[test]

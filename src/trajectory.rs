@@ -57,6 +57,8 @@
 //!   latest time the scanner was between the stretch's planes, with plane
 //!   crossings interpolated between consecutive samples.
 
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
+
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 

@@ -15,6 +15,8 @@
 //! compressed into `points.laz`. Memory stays flat: the spool and the ROI
 //! points' labels are on disk and read back in batches.
 
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
+
 use crate::error::{Error, Result};
 use crate::model::label;
 use std::fs::File;
@@ -53,7 +55,11 @@ pub fn kept_records(
         }
         labelled.push((*id, *l));
         if carried {
+            // `perm` is a permutation of 0..ids.len() (from the canonical
+            // sort) and `records` holds ids.len() records: both in range.
+            #[allow(clippy::indexing_slicing)]
             let at = perm.map_or(k, |p| p[k]);
+            #[allow(clippy::indexing_slicing)]
             kept.extend_from_slice(&records[at * len..(at + 1) * len]);
         }
     }
@@ -115,9 +121,13 @@ impl RecordSpool {
             .ok_or_else(|| Error::Internal("spool written after reading".into()))?;
         let len = self.record_len;
         for (k, (id, l)) in labelled.iter().enumerate() {
+            // In range: records.len() == n * len was checked above.
+            let rec = records
+                .get(k * len..(k + 1) * len)
+                .ok_or_else(|| Error::Internal(format!("{}: record {k} missing", self.path.display())))?;
             w.write_all(&id.to_le_bytes())
                 .and_then(|_| w.write_all(&[*l]))
-                .and_then(|_| w.write_all(&records[k * len..(k + 1) * len]))
+                .and_then(|_| w.write_all(rec))
                 .map_err(|e| Error::io(&self.path, e))?;
         }
         self.count += n as u64;
@@ -134,6 +144,22 @@ impl RecordSpool {
             drop(f);
         }
         let f = File::open(&self.path).map_err(|e| Error::io(&self.path, e))?;
+        let size = f.metadata().map_err(|e| Error::io(&self.path, e))?.len();
+        let want = (9 + self.record_len as u64).checked_mul(self.count);
+        if want != Some(size) {
+            return Err(Error::io(
+                &self.path,
+                std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    format!(
+                        "the record spool holds {size} bytes but its {} records of {} bytes (with id and label) need {}: it was cut short or damaged on disk",
+                        self.count,
+                        self.record_len,
+                        want.map_or_else(|| "more than 2^64".to_string(), |w| w.to_string())
+                    ),
+                ),
+            ));
+        }
         Ok(SpoolReader {
             spool: self,
             reader: BufReader::with_capacity(1 << 20, f),
@@ -181,9 +207,13 @@ impl SpoolReader<'_> {
         let path = &self.spool.path;
         let mut head = [0u8; 9];
         for k in 0..n {
+            // In range: records was just resized to n * len bytes.
+            let rec = records
+                .get_mut(k * len..(k + 1) * len)
+                .ok_or_else(|| Error::Internal(format!("{}: record {k} missing", path.display())))?;
             self.reader
                 .read_exact(&mut head)
-                .and_then(|_| self.reader.read_exact(&mut records[k * len..(k + 1) * len]))
+                .and_then(|_| self.reader.read_exact(rec))
                 .map_err(|e| Error::io(path, e))?;
             let [i0, i1, i2, i3, i4, i5, i6, i7, l] = head;
             ids.push(u64::from_le_bytes([i0, i1, i2, i3, i4, i5, i6, i7]));
@@ -240,5 +270,22 @@ mod tests {
         assert_eq!(r.next_batch(2, &mut ids, &mut lab, &mut rec).unwrap(), 0);
         drop(s);
         assert!(!path.exists());
+    }
+
+    #[test]
+    fn a_spool_cut_short_on_disk_is_an_error_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.spool");
+        let mut s = RecordSpool::create(&path, 3).unwrap();
+        s.push(&[(7, 1), (9, 5)], b"abcdef").unwrap();
+        // Flush the writer, then cut the file behind the spool's back.
+        drop(s.reader().unwrap());
+        let f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        f.set_len(20).unwrap();
+        drop(f);
+        let e = s.reader().err().unwrap().to_string();
+        assert!(e.contains("s.spool"), "{e}");
+        assert!(e.contains("holds 20 bytes"), "{e}");
+        assert!(e.contains("need 24"), "{e}");
     }
 }

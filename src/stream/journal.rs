@@ -33,6 +33,8 @@
 //! The hashes are FNV-1a 64: they detect a changed file or setting, they are
 //! not a defence against someone forging a collision.
 
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
+
 use crate::error::{Error, Result};
 use crate::model::StretchResult;
 use serde::{Deserialize, Serialize};
@@ -126,8 +128,11 @@ impl FileIdentity {
             let mut left = len;
             while left > 0 {
                 let n = (left.min(buf.len() as u64)) as usize;
-                f.read_exact(&mut buf[..n])?;
-                h.update(&buf[..n]);
+                // n <= buf.len() (the min above): shrinking never fails,
+                // and a shorter buffer only means more rounds.
+                buf.truncate(n);
+                f.read_exact(&mut buf)?;
+                h.update(&buf);
                 left -= n as u64;
             }
             Ok(())
@@ -386,11 +391,10 @@ fn decode(payload: &[u8]) -> Option<Committed> {
     let labelled = rest
         .chunks_exact(9)
         .map(|c| {
-            let mut id = [0u8; 8];
-            id.copy_from_slice(&c[..8]);
-            (u64::from_le_bytes(id), c[8])
+            let (id, label) = c.split_first_chunk::<8>()?;
+            Some((u64::from_le_bytes(*id), *label.first()?))
         })
-        .collect();
+        .collect::<Option<Vec<_>>>()?;
     Some(Committed { result, labelled })
 }
 

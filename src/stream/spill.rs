@@ -10,6 +10,8 @@
 //! reads its buckets back before its points in memory (arrival order is
 //! kept). Memory is then the budget plus the stretches being diagnosed.
 
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing)]
+
 use crate::error::{Error, Result};
 use crate::model::StretchPoints;
 use std::fs::{File, OpenOptions};
@@ -97,13 +99,27 @@ impl SpillDir {
             .append(true)
             .open(&path)
             .map_err(|e| Error::io(&path, e))?;
+        let n = p.len();
+        if [p.y.len(), p.z.len(), p.gps_time.len(), p.id.len()] != [n; 4] {
+            return Err(Error::Internal(format!(
+                "stretch {stretch}: point columns of different lengths cannot be spilled to {}",
+                path.display()
+            )));
+        }
         let mut w = BufWriter::with_capacity(1 << 16, f);
-        for i in 0..p.len() {
+        let columns = p.x.iter().zip(&p.y).zip(&p.z).zip(&p.gps_time).zip(&p.id);
+        for ((((x, y), z), t), id) in columns {
+            let fields = [
+                x.to_le_bytes(),
+                y.to_le_bytes(),
+                z.to_le_bytes(),
+                t.to_le_bytes(),
+                id.to_le_bytes(),
+            ];
             let mut rec = [0u8; RECORD];
-            for (k, v) in [p.x[i], p.y[i], p.z[i], p.gps_time[i]].iter().enumerate() {
-                rec[k * 8..k * 8 + 8].copy_from_slice(&v.to_le_bytes());
+            for (dst, src) in rec.chunks_exact_mut(8).zip(&fields) {
+                dst.copy_from_slice(src);
             }
-            rec[32..].copy_from_slice(&p.id[i].to_le_bytes());
             w.write_all(&rec).map_err(|e| Error::io(&path, e))?;
         }
         w.flush().map_err(|e| Error::io(&path, e))?;
@@ -130,7 +146,14 @@ impl SpillDir {
     }
 }
 
+/// Reads a bucket back. A bucket that is not a whole number of records was
+/// cut short or damaged on disk after it was written: an error naming it,
+/// never a silently dropped point.
 fn read_records(f: File, path: &Path, out: &mut StretchPoints) -> Result<()> {
+    let len = f.metadata().map_err(|e| Error::io(path, e))?.len();
+    if len % RECORD as u64 != 0 {
+        return Err(torn_bucket(path, len));
+    }
     let mut r = BufReader::with_capacity(1 << 16, f);
     let mut rec = [0u8; RECORD];
     loop {
@@ -139,19 +162,31 @@ fn read_records(f: File, path: &Path, out: &mut StretchPoints) -> Result<()> {
             Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(()),
             Err(e) => return Err(Error::io(path, e)),
         }
-        let f = |k: usize| {
-            let mut b = [0u8; 8];
-            b.copy_from_slice(&rec[k * 8..k * 8 + 8]);
-            b
+        let (fields, _) = rec.as_chunks::<8>();
+        let [x, y, z, t, id] = fields else {
+            // RECORD is 5 fields of 8 bytes, so this cannot happen.
+            return Err(torn_bucket(path, len));
         };
         out.push(
-            f64::from_le_bytes(f(0)),
-            f64::from_le_bytes(f(1)),
-            f64::from_le_bytes(f(2)),
-            f64::from_le_bytes(f(3)),
-            u64::from_le_bytes(f(4)),
+            f64::from_le_bytes(*x),
+            f64::from_le_bytes(*y),
+            f64::from_le_bytes(*z),
+            f64::from_le_bytes(*t),
+            u64::from_le_bytes(*id),
         );
     }
+}
+
+fn torn_bucket(path: &Path, len: u64) -> Error {
+    Error::io(
+        path,
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "spill bucket of {len} bytes is not a whole number of {RECORD}-byte point records: it was cut short or damaged on disk"
+            ),
+        ),
+    )
 }
 
 impl Drop for SpillDir {
@@ -159,5 +194,64 @@ impl Drop for SpillDir {
         if self.created {
             let _ = std::fs::remove_dir_all(&self.dir);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn points(n: usize) -> StretchPoints {
+        let mut p = StretchPoints::default();
+        for i in 0..n {
+            let f = i as f64;
+            p.push(f + 0.25, -f, 1e300, f64::NAN, (3 << 40) | i as u64);
+        }
+        p
+    }
+
+    #[test]
+    fn buckets_round_trip_bit_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut s = SpillDir::new(dir.path().join("spill"));
+        s.append(4, false, &points(3)).unwrap();
+        s.append(4, false, &points(2)).unwrap();
+        let back = s.take(4, false).unwrap();
+        let mut want = points(3);
+        for (i, (x, id)) in points(2).x.iter().zip(points(2).id).enumerate() {
+            want.push(*x, -(i as f64), 1e300, f64::NAN, id);
+        }
+        assert_eq!(back.x, want.x);
+        assert_eq!(back.y, want.y);
+        assert_eq!(back.z, want.z);
+        assert_eq!(back.id, want.id);
+        assert!(back.gps_time.iter().all(|t| t.is_nan()));
+        // Taken buckets are gone; a stretch without one reads as empty.
+        assert!(s.take(4, false).unwrap().is_empty());
+        assert!(s.take(5, true).unwrap().is_empty());
+    }
+
+    #[test]
+    fn a_bucket_cut_short_is_an_error_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut s = SpillDir::new(dir.path().join("spill"));
+        s.append(1, true, &points(2)).unwrap();
+        let path = s.bucket(1, true);
+        let f = OpenOptions::new().write(true).open(&path).unwrap();
+        f.set_len(2 * RECORD as u64 - 3).unwrap();
+        drop(f);
+        let e = s.take(1, true).unwrap_err().to_string();
+        assert!(e.contains("s1.ovl"), "{e}");
+        assert!(e.contains("77 bytes"), "{e}");
+        assert!(e.contains("not a whole number of 40-byte point records"), "{e}");
+    }
+
+    #[test]
+    fn columns_of_different_lengths_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut s = SpillDir::new(dir.path().join("spill"));
+        let mut p = points(2);
+        let _ = p.id.pop();
+        assert!(matches!(s.append(0, false, &p), Err(Error::Internal(_))));
     }
 }
