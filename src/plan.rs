@@ -230,7 +230,10 @@ pub fn split_by_length(frames: &[StretchFrame], length_m: f64) -> Vec<[usize; 2]
         k += 1.0;
     }
     cuts.push(frames.len());
-    cuts.iter().zip(cuts.iter().skip(1)).map(|(a, e)| [*a, *e]).collect()
+    cuts.iter()
+        .zip(cuts.iter().skip(1))
+        .map(|(a, e)| [*a, *e])
+        .collect()
 }
 
 fn grow(b: &mut [f64; 4], x: f64, y: f64) {
@@ -463,8 +466,12 @@ pub fn read_plan(dir: &Path) -> Result<Plan> {
             ),
         ));
     }
-    plan.check()
-        .map_err(|what| Error::bad_input(&path, format!("{what}: the plan was edited or damaged; make it again with `umbral plan`")))?;
+    plan.check().map_err(|what| {
+        Error::bad_input(
+            &path,
+            format!("{what}: the plan was edited or damaged; make it again with `umbral plan`"),
+        )
+    })?;
     Ok(plan)
 }
 
@@ -493,7 +500,12 @@ impl Plan {
                     self.inputs.len()
                 ));
             }
-            if sh.inputs.iter().zip(sh.inputs.iter().skip(1)).any(|(a, b)| a >= b) {
+            if sh
+                .inputs
+                .iter()
+                .zip(sh.inputs.iter().skip(1))
+                .any(|(a, b)| a >= b)
+            {
                 return Err(format!(
                     "shard {k} lists its inputs {:?} out of increasing order",
                     sh.inputs
@@ -975,7 +987,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let good = sample_plan();
         assert_eq!(round_trip(dir.path(), &good).unwrap(), good);
-        let cases: Vec<(&str, Box<dyn Fn(&mut Plan)>)> = vec![
+        type Edit = Box<dyn Fn(&mut Plan)>;
+        let cases: Vec<(&str, Edit)> = vec![
             (
                 "shard 1 reads input 3, but the plan has 3 input(s)",
                 Box::new(|p| p.shards[1].inputs = vec![1, 3]),
@@ -1023,6 +1036,54 @@ mod tests {
 
     #[test]
     fn a_shard_journal_naming_an_unread_input_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut plan = sample_plan();
+        plan.stretches = 1;
+        plan.shards.truncate(1);
+        plan.shards[0].stretches = [0, 1];
+        let sd = shard_dir(dir.path(), 0);
+        let jd = sd.join(journal::DIR_NAME);
+        std::fs::create_dir_all(&jd).unwrap();
+        let done = ShardDone {
+            format: SHARD_FORMAT.into(),
+            shard: 0,
+            stretches: [0, 1],
+            inputs: vec![0, 1],
+            config_hash: plan.config_hash.clone(),
+            points_read: 3,
+        };
+        std::fs::write(sd.join("shard.json"), serde_json::to_string(&done).unwrap()).unwrap();
+        let result = crate::model::StretchResult {
+            stretch: 0,
+            labels: Vec::new(),
+            steps: Vec::new(),
+            sides: Vec::new(),
+            entrances: Default::default(),
+        };
+        let records = jd.join(journal::RECORDS_FILE);
+        let mut w = journal::JournalWriter::open(&records, 0).unwrap();
+        // The shard read two inputs; its file 1 is the plan's input 1.
+        let ok = [(crate::model::point_id(1, 4), 1u8)];
+        w.commit(&result, &ok).unwrap();
+        drop(w);
+        let all = collect_shards(dir.path(), &plan).unwrap();
+        assert_eq!(all[&0].labelled, ok.to_vec());
+        // A point of the shard's file 2, which it never read.
+        let mut w = journal::JournalWriter::open(&records, 0).unwrap();
+        w.commit(&result, &[(crate::model::point_id(2, 4), 1)])
+            .unwrap();
+        drop(w);
+        let e = collect_shards(dir.path(), &plan).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        let msg = e.to_string();
+        assert!(msg.contains(journal::RECORDS_FILE), "{msg}");
+        assert!(
+            msg.contains(
+                "stretch 0: point id 2199023255556 names input 2 but shard 0 read 2 input(s)"
+            ),
+            "{msg}"
+        );
+
         assert_eq!(
             remap_id(crate::model::point_id(1, 5), &[0, 2]),
             Some(crate::model::point_id(2, 5))

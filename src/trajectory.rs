@@ -261,6 +261,22 @@ pub enum SegmentError {
     /// length is given, is shorter than a millimetre.
     #[error("the trajectory has no horizontal extent (smoothed length {0} m)")]
     NoExtent(f64),
+    /// The smoothed path is longer than the Earth's circumference (or its
+    /// length overflows): the coordinates cannot be metres of a projected
+    /// CRS.
+    #[error("the trajectory is {0:.3e} m long, longer than the Earth's circumference: its coordinates are not metres of a projected CRS, or some are wrong")]
+    TooLong(f64),
+    /// The path cut into vectors of `vector_length_m` makes more stretches
+    /// than memory can hold.
+    #[error("the trajectory of {length_m:.0} m cut into vectors of {vector_length_m} m makes {stretches:.3e} stretches, more than memory can hold")]
+    TooManyStretches {
+        /// Smoothed path length, metres.
+        length_m: f64,
+        /// The vector length it is cut into, metres.
+        vector_length_m: f64,
+        /// Stretches it would make.
+        stretches: f64,
+    },
     /// The path turns back on itself (a reversing manoeuvre).
     #[error("the trajectory turns back on itself by {turn_deg:.0}° at station {station_m:.1} m; split it there")]
     Reverses {
@@ -338,6 +354,10 @@ impl Segmentation {
 /// beyond it the bisector normal is too short to separate the two vectors.
 const MAX_TURN_DEG: f64 = 170.0;
 
+/// The Earth's equatorial circumference, metres: no street is longer, so a
+/// longer path has coordinates that are not projected metres.
+const EARTH_CIRCUMFERENCE_M: f64 = 40_075_017.0;
+
 /// Cuts `path` (samples in acquisition order) into stretches.
 ///
 /// See the module docs for how stops, jitter, the remainder and joints are
@@ -348,31 +368,56 @@ pub fn segment(path: &[PathSample], params: &SegmentParams) -> Result<Segmentati
     let verts = smooth(path, params.smoothing_m);
     let mut stations = Vec::with_capacity(verts.len());
     let mut s = 0.0;
-    for (k, p) in verts.iter().enumerate() {
-        if k > 0 {
-            s += hdist(*p, verts[k - 1]);
+    let mut previous: Option<[f64; 3]> = None;
+    for p in &verts {
+        if let Some(q) = previous {
+            s += hdist(*p, q);
         }
         stations.push(s);
+        previous = Some(*p);
     }
     let length_m = s;
     // Below a millimetre there is no direction to speak of.
     if length_m <= 1e-3 {
         return Err(SegmentError::NoExtent(length_m));
     }
+    // Finite coordinates far apart can still overflow the length.
+    if !length_m.is_finite() || length_m > EARTH_CIRCUMFERENCE_M {
+        return Err(SegmentError::TooLong(length_m));
+    }
 
-    let node_st = node_stations(length_m, params.vector_length_m, params.min_remainder_m);
+    let too_many = || SegmentError::TooManyStretches {
+        length_m,
+        vector_length_m: params.vector_length_m,
+        stretches: length_m / params.vector_length_m,
+    };
+    let node_st = node_stations(length_m, params.vector_length_m, params.min_remainder_m)
+        .ok_or_else(too_many)?;
     let nodes = interpolate(&verts, &stations, &node_st);
+    if nodes.len() != node_st.len() {
+        // Only when `verts` is empty, which a path of two samples or more
+        // never gives.
+        return Err(SegmentError::NoExtent(length_m));
+    }
 
-    let n = node_st.len() - 1;
-    let mut stretches = Vec::with_capacity(n);
-    let mut plan_dirs = Vec::with_capacity(n);
-    for i in 0..n {
-        let (o, e) = (nodes[i], nodes[i + 1]);
+    let n = node_st.len().saturating_sub(1);
+    // Reserved fallibly: an absurd count is an error, not an abort.
+    let mut stretches: Vec<StretchFrame> = Vec::new();
+    let mut plan_dirs: Vec<[f64; 2]> = Vec::new();
+    let mut planes: Vec<CuttingPlane> = Vec::new();
+    stretches
+        .try_reserve_exact(n)
+        .and_then(|_| plan_dirs.try_reserve_exact(n))
+        .and_then(|_| planes.try_reserve_exact(n + 1))
+        .map_err(|_| too_many())?;
+    let vectors = nodes.iter().zip(nodes.iter().skip(1));
+    let spans = node_st.iter().zip(node_st.iter().skip(1));
+    for (i, ((&o, &e), (&station_start, &station_end))) in vectors.zip(spans).enumerate() {
         let d = sub(e, o);
         let hl = d[0].hypot(d[1]);
         if hl <= 1e-6 * params.vector_length_m {
             return Err(SegmentError::Reverses {
-                station_m: node_st[i],
+                station_m: station_start,
                 turn_deg: 180.0,
             });
         }
@@ -388,37 +433,39 @@ pub fn segment(path: &[PathSample], params: &SegmentParams) -> Result<Segmentati
             v,
             w,
             u,
-            station_start: node_st[i],
-            station_end: node_st[i + 1],
+            station_start,
+            station_end,
             t_enter: None,
             t_exit: None,
         });
     }
 
     let cos_max_turn = MAX_TURN_DEG.to_radians().cos();
-    let mut planes = Vec::with_capacity(n + 1);
-    for j in 0..=n {
-        let normal = if j == 0 {
-            plan_dirs[0]
-        } else if j == n {
-            plan_dirs[n - 1]
-        } else {
-            let (a, b) = (plan_dirs[j - 1], plan_dirs[j]);
-            let c = a[0] * b[0] + a[1] * b[1];
-            if c < cos_max_turn {
-                return Err(SegmentError::Reverses {
-                    station_m: node_st[j],
-                    turn_deg: c.clamp(-1.0, 1.0).acos().to_degrees(),
-                });
+    for (j, (&point, &station)) in nodes.iter().zip(&node_st).enumerate() {
+        // Plane j joins vector j - 1 (behind) and vector j (ahead); the
+        // first and the last plane have one of them only.
+        let behind = j.checked_sub(1).and_then(|i| plan_dirs.get(i));
+        let normal = match (behind, plan_dirs.get(j)) {
+            (Some(&a), Some(&b)) => {
+                let c = a[0] * b[0] + a[1] * b[1];
+                if c < cos_max_turn {
+                    return Err(SegmentError::Reverses {
+                        station_m: station,
+                        turn_deg: c.clamp(-1.0, 1.0).acos().to_degrees(),
+                    });
+                }
+                let m = [a[0] + b[0], a[1] + b[1]];
+                let ml = m[0].hypot(m[1]);
+                [m[0] / ml, m[1] / ml]
             }
-            let m = [a[0] + b[0], a[1] + b[1]];
-            let ml = m[0].hypot(m[1]);
-            [m[0] / ml, m[1] / ml]
+            (Some(&a), None) | (None, Some(&a)) => a,
+            // No vector at all: node_stations gives two nodes or more.
+            (None, None) => return Err(SegmentError::NoExtent(length_m)),
         };
         planes.push(CuttingPlane {
-            point: nodes[j],
+            point,
             normal,
-            station: node_st[j],
+            station,
         });
     }
 
@@ -437,10 +484,10 @@ pub fn segment(path: &[PathSample], params: &SegmentParams) -> Result<Segmentati
 
 /// Validates the raw path; returns whether it has times.
 fn check_path(path: &[PathSample]) -> Result<bool, SegmentError> {
-    if path.len() < 2 {
+    let (Some(first), true) = (path.first(), path.len() >= 2) else {
         return Err(SegmentError::TooFewSamples(path.len()));
-    }
-    let has_time = path[0].time.is_some();
+    };
+    let has_time = first.time.is_some();
     let mut previous: Option<f64> = None;
     for (index, p) in path.iter().enumerate() {
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
@@ -471,20 +518,24 @@ fn check_path(path: &[PathSample]) -> Result<bool, SegmentError> {
 /// Replaces each run of consecutive samples that stays within `d` (in plan)
 /// of the run's first sample by the run's mean, between the first and the
 /// last raw sample as end vertices.
+/// Empty for an empty path.
 fn smooth(path: &[PathSample], d: f64) -> Vec<[f64; 3]> {
     let xyz = |p: &PathSample| [p.x, p.y, p.z];
+    let (Some(first), Some(last)) = (path.first(), path.last()) else {
+        return Vec::new();
+    };
     let mut means = Vec::with_capacity(path.len() / 4 + 1);
     let mut run_start = 0usize;
-    let mut anchor = xyz(&path[0]);
+    let mut anchor = xyz(first);
     for (k, p) in path.iter().enumerate() {
         let q = xyz(p);
         if k > run_start && hdist(q, anchor) >= d {
-            means.push(run_mean(&path[run_start..k]));
+            means.extend(path.get(run_start..k).and_then(run_mean));
             run_start = k;
             anchor = q;
         }
     }
-    means.push(run_mean(&path[run_start..]));
+    means.extend(path.get(run_start..).and_then(run_mean));
 
     let mut verts: Vec<[f64; 3]> = Vec::with_capacity(means.len() + 2);
     let mut push = |p: [f64; 3]| {
@@ -493,18 +544,19 @@ fn smooth(path: &[PathSample], d: f64) -> Vec<[f64; 3]> {
             verts.push(p);
         }
     };
-    push(xyz(&path[0]));
+    push(xyz(first));
     for m in &means {
         push(*m);
     }
-    push(xyz(&path[path.len() - 1]));
+    push(xyz(last));
     verts
 }
 
-/// Mean position of a non-empty run of samples, summed relative to its first
-/// sample so large world coordinates keep their centimetres.
-fn run_mean(run: &[PathSample]) -> [f64; 3] {
-    let a = [run[0].x, run[0].y, run[0].z];
+/// Mean position of a run of samples, summed relative to its first sample
+/// so large world coordinates keep their centimetres; None for no sample.
+fn run_mean(run: &[PathSample]) -> Option<[f64; 3]> {
+    let first = run.first()?;
+    let a = [first.x, first.y, first.z];
     let mut s = [0.0; 3];
     for p in run {
         s[0] += p.x - a[0];
@@ -512,16 +564,22 @@ fn run_mean(run: &[PathSample]) -> [f64; 3] {
         s[2] += p.z - a[2];
     }
     let k = 1.0 / run.len() as f64;
-    [a[0] + s[0] * k, a[1] + s[1] * k, a[2] + s[2] * k]
+    Some([a[0] + s[0] * k, a[1] + s[1] * k, a[2] + s[2] * k])
 }
 
 /// Stations of the nodes: `0, l, 2l, ...` and `length` last, with the
-/// remainder rule of the module docs.
-fn node_stations(length: f64, l: f64, min_remainder: f64) -> Vec<f64> {
+/// remainder rule of the module docs. None when there would be more
+/// stations than memory can hold.
+fn node_stations(length: f64, l: f64, min_remainder: f64) -> Option<Vec<f64>> {
     // Tolerance so that a 100 m path gives 20 vectors of 5 m, not 20 and a
     // 1e-13 m one.
     let tol = 1e-9 * length.max(1.0);
-    let full = ((length + tol) / l).floor() as usize;
+    let vectors = ((length + tol) / l).floor();
+    // Beyond this the count does not fit a usize.
+    if vectors.is_nan() || vectors >= (usize::MAX / 2) as f64 {
+        return None;
+    }
+    let full = vectors as usize;
     let remainder = length - full as f64 * l;
     let n = if full == 0 {
         1
@@ -530,31 +588,47 @@ fn node_stations(length: f64, l: f64, min_remainder: f64) -> Vec<f64> {
     } else {
         full + 1
     };
-    let mut st: Vec<f64> = (0..n).map(|k| k as f64 * l).collect();
+    let mut st: Vec<f64> = Vec::new();
+    // Fails (rather than aborting the process) on a count no memory holds.
+    st.try_reserve_exact(n + 1).ok()?;
+    st.extend((0..n).map(|k| k as f64 * l));
     st.push(length);
-    st
+    Some(st)
 }
 
 /// Points of the polyline `verts` (with cumulative horizontal `stations`)
 /// at the increasing stations `at`; z is linear in horizontal arc length.
+/// Empty when `verts` is empty or `stations` is not as long as `verts`.
 fn interpolate(verts: &[[f64; 3]], stations: &[f64], at: &[f64]) -> Vec<[f64; 3]> {
+    let (Some(&v_last), Some(&s_last), true) =
+        (verts.last(), stations.last(), verts.len() == stations.len())
+    else {
+        return Vec::new();
+    };
     let last = verts.len() - 1;
     let mut seg = 0usize;
     at.iter()
         .map(|&s| {
-            if s >= stations[last] {
-                return verts[last];
+            if s >= s_last {
+                return v_last;
             }
-            while seg + 1 < last && stations[seg + 1] <= s {
+            while seg + 1 < last && stations.get(seg + 1).is_some_and(|&x| x <= s) {
                 seg += 1;
             }
-            let (s0, s1) = (stations[seg], stations[seg + 1]);
+            // seg + 1 <= last here (s < s_last rules out a 1-vertex line).
+            let (Some(&s0), Some(&s1), Some(&a), Some(&b)) = (
+                stations.get(seg),
+                stations.get(seg + 1),
+                verts.get(seg),
+                verts.get(seg + 1),
+            ) else {
+                return v_last;
+            };
             let t = if s1 > s0 {
                 ((s - s0) / (s1 - s0)).clamp(0.0, 1.0)
             } else {
                 0.0
             };
-            let (a, b) = (verts[seg], verts[seg + 1]);
             [
                 a[0] + t * (b[0] - a[0]),
                 a[1] + t * (b[1] - a[1]),
@@ -574,21 +648,23 @@ fn assign_times(path: &[PathSample], planes: &[CuttingPlane], stretches: &mut [S
     // Slot k in -1..=n: -1 before plane 0, k in 0..n stretch k, n after
     // plane n. "Ahead of plane j" matches the index: on or ahead, except the
     // last plane, which the last stretch includes.
+    // Planes are one more than the stretches: j is always in range.
     let ahead = |j: usize, x: f64, y: f64| {
-        let f = planes[j].signed_distance(x, y);
-        if j == n {
-            f > 0.0
-        } else {
-            f >= 0.0
-        }
+        planes.get(j).is_some_and(|pl| {
+            let f = pl.signed_distance(x, y);
+            if j == n {
+                f > 0.0
+            } else {
+                f >= 0.0
+            }
+        })
     };
-    let mut t_min = vec![f64::INFINITY; n];
-    let mut t_max = vec![f64::NEG_INFINITY; n];
+    // Earliest and latest time seen in each stretch.
+    let mut span = vec![(f64::INFINITY, f64::NEG_INFINITY); n];
     let mut seen = |k: isize, t: f64| {
-        if k >= 0 && (k as usize) < n {
-            let k = k as usize;
-            t_min[k] = t_min[k].min(t);
-            t_max[k] = t_max[k].max(t);
+        if let Some((t_min, t_max)) = usize::try_from(k).ok().and_then(|k| span.get_mut(k)) {
+            *t_min = t_min.min(t);
+            *t_max = t_max.max(t);
         }
     };
     let mut slot: isize = 0;
@@ -604,7 +680,10 @@ fn assign_times(path: &[PathSample], planes: &[CuttingPlane], stretches: &mut [S
         if let Some((px, py, pt, pslot)) = prev {
             let (lo, hi) = (pslot.min(slot), pslot.max(slot));
             for j in (lo + 1)..=hi {
-                let pl = &planes[j as usize];
+                // lo + 1 >= 0 and hi <= n: a plane of the path.
+                let Some(pl) = usize::try_from(j).ok().and_then(|j| planes.get(j)) else {
+                    continue;
+                };
                 let (fa, fb) = (pl.signed_distance(px, py), pl.signed_distance(p.x, p.y));
                 let frac = if fa != fb {
                     (fa / (fa - fb)).clamp(0.0, 1.0)
@@ -619,10 +698,10 @@ fn assign_times(path: &[PathSample], planes: &[CuttingPlane], stretches: &mut [S
         seen(slot, t);
         prev = Some((p.x, p.y, t, slot));
     }
-    for (k, s) in stretches.iter_mut().enumerate() {
-        if t_min[k] <= t_max[k] {
-            s.t_enter = Some(t_min[k]);
-            s.t_exit = Some(t_max[k]);
+    for (s, &(t_min, t_max)) in stretches.iter_mut().zip(&span) {
+        if t_min <= t_max {
+            s.t_enter = Some(t_min);
+            s.t_exit = Some(t_max);
         }
     }
 }
@@ -727,14 +806,20 @@ mod tests {
 
     #[test]
     fn node_stations_follow_the_remainder_rule() {
-        assert_eq!(node_stations(10.0, 5.0, 1.0), vec![0.0, 5.0, 10.0]);
-        assert_eq!(node_stations(12.0, 5.0, 1.0), vec![0.0, 5.0, 10.0, 12.0]);
-        assert_eq!(node_stations(10.5, 5.0, 1.0), vec![0.0, 5.0, 10.5]);
-        assert_eq!(node_stations(10.5, 5.0, 0.0), vec![0.0, 5.0, 10.0, 10.5]);
-        assert_eq!(node_stations(3.0, 5.0, 1.0), vec![0.0, 3.0]);
-        assert_eq!(node_stations(0.5, 5.0, 1.0), vec![0.0, 0.5]);
+        assert_eq!(node_stations(10.0, 5.0, 1.0).unwrap(), vec![0.0, 5.0, 10.0]);
+        assert_eq!(
+            node_stations(12.0, 5.0, 1.0).unwrap(),
+            vec![0.0, 5.0, 10.0, 12.0]
+        );
+        assert_eq!(node_stations(10.5, 5.0, 1.0).unwrap(), vec![0.0, 5.0, 10.5]);
+        assert_eq!(
+            node_stations(10.5, 5.0, 0.0).unwrap(),
+            vec![0.0, 5.0, 10.0, 10.5]
+        );
+        assert_eq!(node_stations(3.0, 5.0, 1.0).unwrap(), vec![0.0, 3.0]);
+        assert_eq!(node_stations(0.5, 5.0, 1.0).unwrap(), vec![0.0, 0.5]);
         // Floating-point noise is not a remainder.
-        assert_eq!(node_stations(15.000000000001, 5.0, 0.0).len(), 4);
+        assert_eq!(node_stations(15.000000000001, 5.0, 0.0).unwrap().len(), 4);
     }
 
     #[test]
@@ -799,6 +884,99 @@ mod tests {
             segment(&there_and_back, &p),
             Err(SegmentError::Reverses { .. })
         ));
+    }
+
+    #[test]
+    fn degenerate_paths_are_errors() {
+        let p = SegmentParams::default();
+        assert_eq!(segment(&[], &p), Err(SegmentError::TooFewSamples(0)));
+        // Two samples at one place, with or without time.
+        let twice = [PathSample::untimed(1.0, 2.0, 3.0); 2];
+        assert!(matches!(segment(&twice, &p), Err(SegmentError::NoExtent(l)) if l == 0.0));
+        // Duplicates of two places a few millimetres apart, alternating:
+        // the smoothing makes one vertex of them.
+        let jitter: Vec<_> = (0..40)
+            .map(|k| PathSample::timed(k as f64, 0.004 * (k % 2) as f64, 0.0, 0.0))
+            .collect();
+        assert!(matches!(segment(&jitter, &p), Err(SegmentError::NoExtent(_))));
+        // Far apart finite coordinates: longer than the Earth, or an
+        // infinite length.
+        for (a, b) in [(0.0, 5.0e7), (-1.0e308, 1.0e308), (0.0, f64::MAX)] {
+            let far = [PathSample::timed(0.0, a, 0.0, 0.0), PathSample::timed(1.0, b, 0.0, 0.0)];
+            let e = segment(&far, &p).unwrap_err();
+            assert!(matches!(e, SegmentError::TooLong(_)), "{a} {b}: {e:?}");
+            assert!(e.to_string().contains("longer than the Earth's circumference"), "{e}");
+        }
+        // A valid but tiny vector length on a real path: too many stretches
+        // for any memory, refused before anything is allocated.
+        let tiny = SegmentParams {
+            vector_length_m: 1e-300,
+            smoothing_m: 1e-301,
+            min_remainder_m: 0.0,
+            max_distance_m: 1.0,
+            overlap_m: 0.0,
+        };
+        assert_eq!(tiny.validate(), Ok(()));
+        let e = segment(&line(100, 0.1), &tiny).unwrap_err();
+        assert!(matches!(e, SegmentError::TooManyStretches { .. }), "{e:?}");
+        assert!(e.to_string().contains("more than memory can hold"), "{e}");
+        // Just a path with two samples works.
+        let two = [PathSample::untimed(0.0, 0.0, 0.0), PathSample::untimed(12.0, 0.0, 0.0)];
+        let seg = segment(&two, &p).unwrap();
+        assert_eq!(seg.stretches().len(), seg.planes().len() - 1);
+        assert!(!seg.stretches().is_empty());
+    }
+
+    /// Small random paths from a few awkward values (duplicates, huge,
+    /// subnormal, negative zero), with and without time: segmenting one and
+    /// indexing and querying its stretches returns an answer and never
+    /// panics.
+    #[test]
+    fn awkward_small_paths_never_panic() {
+        const VALUES: [f64; 10] = [
+            0.0, -0.0, 5e-324, 1e-3, 0.5, 5.0, 7.5, 1e6, 1e154, -1e300,
+        ];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let p = SegmentParams::default();
+        let (mut ok, mut refused) = (0, 0);
+        for round in 0..3000 {
+            let n = (next() % 9) as usize;
+            let timed = round % 3 != 0;
+            let mut t = 0.0;
+            let path: Vec<_> = (0..n)
+                .map(|_| {
+                    let mut v = || VALUES[(next() % VALUES.len() as u64) as usize];
+                    let (x, y, z) = (v(), v(), v());
+                    t += (next() % 3) as f64 * 0.5;
+                    if timed {
+                        PathSample::timed(t, x, y, z)
+                    } else {
+                        PathSample::untimed(x, y, z)
+                    }
+                })
+                .collect();
+            match segment(&path, &p) {
+                Ok(seg) => {
+                    ok += 1;
+                    assert_eq!(seg.planes().len(), seg.stretches().len() + 1);
+                    let index = StretchIndex::new(&seg);
+                    for s in &path {
+                        let _ = index.try_locate(s.x, s.y, s.z);
+                        let _ = index.try_locate_near(round, s.x + 0.3, s.y - 0.2, s.z);
+                    }
+                    let _ = index.try_locate(f64::NAN, 0.0, 0.0);
+                }
+                Err(_) => refused += 1,
+            }
+        }
+        // The mix exercises both sides.
+        assert!(ok > 100 && refused > 100, "{ok} accepted, {refused} refused");
     }
 
     #[test]

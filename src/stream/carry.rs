@@ -122,9 +122,9 @@ impl RecordSpool {
         let len = self.record_len;
         for (k, (id, l)) in labelled.iter().enumerate() {
             // In range: records.len() == n * len was checked above.
-            let rec = records
-                .get(k * len..(k + 1) * len)
-                .ok_or_else(|| Error::Internal(format!("{}: record {k} missing", self.path.display())))?;
+            let rec = records.get(k * len..(k + 1) * len).ok_or_else(|| {
+                Error::Internal(format!("{}: record {k} missing", self.path.display()))
+            })?;
             w.write_all(&id.to_le_bytes())
                 .and_then(|_| w.write_all(&[*l]))
                 .and_then(|_| w.write_all(rec))
@@ -208,9 +208,9 @@ impl SpoolReader<'_> {
         let mut head = [0u8; 9];
         for k in 0..n {
             // In range: records was just resized to n * len bytes.
-            let rec = records
-                .get_mut(k * len..(k + 1) * len)
-                .ok_or_else(|| Error::Internal(format!("{}: record {k} missing", path.display())))?;
+            let rec = records.get_mut(k * len..(k + 1) * len).ok_or_else(|| {
+                Error::Internal(format!("{}: record {k} missing", path.display()))
+            })?;
             self.reader
                 .read_exact(&mut head)
                 .and_then(|_| self.reader.read_exact(rec))

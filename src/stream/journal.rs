@@ -709,6 +709,74 @@ mod tests {
         assert!(read_records(&p, 2).unwrap().committed.is_empty());
     }
 
+    /// A record around `payload` with a matching checksum, as `encode`
+    /// frames it.
+    fn framed(payload: &[u8]) -> Vec<u8> {
+        let mut rec = MAGIC.to_vec();
+        rec.extend_from_slice(&u32::try_from(payload.len()).unwrap().to_le_bytes());
+        rec.extend_from_slice(&Fnv64::of(payload).to_le_bytes());
+        rec.extend_from_slice(payload);
+        rec
+    }
+
+    fn payload(body: &Body, labels: &[u8]) -> Vec<u8> {
+        let mut cbor = Vec::new();
+        ciborium::into_writer(body, &mut cbor).unwrap();
+        let mut p = u32::try_from(cbor.len()).unwrap().to_le_bytes().to_vec();
+        p.extend_from_slice(&cbor);
+        p.extend_from_slice(labels);
+        p
+    }
+
+    #[test]
+    fn records_that_pass_the_checksum_but_do_not_decode_end_the_journal() {
+        let good = encode(&result(0), &[(4, 1)]).unwrap();
+        let body = |step_ids: Vec<Vec<u64>>| Body {
+            result: StretchResult {
+                labels: Vec::new(),
+                ..result(1)
+            },
+            step_ids,
+        };
+        let label = [4u8, 0, 0, 0, 0, 0, 0, 0, 1];
+        let mut too_long = payload(&body(vec![vec![1]]), &label);
+        too_long[..4].copy_from_slice(&u32::MAX.to_le_bytes());
+        let bad: Vec<(&str, Vec<u8>)> = vec![
+            // Step ids for two steps, the result has one.
+            ("step ids", payload(&body(vec![vec![1], vec![2]]), &label)),
+            ("no step ids", payload(&body(Vec::new()), &label)),
+            ("torn label", payload(&body(vec![vec![1]]), &label[..5])),
+            ("CBOR length past the payload", too_long),
+            ("CBOR not a record", {
+                let mut p = 3u32.to_le_bytes().to_vec();
+                p.extend_from_slice(&[0xa1, 0x61, 0x78]);
+                p
+            }),
+            ("payload shorter than its length prefix", vec![1, 0]),
+        ];
+        // The well-formed control decodes.
+        let ok = payload(&body(vec![vec![1]]), &label);
+        let c = decode(&ok).unwrap();
+        assert_eq!(c.result.steps[0].point_ids, vec![1]);
+        assert_eq!(c.labelled, vec![(4, 1)]);
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(RECORDS_FILE);
+        for (what, payload) in bad {
+            assert!(decode(&payload).is_none(), "{what}");
+            let after = encode(&result(2), &[]).unwrap();
+            let bytes = [good.clone(), framed(&payload), after].concat();
+            std::fs::write(&p, &bytes).unwrap();
+            let l = read_records(&p, 3).unwrap();
+            assert_eq!(
+                l.committed.keys().copied().collect::<Vec<_>>(),
+                vec![0],
+                "{what}"
+            );
+            assert_eq!(l.valid_len, good.len() as u64, "{what}");
+            assert_eq!(l.ignored_bytes, (bytes.len() - good.len()) as u64, "{what}");
+        }
+    }
+
     #[test]
     fn identity_differences_name_what_changed() {
         let dir = tempfile::tempdir().unwrap();

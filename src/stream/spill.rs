@@ -243,7 +243,10 @@ mod tests {
         let e = s.take(1, true).unwrap_err().to_string();
         assert!(e.contains("s1.ovl"), "{e}");
         assert!(e.contains("77 bytes"), "{e}");
-        assert!(e.contains("not a whole number of 40-byte point records"), "{e}");
+        assert!(
+            e.contains("not a whole number of 40-byte point records"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -110,7 +110,11 @@ impl Grid {
             return &[];
         }
         let c = fy as usize * self.nx + fx as usize;
-        &self.items[self.starts[c] as usize..self.starts[c + 1] as usize]
+        // c < nx * ny, and starts has nx * ny + 1 entries.
+        let (Some(&a), Some(&b)) = (self.starts.get(c), self.starts.get(c + 1)) else {
+            return &[];
+        };
+        self.items.get(a as usize..b as usize).unwrap_or(&[])
     }
 }
 
@@ -171,8 +175,12 @@ impl StretchIndex {
                 u: s.u,
             })
             .collect();
-        let polys: Vec<Vec<[f64; 2]>> = (0..recs.len())
-            .map(|i| region_polygon(&recs[i], &planes[i], &planes[i + 1], max_distance))
+        // Planes are one more than the stretches: stretch i runs from plane
+        // i to plane i + 1.
+        let polys: Vec<Vec<[f64; 2]>> = recs
+            .iter()
+            .zip(planes.iter().zip(planes.iter().skip(1)))
+            .map(|(r, (start, end))| region_polygon(r, start, end, max_distance))
             .collect();
         let grid = build_grid(&polys, seg.params().vector_length_m);
         let exclusive = find_exclusive(&grid, &polys);
@@ -205,7 +213,7 @@ impl StretchIndex {
             let i = i as usize;
             if let Some(hit) = self.test(i, x, y) {
                 // No other stretch can accept a point an exclusive one has.
-                if self.exclusive[i] {
+                if self.exclusive.get(i) == Some(&true) {
                     return Ok(self.location(i, hit, x, y, z));
                 }
                 if best
@@ -242,7 +250,7 @@ impl StretchIndex {
         let n = self.recs.len();
         if hint < n {
             for i in [hint, hint + 1, hint.wrapping_sub(1)] {
-                if i < n && self.exclusive[i] {
+                if self.exclusive.get(i) == Some(&true) {
                     if let Some(hit) = self.test(i, x, y) {
                         return Ok(self.location(i, hit, x, y, z));
                     }
@@ -272,11 +280,17 @@ impl StretchIndex {
     /// The acceptance test of stretch `i` (module docs).
     #[inline(always)]
     fn test(&self, i: usize, x: f64, y: f64) -> Option<Hit> {
-        let from_start = self.planes[i].signed_distance(x, y);
+        // Stretch i (of the grid or a hint) has planes i and i + 1.
+        let (start, end_plane, r) = (
+            self.planes.get(i)?,
+            self.planes.get(i + 1)?,
+            self.recs.get(i)?,
+        );
+        let from_start = start.signed_distance(x, y);
         if from_start < 0.0 {
             return None;
         }
-        let end = self.planes[i + 1].signed_distance(x, y);
+        let end = end_plane.signed_distance(x, y);
         // Every comparison with NaN is false: a non-finite point stops here.
         let inside_end = if i + 1 == self.recs.len() {
             end <= 0.0
@@ -286,7 +300,6 @@ impl StretchIndex {
         if !inside_end {
             return None;
         }
-        let r = &self.recs[i];
         let across = (x - r.origin[0]) * r.w[0] + (y - r.origin[1]) * r.w[1];
         if across.abs() > self.max_distance {
             return None;
@@ -299,6 +312,8 @@ impl StretchIndex {
     }
 
     #[inline(always)]
+    // Called only with a stretch `test` accepted, so recs[i] exists.
+    #[allow(clippy::indexing_slicing)]
     fn location(&self, i: usize, hit: Hit, x: f64, y: f64, z: f64) -> Location {
         let r = &self.recs[i];
         let d = [x - r.origin[0], y - r.origin[1], z - r.origin[2]];
@@ -316,15 +331,18 @@ impl StretchIndex {
 
     /// Why a point no stretch accepts is outside.
     fn reason(&self, x: f64, y: f64) -> Outside {
-        let n = self.recs.len();
-        let near_line = |i: usize| {
-            let r = &self.recs[i];
-            let across = (x - r.origin[0]) * r.w[0] + (y - r.origin[1]) * r.w[1];
-            across.abs() <= self.max_distance
+        let near_line = |r: Option<&Rec>| {
+            r.is_some_and(|r| {
+                let across = (x - r.origin[0]) * r.w[0] + (y - r.origin[1]) * r.w[1];
+                across.abs() <= self.max_distance
+            })
         };
-        if self.planes[0].signed_distance(x, y) < 0.0 && near_line(0) {
+        // The first plane starts the first stretch, the last ends the last.
+        let behind = |p: Option<&CuttingPlane>| p.is_some_and(|p| p.signed_distance(x, y) < 0.0);
+        let ahead = |p: Option<&CuttingPlane>| p.is_some_and(|p| p.signed_distance(x, y) > 0.0);
+        if behind(self.planes.first()) && near_line(self.recs.first()) {
             Outside::BeforeStart
-        } else if self.planes[n].signed_distance(x, y) > 0.0 && near_line(n - 1) {
+        } else if ahead(self.planes.last()) && near_line(self.recs.last()) {
             Outside::AfterEnd
         } else {
             Outside::TooFar
@@ -379,8 +397,8 @@ fn region_polygon(
 fn clip(poly: &[[f64; 2]], n: [f64; 2], c: f64) -> Vec<[f64; 2]> {
     let g = |p: [f64; 2]| p[0] * n[0] + p[1] * n[1] - c;
     let mut out = Vec::with_capacity(poly.len() + 1);
-    for k in 0..poly.len() {
-        let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+    // Each edge: a vertex and the next, the last closing on the first.
+    for (&a, &b) in poly.iter().zip(poly.iter().cycle().skip(1)) {
         let (ga, gb) = (g(a), g(b));
         if ga >= 0.0 {
             out.push(a);
@@ -397,8 +415,7 @@ fn clip(poly: &[[f64; 2]], n: [f64; 2], c: f64) -> Vec<[f64; 2]> {
 /// keeps them more than `eps` apart.
 fn overlap(a: &[[f64; 2]], b: &[[f64; 2]], eps: f64) -> bool {
     for poly in [a, b] {
-        for k in 0..poly.len() {
-            let (p, q) = (poly[k], poly[(k + 1) % poly.len()]);
+        for (&p, &q) in poly.iter().zip(poly.iter().cycle().skip(1)) {
             let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
             let len = dx.hypot(dy);
             if len <= 1e-12 {
@@ -486,11 +503,16 @@ fn build_grid(polys: &[Vec<[f64; 2]>], vector_length: f64) -> Grid {
     }
     pairs.sort_unstable();
     let mut starts = vec![0u32; nx * ny + 1];
+    // Counts per cell (c < nx * ny), then their running sums.
     for &(c, _) in &pairs {
-        starts[c as usize + 1] += 1;
+        if let Some(count) = starts.get_mut(c as usize + 1) {
+            *count += 1;
+        }
     }
-    for c in 0..nx * ny {
-        starts[c + 1] += starts[c];
+    let mut sum = 0u32;
+    for start in &mut starts {
+        sum += *start;
+        *start = sum;
     }
     Grid {
         x0,
@@ -506,19 +528,31 @@ fn build_grid(polys: &[Vec<[f64; 2]>], vector_length: f64) -> Grid {
 /// Stretches whose region overlaps no region other than its neighbours'.
 fn find_exclusive(grid: &Grid, polys: &[Vec<[f64; 2]>]) -> Vec<bool> {
     let mut exclusive = vec![true; polys.len()];
-    for c in 0..grid.nx * grid.ny {
-        let items = &grid.items[grid.starts[c] as usize..grid.starts[c + 1] as usize];
+    for (&from, &to) in grid.starts.iter().zip(grid.starts.iter().skip(1)) {
+        let items = grid.items.get(from as usize..to as usize).unwrap_or(&[]);
         for (k, &a) in items.iter().enumerate() {
-            for &b in &items[k + 1..] {
+            for &b in items.iter().skip(k + 1) {
                 let (a, b) = (a as usize, b as usize);
+                // Items are stretch indices, below polys.len().
+                let (Some(&ea), Some(&eb), Some(pa), Some(pb)) = (
+                    exclusive.get(a),
+                    exclusive.get(b),
+                    polys.get(a),
+                    polys.get(b),
+                ) else {
+                    continue;
+                };
                 // Neighbours never share a point: their common plane
                 // decides. Items are ascending, so b > a.
-                if b == a + 1 || !(exclusive[a] || exclusive[b]) {
+                if b == a + 1 || !(ea || eb) {
                     continue;
                 }
-                if overlap(&polys[a], &polys[b], EPS) {
-                    exclusive[a] = false;
-                    exclusive[b] = false;
+                if overlap(pa, pb, EPS) {
+                    for e in [a, b] {
+                        if let Some(e) = exclusive.get_mut(e) {
+                            *e = false;
+                        }
+                    }
                 }
             }
         }
