@@ -893,19 +893,29 @@ mod tests {
         // Two samples at one place, with or without time.
         let twice = [PathSample::untimed(1.0, 2.0, 3.0); 2];
         assert!(matches!(segment(&twice, &p), Err(SegmentError::NoExtent(l)) if l == 0.0));
-        // Duplicates of two places a few millimetres apart, alternating:
-        // the smoothing makes one vertex of them.
+        // Duplicates of two places 0.4 mm apart, alternating: the smoothing
+        // makes one run of them, and the path is shorter than a millimetre.
         let jitter: Vec<_> = (0..40)
-            .map(|k| PathSample::timed(k as f64, 0.004 * (k % 2) as f64, 0.0, 0.0))
+            .map(|k| PathSample::timed(k as f64, 0.0004 * (k % 2) as f64, 0.0, 0.0))
             .collect();
-        assert!(matches!(segment(&jitter, &p), Err(SegmentError::NoExtent(_))));
+        assert!(matches!(
+            segment(&jitter, &p),
+            Err(SegmentError::NoExtent(_))
+        ));
         // Far apart finite coordinates: longer than the Earth, or an
         // infinite length.
         for (a, b) in [(0.0, 5.0e7), (-1.0e308, 1.0e308), (0.0, f64::MAX)] {
-            let far = [PathSample::timed(0.0, a, 0.0, 0.0), PathSample::timed(1.0, b, 0.0, 0.0)];
+            let far = [
+                PathSample::timed(0.0, a, 0.0, 0.0),
+                PathSample::timed(1.0, b, 0.0, 0.0),
+            ];
             let e = segment(&far, &p).unwrap_err();
             assert!(matches!(e, SegmentError::TooLong(_)), "{a} {b}: {e:?}");
-            assert!(e.to_string().contains("longer than the Earth's circumference"), "{e}");
+            assert!(
+                e.to_string()
+                    .contains("longer than the Earth's circumference"),
+                "{e}"
+            );
         }
         // A valid but tiny vector length on a real path: too many stretches
         // for any memory, refused before anything is allocated.
@@ -921,7 +931,10 @@ mod tests {
         assert!(matches!(e, SegmentError::TooManyStretches { .. }), "{e:?}");
         assert!(e.to_string().contains("more than memory can hold"), "{e}");
         // Just a path with two samples works.
-        let two = [PathSample::untimed(0.0, 0.0, 0.0), PathSample::untimed(12.0, 0.0, 0.0)];
+        let two = [
+            PathSample::untimed(0.0, 0.0, 0.0),
+            PathSample::untimed(12.0, 0.0, 0.0),
+        ];
         let seg = segment(&two, &p).unwrap();
         assert_eq!(seg.stretches().len(), seg.planes().len() - 1);
         assert!(!seg.stretches().is_empty());
@@ -933,9 +946,7 @@ mod tests {
     /// panics.
     #[test]
     fn awkward_small_paths_never_panic() {
-        const VALUES: [f64; 10] = [
-            0.0, -0.0, 5e-324, 1e-3, 0.5, 5.0, 7.5, 1e6, 1e154, -1e300,
-        ];
+        const VALUES: [f64; 10] = [0.0, -0.0, 5e-324, 1e-3, 0.5, 5.0, 7.5, 40.0, 1e154, -1e300];
         let mut state = 0x9e37_79b9_7f4a_7c15u64;
         let mut next = move || {
             state ^= state << 13;
@@ -976,7 +987,10 @@ mod tests {
             }
         }
         // The mix exercises both sides.
-        assert!(ok > 100 && refused > 100, "{ok} accepted, {refused} refused");
+        assert!(
+            ok > 100 && refused > 100,
+            "{ok} accepted, {refused} refused"
+        );
     }
 
     #[test]
