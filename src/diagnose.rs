@@ -660,9 +660,15 @@ pub(crate) fn write_full_journal(
     let setup = prepare(a)?;
     let n = setup.seg.stretches().len();
     if let Some(missing) = (0..n).find(|i| !committed.contains_key(i)) {
-        return Err(Error::Internal(format!(
-            "stretch {missing} of {n} is in no shard's results"
-        )));
+        // The plan was made against another segmentation: the trajectory
+        // or the configuration changed since `umbral plan`.
+        return Err(Error::bad_input(
+            &a.trajectory,
+            format!(
+                "segments into {n} stretches now, but stretch {missing} is in no shard's results ({} stretches in all): the trajectory or the configuration changed since `umbral plan`; make the plan again",
+                committed.len()
+            ),
+        ));
     }
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let journal = Journal::in_dir(&a.out);
