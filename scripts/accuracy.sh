@@ -6,10 +6,12 @@
 # detector was developed on seeds 1-30; 101-199 are kept for this table).
 #
 #   scripts/accuracy.sh [--seed S | --seeds S1,S2,...] [--length M]
-#                       [--kinds K1,K2,...] [--densities D1,D2,...] [--out DIR]
+#                       [--kinds K1,K2,...] [--densities D1,D2,...]
+#                       [--methods M1,M2] [--out DIR]
 #
 # Defaults: seed 101, 100 m, kinds straight,curved,sloped,narrow, densities
-# 1,0.25 (1 = the simulator's default pulse rate). Prints a Markdown table
+# 1,0.25 (1 = the simulator's default pulse rate), methods umbral,paper
+# (`--methods umbral` skips the slow paper detector). Prints a Markdown table
 # on stdout: one row per street, density and method, then the means per
 # density and method (mean of the per-street scores, and the pooled score
 # of all points). The simulated streets and the diagnoses are kept in DIR
@@ -23,6 +25,7 @@ seeds=101
 length=100
 kinds=straight,curved,sloped,narrow
 densities=1,0.25
+methods=umbral,paper
 out=""
 while [ $# -gt 0 ]; do
     case "$1" in
@@ -30,6 +33,7 @@ while [ $# -gt 0 ]; do
         --length) length="$2"; shift 2 ;;
         --kinds) kinds="$2"; shift 2 ;;
         --densities) densities="$2"; shift 2 ;;
+        --methods) methods="$2"; shift 2 ;;
         --out) out="$2"; shift 2 ;;
         *) echo "accuracy.sh: unknown argument $1" >&2; exit 2 ;;
     esac
@@ -48,7 +52,7 @@ for seed in ${seeds//,/ }; do
                 "$bin" --quiet simulate --out "$s" --kind "$kind" --length "$length" \
                     --seed "$seed" --density-scale "$dens" >/dev/null
             fi
-            for method in umbral paper; do
+            for method in ${methods//,/ }; do
                 d="$s/diag-$method"
                 t0=$(date +%s.%N)
                 "$bin" --quiet diagnose "$s/cloud.laz" -t "$s/trajectory.csv" -o "$d" \
