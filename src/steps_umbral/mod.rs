@@ -324,7 +324,7 @@ pub fn detect(
                 .iter()
                 .filter(|p| {
                     (roi.a[p.2 as usize] - a_end).abs() <= reach
-                        && p.0 >= 0.0
+                        && p.0 >= up.riser_halfwidth_m
                         && p.0 < r.d - up.riser_halfwidth_m
                         && p.1 > lo.min(0.0) + floor
                         && p.1 < hi - up.riser_level_margin_m
