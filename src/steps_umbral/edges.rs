@@ -86,6 +86,27 @@ pub(super) fn surface(
     Some((mean, (shh / nf - mean * mean).max(0.0).sqrt()))
 }
 
+/// `surface` in the bin's own section `pts`, or, when the window holds
+/// fewer than `min_window_points` there (a sparse scan: at a quarter of
+/// the ordinary density a 0.1 m window of a tread holds ~2 points per
+/// 0.2 m bin), in `wide`, the section of the bin and its two neighbours
+/// (the level of a tread or a sidewalk changes little over 3 bins).
+fn surface_or_wide(
+    pts: &[(f64, f64, u32)],
+    wide: &[(f64, f64, u32)],
+    d0: f64,
+    d1: f64,
+    up: &UmbralParams,
+    hs: &mut Vec<f64>,
+) -> Option<(f64, f64)> {
+    let n = pts.partition_point(|p| p.0 < d1) - pts.partition_point(|p| p.0 < d0);
+    if n >= up.min_window_points {
+        surface(pts, d0, d1, up, hs)
+    } else {
+        surface(wide, d0, d1, up, hs)
+    }
+}
+
 /// Centre (median) and count of the densest slice `2 x half` thick of
 /// `v` (sorted in place); `None` when `v` is empty.
 pub(super) fn densest_centre(v: &mut [f64], half: f64) -> Option<(f64, usize)> {
@@ -110,6 +131,7 @@ pub(super) fn densest_centre(v: &mut [f64], half: f64) -> Option<(f64, usize)> {
 pub(super) fn section_edges(
     bin: usize,
     pts: &[(f64, f64, u32)],
+    wide: &[(f64, f64, u32)],
     up: &UmbralParams,
     hs: &mut Vec<f64>,
     out: &mut Vec<Edge>,
@@ -127,8 +149,8 @@ pub(super) fn section_edges(
     for s in 0..ns {
         let d = dlo + s as f64 * up.scan_step_m;
         let (Some((upper, s_upper)), Some((lower, s_lower))) = (
-            surface(pts, d - reach, d - up.gap_m, up, hs),
-            surface(pts, d + up.gap_m, d + reach, up, hs),
+            surface_or_wide(pts, wide, d - reach, d - up.gap_m, up, hs),
+            surface_or_wide(pts, wide, d + up.gap_m, d + reach, up, hs),
         ) else {
             continue;
         };
@@ -167,8 +189,8 @@ pub(super) fn section_edges(
         // Ramp test: moving the windows apart must not raise the offset.
         let far = up.gap_m + up.window_m;
         if let (Some((u2, _)), Some((l2, _))) = (
-            surface(pts, e.d - far - up.window_m, e.d - far, up, hs),
-            surface(pts, e.d + far, e.d + far + up.window_m, up, hs),
+            surface_or_wide(pts, wide, e.d - far - up.window_m, e.d - far, up, hs),
+            surface_or_wide(pts, wide, e.d + far, e.d + far + up.window_m, up, hs),
         ) {
             let grow = (u2 - l2) - e.delta();
             if grow > up.detect_min_m.max(0.5 * e.delta()) {

@@ -117,8 +117,21 @@ pub fn detect(
     }
     let mut hs = Vec::new();
     let mut edges = Vec::new();
+    // Each bin's section with its two neighbours, for windows too sparse
+    // to fit in the bin alone (see `edges::section_edges`).
+    let mut wide: Vec<(f64, f64, u32)> = Vec::new();
     for b in 0..nb {
-        section_edges(b, &sec[start[b]..start[b + 1]], up, &mut hs, &mut edges);
+        wide.clear();
+        wide.extend_from_slice(&sec[start[b.saturating_sub(1)]..start[(b + 2).min(nb)]]);
+        wide.sort_unstable_by(|p, q| p.0.total_cmp(&q.0));
+        section_edges(
+            b,
+            &sec[start[b]..start[b + 1]],
+            &wide,
+            up,
+            &mut hs,
+            &mut edges,
+        );
     }
     // Chains along the façade.
     let gap_bins = (up.max_gap_m / up.bin_m).round() as usize;
