@@ -26,7 +26,9 @@
 //!    a fair share (`min_inlier_share`), spread across the façade by at least
 //!    `min_surface_extent_m` (the points of a wall or of a plinth face seen
 //!    edge-on do not) and are nearly level (`max_surface_slope`: the foot of
-//!    a wall mixed with the ground in front of it is not).
+//!    a wall mixed with the ground in front of it is not). A window that
+//!    holds fewer than `min_window_points` in its own bin (a sparse scan) is
+//!    fitted on the points of the bin and its two neighbours.
 //! 3. **Edges** are the local maxima of the offset ≥ `detect_min_m`. An edge
 //!    is dropped when a vertical face rises again less than `min_tread_m`
 //!    behind it (plinths and baseboards, 5–30 mm proud of the wall, have no
