@@ -26,7 +26,9 @@
 //!    a fair share (`min_inlier_share`), spread across the façade by at least
 //!    `min_surface_extent_m` (the points of a wall or of a plinth face seen
 //!    edge-on do not) and are nearly level (`max_surface_slope`: the foot of
-//!    a wall mixed with the ground in front of it is not).
+//!    a wall mixed with the ground in front of it is not). A window that
+//!    holds fewer than `min_window_points` in its own bin (a sparse scan) is
+//!    fitted on the points of the bin and its two neighbours.
 //! 3. **Edges** are the local maxima of the offset ≥ `detect_min_m`. An edge
 //!    is dropped when a vertical face rises again less than `min_tread_m`
 //!    behind it (plinths and baseboards, 5–30 mm proud of the wall, have no
@@ -117,8 +119,21 @@ pub fn detect(
     }
     let mut hs = Vec::new();
     let mut edges = Vec::new();
+    // Each bin's section with its two neighbours, for windows too sparse
+    // to fit in the bin alone (see `edges::section_edges`).
+    let mut wide: Vec<(f64, f64, u32)> = Vec::new();
     for b in 0..nb {
-        section_edges(b, &sec[start[b]..start[b + 1]], up, &mut hs, &mut edges);
+        wide.clear();
+        wide.extend_from_slice(&sec[start[b.saturating_sub(1)]..start[(b + 2).min(nb)]]);
+        wide.sort_unstable_by(|p, q| p.0.total_cmp(&q.0));
+        section_edges(
+            b,
+            &sec[start[b]..start[b + 1]],
+            &wide,
+            up,
+            &mut hs,
+            &mut edges,
+        );
     }
     // Chains along the façade.
     let gap_bins = (up.max_gap_m / up.bin_m).round() as usize;
@@ -324,7 +339,7 @@ pub fn detect(
                 .iter()
                 .filter(|p| {
                     (roi.a[p.2 as usize] - a_end).abs() <= reach
-                        && p.0 >= 0.0
+                        && p.0 >= up.riser_halfwidth_m
                         && p.0 < r.d - up.riser_halfwidth_m
                         && p.1 > lo.min(0.0) + floor
                         && p.1 < hi - up.riser_level_margin_m
