@@ -241,6 +241,7 @@ fn lille_with_a_derived_axis_and_local_crs() {
     // front of the façade of its stretch and side) and lower than a curb.
     let front = s["config"]["roi"]["front_m"].as_f64().unwrap();
     let behind = s["config"]["roi"]["behind_m"].as_f64().unwrap();
+    let vector = s["config"]["segmentation"]["vector_length_m"].as_f64().unwrap();
     let line: Vec<[f64; 2]> = std::fs::read_to_string(&axis)
         .unwrap()
         .lines()
@@ -270,10 +271,25 @@ fn lille_with_a_derived_axis_and_local_crs() {
             })
             .unwrap();
         let facade = rep["report"]["facade_offset_m"].as_f64().unwrap();
-        let (d, _) = to_polyline([num("x"), num("y")], &line);
+        let (d, dir) = to_polyline([num("x"), num("y")], &line);
+        // The offset is the façade's distance from the stretch's chord, at
+        // the chord. A façade at an angle to the axis (a corner: the wall
+        // turns into the side street) moves away from the axis along the
+        // stretch, by up to one stretch length times the tangent of the
+        // angle between them; a façade parallel to the axis gets no slack.
+        let alpha = rep["report"]["facade_angle_rad"].as_f64().unwrap();
+        let off_parallel = (alpha.sin() * dir[0] - alpha.cos() * dir[1])
+            .abs()
+            .asin()
+            .min(1.2);
+        let slack = if off_parallel > 0.3 {
+            vector * off_parallel.tan()
+        } else {
+            0.0
+        };
         assert!(
-            d <= facade + behind + 0.3 && d >= facade - front - 0.3,
-            "step {row}: {d:.2} m from the axis, façade at {facade:.2} m"
+            d <= facade + behind + 0.3 + slack && d >= facade - front - 0.3 - slack,
+            "step {row}: {d:.2} m from the axis, façade at {facade:.2} m, {off_parallel:.2} rad off the axis"
         );
         assert!(num("height_max_m") < 0.10, "step {row}");
         // Each step carries the smallest height detectable at its foot
