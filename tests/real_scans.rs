@@ -241,7 +241,9 @@ fn lille_with_a_derived_axis_and_local_crs() {
     // front of the façade of its stretch and side) and lower than a curb.
     let front = s["config"]["roi"]["front_m"].as_f64().unwrap();
     let behind = s["config"]["roi"]["behind_m"].as_f64().unwrap();
-    let vector = s["config"]["segmentation"]["vector_length_m"].as_f64().unwrap();
+    let vector = s["config"]["segmentation"]["vector_length_m"]
+        .as_f64()
+        .unwrap();
     let line: Vec<[f64; 2]> = std::fs::read_to_string(&axis)
         .unwrap()
         .lines()
