@@ -536,11 +536,17 @@ fn remove_stale_spills(out: &std::path::Path) {
 
 /// Opens the journal of `a.out`: a new one, or with `--resume` the one an
 /// interrupted run left (checked against this run's identity).
+///
+/// With `lazy_labels` (the run carries records: committed stretches are
+/// replayed one by one), the journal's labelled points are left in its
+/// file until their stretch is replayed, so a resumed run does not hold
+/// them all at once.
 fn open_journal(
     a: &DiagnoseArgs,
     s: &Setup,
     journal: &Journal,
     quiet: bool,
+    lazy_labels: bool,
 ) -> Result<stream::Resume> {
     let id = run_identity(a, s)?;
     if journal.exists() {
@@ -550,7 +556,7 @@ fn open_journal(
                 "the output directory holds the journal of an interrupted run: pass --resume to continue it, or remove this directory (or choose another --out) to start again",
             ));
         }
-        let (loaded, writer) = journal.resume(&id)?;
+        let (loaded, writer) = journal.resume(&id, lazy_labels)?;
         remove_stale_spills(&a.out);
         if !quiet {
             eprintln!(
@@ -571,6 +577,7 @@ fn open_journal(
             writer: Some(writer),
             committed: loaded.committed,
             owned: None,
+            labels_file: lazy_labels.then(|| journal.records_file()),
         });
     }
     if a.resume && !quiet {
@@ -583,6 +590,7 @@ fn open_journal(
         writer: Some(journal.start(&id)?),
         committed: Default::default(),
         owned: None,
+        labels_file: None,
     })
 }
 
@@ -630,7 +638,7 @@ pub(crate) fn run_shard_pass(
         resume: true,
         ..a.clone()
     };
-    let mut resume = open_journal(&resume_args, &setup, &journal, true)?;
+    let mut resume = open_journal(&resume_args, &setup, &journal, true, false)?;
     resume.owned = Some(owned);
     let total: Option<u64> = setup.infos.iter().map(|i| i.point_count).sum();
     let mut bar = Progress::new(progress, total, owned[1] - owned[0]);
@@ -851,12 +859,12 @@ fn run_prepared(
     let journal = Journal::in_dir(&a.out);
     // Held until the run returns: one process per output directory.
     let _lock = journal.lock()?;
-    let resume = open_journal(a, &setup, &journal, quiet_stdout)?;
+    let plan = carry_plan(&setup.clouds, &setup.infos, a.points, &a.out)?;
+    let (carry, layout) = plan.unzip();
+    let resume = open_journal(a, &setup, &journal, quiet_stdout, carry.is_some())?;
     *opened = true;
     let resumed = resume.committed.len();
     let mut bar = Progress::new(progress, total, setup.seg.stretches().len());
-    let plan = carry_plan(&setup.clouds, &setup.infos, a.points, &a.out)?;
-    let (carry, layout) = plan.unzip();
     let engine = stream_pass(a, &setup, carry, &mut bar, resume)?;
     t = lock_stage(&mut times, "stream", t);
     let Setup {

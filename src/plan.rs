@@ -767,7 +767,7 @@ pub fn collect_shards(dir: &Path, plan: &Plan) -> Result<BTreeMap<usize, Committ
             continue;
         }
         let records = sd.join(journal::DIR_NAME).join(journal::RECORDS_FILE);
-        let loaded = journal::read_records(&records, plan.stretches)?;
+        let loaded = journal::read_records(&records, plan.stretches, false)?;
         for i in s.stretches[0]..s.stretches[1] {
             let Some(c) = loaded.committed.get(&i) else {
                 problems.push(format!(

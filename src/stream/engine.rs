@@ -339,6 +339,10 @@ pub struct Resume {
     /// only: the others are neither diagnosed nor in the output, their
     /// points give context (overlap) to the owned ones. None: every stretch.
     pub owned: Option<[usize; 2]>,
+    /// The journal's record file, when `committed` left their labelled
+    /// points in it ([`super::journal::Committed::load_labels`]): they are
+    /// read when their stretch is replayed.
+    pub labels_file: Option<PathBuf>,
 }
 
 struct Driver<'a> {
@@ -366,6 +370,8 @@ struct Driver<'a> {
     /// Committed stretches whose carried records are still to be taken
     /// from their points ([`replay`]); empty when records are not carried.
     replays: BTreeMap<usize, Committed>,
+    /// Where `replays` left their labelled points (see [`Resume`]).
+    labels_file: Option<PathBuf>,
 }
 
 impl<'a> Driver<'a> {
@@ -412,7 +418,10 @@ impl<'a> Driver<'a> {
             // Diagnosed by the interrupted run, records carried: the result
             // comes from the journal, the records of its labelled points
             // from the stretch's points, on a worker ([`replay`]).
-            let replay_of = self.replays.remove(&i);
+            let mut replay_of = self.replays.remove(&i);
+            if let (Some(c), Some(path)) = (&mut replay_of, &self.labels_file) {
+                c.load_labels(path)?;
+            }
             if self.committed[i] && replay_of.is_none() {
                 // Its result is already in the sink; only the buffers go.
                 drop(self.router.close(i, &self.input.frames[i])?);
@@ -590,8 +599,9 @@ pub fn run_journalled(
         journal: resume.writer,
         committed: vec![false; input.frames.len()],
         replays: BTreeMap::new(),
+        labels_file: resume.labels_file.clone(),
     };
-    for (i, c) in resume.committed {
+    for (i, mut c) in resume.committed {
         if i < d.committed.len() {
             d.committed[i] = true;
             if input.carry.is_some() {
@@ -599,6 +609,10 @@ pub fn run_journalled(
                 // its points are kept, and the result waits for them.
                 let _ = d.replays.insert(i, c);
                 continue;
+            }
+            if let Some(path) = &d.labels_file {
+                // Not replayed: the sink takes the labels now.
+                c.load_labels(path)?;
             }
             d.router.skip(i);
             let _ = d.sink.pending.insert(

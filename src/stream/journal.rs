@@ -335,8 +335,66 @@ pub struct Committed {
     /// The result, `labels` empty.
     pub result: StretchResult,
     /// (point id, label) of each labelled owned point, in the order the
-    /// stretch gave them.
+    /// stretch gave them; empty while they are left in the journal file
+    /// (`labels_at`).
     pub labelled: Vec<(u64, u8)>,
+    /// Where the labelled points are in the journal file when they were
+    /// not loaded with the result ([`read_records`] with `lazy`): a resumed
+    /// run then holds them only while it replays their stretch.
+    pub labels_at: Option<LabelsAt>,
+}
+
+/// The labelled points of a committed stretch, left in the journal file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LabelsAt {
+    /// Byte offset of the first (id, label) entry in `stretches.bin`.
+    pub offset: u64,
+    /// Entries (9 bytes each).
+    pub count: usize,
+}
+
+/// Parses (id u64 LE, label u8) entries.
+fn parse_labelled(rest: &[u8]) -> Option<Vec<(u64, u8)>> {
+    if rest.len() % 9 != 0 {
+        return None;
+    }
+    rest.chunks_exact(9)
+        .map(|c| {
+            let (id, label) = c.split_first_chunk::<8>()?;
+            Some((u64::from_le_bytes(*id), *label.first()?))
+        })
+        .collect()
+}
+
+impl Committed {
+    /// Loads the labelled points left in the journal file `path` (no-op
+    /// when they are loaded already). The record's checksum was verified
+    /// when the journal was read; a file changed since is an error naming
+    /// it.
+    pub fn load_labels(&mut self, path: &Path) -> Result<()> {
+        let Some(at) = self.labels_at.take() else {
+            return Ok(());
+        };
+        let bytes = at
+            .count
+            .checked_mul(9)
+            .ok_or_else(|| Error::bad_input(path, "a journal record's label count overflows"))?;
+        let mut f = File::open(path).map_err(|e| Error::io(path, e))?;
+        f.seek(SeekFrom::Start(at.offset))
+            .map_err(|e| Error::io(path, e))?;
+        let mut buf = vec![0u8; bytes];
+        f.read_exact(&mut buf).map_err(|e| Error::io(path, e))?;
+        self.labelled = parse_labelled(&buf).ok_or_else(|| {
+            Error::bad_input(
+                path,
+                format!(
+                    "the labels of stretch {} changed since the journal was read",
+                    self.result.stretch
+                ),
+            )
+        })?;
+        Ok(())
+    }
 }
 
 /// Encodes one record (header and payload).
@@ -373,7 +431,10 @@ fn encode(result: &StretchResult, labelled: &[(u64, u8)]) -> Result<Vec<u8>> {
 }
 
 /// Decodes a payload whose checksum matched; None when it does not parse.
-fn decode(payload: &[u8]) -> Option<Committed> {
+///
+/// With `lazy` (the payload's byte offset in the file), the labelled
+/// points are checked but left in the file ([`Committed::labels_at`]).
+fn decode(payload: &[u8], lazy: Option<u64>) -> Option<Committed> {
     let n = u32::from_le_bytes(payload.get(..4)?.try_into().ok()?) as usize;
     let cbor = payload.get(4..4usize.checked_add(n)?)?;
     let rest = payload.get(4 + n..)?;
@@ -388,14 +449,21 @@ fn decode(payload: &[u8]) -> Option<Committed> {
     for (s, ids) in result.steps.iter_mut().zip(body.step_ids) {
         s.point_ids = ids;
     }
-    let labelled = rest
-        .chunks_exact(9)
-        .map(|c| {
-            let (id, label) = c.split_first_chunk::<8>()?;
-            Some((u64::from_le_bytes(*id), *label.first()?))
-        })
-        .collect::<Option<Vec<_>>>()?;
-    Some(Committed { result, labelled })
+    let (labelled, labels_at) = match lazy {
+        Some(at) => (
+            Vec::new(),
+            Some(LabelsAt {
+                offset: at.checked_add(u64::try_from(4 + n).ok()?)?,
+                count: rest.len() / 9,
+            }),
+        ),
+        None => (parse_labelled(rest)?, None),
+    };
+    Some(Committed {
+        result,
+        labelled,
+        labels_at,
+    })
 }
 
 /// What a journal holds when a run resumes.
@@ -410,8 +478,10 @@ pub struct Loaded {
 }
 
 /// Reads the records of `path` up to the first torn or corrupt one.
-/// Stretches outside `0..stretches` end the journal the same way.
-pub fn read_records(path: &Path, stretches: usize) -> Result<Loaded> {
+/// Stretches outside `0..stretches` end the journal the same way. With
+/// `lazy`, the labelled points of each record are left in the file
+/// ([`Committed::load_labels`]).
+pub fn read_records(path: &Path, stretches: usize, lazy: bool) -> Result<Loaded> {
     let f = File::open(path).map_err(|e| Error::io(path, e))?;
     let total = f.metadata().map_err(|e| Error::io(path, e))?.len();
     let mut r = BufReader::with_capacity(1 << 20, f);
@@ -438,7 +508,9 @@ pub fn read_records(path: &Path, stretches: usize) -> Result<Loaded> {
         if r.read_exact(&mut payload).is_err() || Fnv64::of(&payload) != sum {
             break;
         }
-        let Some(c) = decode(&payload) else { break };
+        let Some(c) = decode(&payload, lazy.then_some(at + 16)) else {
+            break;
+        };
         if c.result.stretch >= stretches {
             break;
         }
@@ -525,6 +597,11 @@ impl Journal {
         &self.dir
     }
 
+    /// The record file (`stretches.bin`).
+    pub fn records_file(&self) -> PathBuf {
+        self.dir.join(RECORDS_FILE)
+    }
+
     /// Takes the directory's lock (creating the journal directory), or
     /// fails naming the directory when another process holds it.
     pub fn lock(&self) -> Result<Lock> {
@@ -579,7 +656,7 @@ impl Journal {
     /// naming the journal and what differs) when its identity is not
     /// `now`'s; returns the committed stretches and a writer appending after
     /// them.
-    pub fn resume(&self, now: &RunIdentity) -> Result<(Loaded, JournalWriter)> {
+    pub fn resume(&self, now: &RunIdentity, lazy: bool) -> Result<(Loaded, JournalWriter)> {
         let hp = self.dir.join(HEADER_FILE);
         let text = std::fs::read_to_string(&hp).map_err(|e| Error::io(&hp, e))?;
         let old: RunIdentity = serde_json::from_str(&text).map_err(|e| {
@@ -601,7 +678,7 @@ impl Journal {
         }
         let rp = self.dir.join(RECORDS_FILE);
         let loaded = if rp.exists() {
-            read_records(&rp, now.stretches)?
+            read_records(&rp, now.stretches, lazy)?
         } else {
             Loaded::default()
         };
@@ -669,7 +746,7 @@ mod tests {
         w.commit(&result(0), &[]).unwrap();
         drop(w);
         let whole = std::fs::metadata(&p).unwrap().len();
-        let l = read_records(&p, 3).unwrap();
+        let l = read_records(&p, 3, false).unwrap();
         assert_eq!(l.valid_len, whole);
         assert_eq!(l.committed.len(), 2);
         let c = &l.committed[&2];
@@ -681,6 +758,40 @@ mod tests {
         assert_eq!(c.result.steps[0].point_ids, vec![7, 1 << 41, 9]);
         assert_eq!(c.labelled, vec![(5, 1), (1 << 40, 5)]);
         assert_eq!(c.result.steps[0].edge[0][1].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(c.labels_at, None);
+
+        // Read lazily, the labels stay in the file until asked for, and
+        // then are the same.
+        let mut lazy = read_records(&p, 3, true).unwrap();
+        assert_eq!(lazy.valid_len, whole);
+        let lc = lazy.committed.get_mut(&2).unwrap();
+        assert!(lc.labelled.is_empty());
+        assert_eq!(lc.labels_at.map(|a| a.count), Some(2));
+        lc.load_labels(&p).unwrap();
+        assert_eq!(lc.labelled, vec![(5, 1), (1 << 40, 5)]);
+        assert_eq!(lc.labels_at, None);
+        assert!(same(&lc.result, &want));
+        let empty = lazy.committed.get_mut(&0).unwrap();
+        empty.load_labels(&p).unwrap();
+        assert!(empty.labelled.is_empty());
+        // A journal file cut after it was read: an error naming it.
+        let mut cut = read_records(&p, 3, true).unwrap();
+        let f = OpenOptions::new().write(true).open(&p).unwrap();
+        f.set_len(20).unwrap();
+        let err = cut
+            .committed
+            .get_mut(&2)
+            .unwrap()
+            .load_labels(&p)
+            .unwrap_err();
+        assert!(err.to_string().contains(RECORDS_FILE), "{err}");
+        f.set_len(0).unwrap();
+        drop(f);
+        let mut w = JournalWriter::open(&p, 0).unwrap();
+        w.commit(&result(2), &[(5, 1), (1 << 40, 5)]).unwrap();
+        w.commit(&result(0), &[]).unwrap();
+        drop(w);
+        assert_eq!(std::fs::metadata(&p).unwrap().len(), whole);
 
         // A third record cut in the middle: the first two survive, the
         // torn bytes are reported and cut off by the next writer.
@@ -691,7 +802,7 @@ mod tests {
         let f = OpenOptions::new().write(true).open(&p).unwrap();
         f.set_len(full - 5).unwrap();
         drop(f);
-        let l = read_records(&p, 3).unwrap();
+        let l = read_records(&p, 3, false).unwrap();
         assert_eq!(l.committed.keys().copied().collect::<Vec<_>>(), vec![0, 2]);
         assert_eq!(l.valid_len, whole);
         assert_eq!(l.ignored_bytes, full - 5 - whole);
@@ -703,10 +814,10 @@ mod tests {
         let last = bytes.len() - 3;
         bytes[last] ^= 0x40;
         std::fs::write(&p, &bytes).unwrap();
-        let l = read_records(&p, 3).unwrap();
+        let l = read_records(&p, 3, false).unwrap();
         assert_eq!(l.committed.keys().copied().collect::<Vec<_>>(), vec![2]);
         // A stretch index beyond the run's stretches is not accepted.
-        assert!(read_records(&p, 2).unwrap().committed.is_empty());
+        assert!(read_records(&p, 2, false).unwrap().committed.is_empty());
     }
 
     /// A record around `payload` with a matching checksum, as `encode`
@@ -756,17 +867,17 @@ mod tests {
         ];
         // The well-formed control decodes.
         let ok = payload(&body(vec![vec![1]]), &label);
-        let c = decode(&ok).unwrap();
+        let c = decode(&ok, None).unwrap();
         assert_eq!(c.result.steps[0].point_ids, vec![1]);
         assert_eq!(c.labelled, vec![(4, 1)]);
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join(RECORDS_FILE);
         for (what, payload) in bad {
-            assert!(decode(&payload).is_none(), "{what}");
+            assert!(decode(&payload, None).is_none(), "{what}");
             let after = encode(&result(2), &[]).unwrap();
             let bytes = [good.clone(), framed(&payload), after].concat();
             std::fs::write(&p, &bytes).unwrap();
-            let l = read_records(&p, 3).unwrap();
+            let l = read_records(&p, 3, false).unwrap();
             assert_eq!(
                 l.committed.keys().copied().collect::<Vec<_>>(),
                 vec![0],
