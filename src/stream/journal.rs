@@ -355,7 +355,7 @@ pub struct LabelsAt {
 
 /// Parses (id u64 LE, label u8) entries.
 fn parse_labelled(rest: &[u8]) -> Option<Vec<(u64, u8)>> {
-    if rest.len() % 9 != 0 {
+    if !rest.len().is_multiple_of(9) {
         return None;
     }
     rest.chunks_exact(9)
