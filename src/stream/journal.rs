@@ -418,6 +418,11 @@ fn encode(result: &StretchResult, labelled: &[(u64, u8)]) -> Result<Vec<u8>> {
         payload.extend_from_slice(&id.to_le_bytes());
         payload.push(*l);
     }
+    frame(&payload)
+}
+
+/// A record around `payload`: magic, length, checksum, payload.
+fn frame(payload: &[u8]) -> Result<Vec<u8>> {
     let len = u32::try_from(payload.len())
         .ok()
         .filter(|n| *n <= MAX_RECORD)
@@ -425,8 +430,8 @@ fn encode(result: &StretchResult, labelled: &[(u64, u8)]) -> Result<Vec<u8>> {
     let mut rec = Vec::with_capacity(16 + payload.len());
     rec.extend_from_slice(&MAGIC);
     rec.extend_from_slice(&len.to_le_bytes());
-    rec.extend_from_slice(&Fnv64::of(&payload).to_le_bytes());
-    rec.extend_from_slice(&payload);
+    rec.extend_from_slice(&Fnv64::of(payload).to_le_bytes());
+    rec.extend_from_slice(payload);
     Ok(rec)
 }
 
@@ -774,24 +779,22 @@ mod tests {
         let empty = lazy.committed.get_mut(&0).unwrap();
         empty.load_labels(&p).unwrap();
         assert!(empty.labelled.is_empty());
-        // A journal file cut after it was read: an error naming it.
-        let mut cut = read_records(&p, 3, true).unwrap();
-        let f = OpenOptions::new().write(true).open(&p).unwrap();
+        // A journal file cut after it was read (a copy, so that `p` stays
+        // whole for what follows): an error naming it.
+        let cut_dir = tempfile::tempdir().unwrap();
+        let cut_path = cut_dir.path().join(RECORDS_FILE);
+        std::fs::copy(&p, &cut_path).unwrap();
+        let mut cut = read_records(&cut_path, 3, true).unwrap();
+        let f = OpenOptions::new().write(true).open(&cut_path).unwrap();
         f.set_len(20).unwrap();
+        drop(f);
         let err = cut
             .committed
             .get_mut(&2)
             .unwrap()
-            .load_labels(&p)
+            .load_labels(&cut_path)
             .unwrap_err();
         assert!(err.to_string().contains(RECORDS_FILE), "{err}");
-        f.set_len(0).unwrap();
-        drop(f);
-        let mut w = JournalWriter::open(&p, 0).unwrap();
-        w.commit(&result(2), &[(5, 1), (1 << 40, 5)]).unwrap();
-        w.commit(&result(0), &[]).unwrap();
-        drop(w);
-        assert_eq!(std::fs::metadata(&p).unwrap().len(), whole);
 
         // A third record cut in the middle: the first two survive, the
         // torn bytes are reported and cut off by the next writer.
@@ -818,16 +821,6 @@ mod tests {
         assert_eq!(l.committed.keys().copied().collect::<Vec<_>>(), vec![2]);
         // A stretch index beyond the run's stretches is not accepted.
         assert!(read_records(&p, 2, false).unwrap().committed.is_empty());
-    }
-
-    /// A record around `payload` with a matching checksum, as `encode`
-    /// frames it.
-    fn framed(payload: &[u8]) -> Vec<u8> {
-        let mut rec = MAGIC.to_vec();
-        rec.extend_from_slice(&u32::try_from(payload.len()).unwrap().to_le_bytes());
-        rec.extend_from_slice(&Fnv64::of(payload).to_le_bytes());
-        rec.extend_from_slice(payload);
-        rec
     }
 
     fn payload(body: &Body, labels: &[u8]) -> Vec<u8> {
@@ -875,7 +868,7 @@ mod tests {
         for (what, payload) in bad {
             assert!(decode(&payload, None).is_none(), "{what}");
             let after = encode(&result(2), &[]).unwrap();
-            let bytes = [good.clone(), framed(&payload), after].concat();
+            let bytes = [good.clone(), frame(&payload).unwrap(), after].concat();
             std::fs::write(&p, &bytes).unwrap();
             let l = read_records(&p, 3, false).unwrap();
             assert_eq!(

@@ -51,6 +51,12 @@ fn clear(p: &mut StretchPoints) {
 /// reuse does not make a stretch hold more memory than it fills.
 const POOL_MAX: usize = 2;
 
+/// Takes the largest of `pool` (by `cap`), if any.
+fn take_largest<T>(pool: &mut Vec<T>, cap: impl Fn(&T) -> usize) -> Option<T> {
+    let k = (0..pool.len()).max_by_key(|&k| cap(&pool[k]))?;
+    Some(pool.swap_remove(k))
+}
+
 /// Keeps `v` in `pool` if there is room, or in place of a smaller one.
 fn keep_largest<T>(pool: &mut Vec<T>, v: T, cap: impl Fn(&T) -> usize) {
     if cap(&v) == 0 {
@@ -175,9 +181,7 @@ impl<'a> Router<'a> {
     /// An empty column set with room for `n` points, from pool `kind` (0
     /// owned, 1 overlap) when it holds one (the largest).
     fn fresh(&mut self, kind: usize, n: usize) -> StretchPoints {
-        let pool = &mut self.pool[kind];
-        let k = (0..pool.len()).max_by_key(|&k| pool[k].x.capacity());
-        let mut p = k.map(|k| pool.swap_remove(k)).unwrap_or_default();
+        let mut p = take_largest(&mut self.pool[kind], |p| p.x.capacity()).unwrap_or_default();
         reserve(&mut p, n);
         p
     }
@@ -248,10 +252,8 @@ impl<'a> Router<'a> {
             // appended to them when the stretch closes.
             let owned = self.fresh(0, own + ovl);
             let overlap = self.fresh(1, ovl);
-            let k = (0..self.record_pool.len()).max_by_key(|&k| self.record_pool[k].capacity());
-            let mut records = k
-                .map(|k| self.record_pool.swap_remove(k))
-                .unwrap_or_default();
+            let mut records =
+                take_largest(&mut self.record_pool, Vec::capacity).unwrap_or_default();
             records.reserve_exact(own * self.record_len);
             self.buffers[i] = Some(Buffers {
                 owned,
