@@ -199,6 +199,14 @@ impl SegmentParams {
         if !(l.is_finite() && l > 0.0) {
             return bad(format!("vector_length_m must be positive, got {l}"));
         }
+        if l < 0.5 {
+            // Shorter than half a door: a stretch must hold enough of the
+            // façade for its plane and ground fits, and a street cut that
+            // finely makes millions of stretches.
+            return bad(format!(
+                "vector_length_m must be at least 0.5 m (the paper uses 5 m), got {l}"
+            ));
+        }
         let d = self.smoothing_m;
         if !(d.is_finite() && d > 0.0 && d <= l / 2.0) {
             return bad(format!(
@@ -777,6 +785,11 @@ mod tests {
                 ..base.clone()
             },
             SegmentParams {
+                vector_length_m: 0.3,
+                smoothing_m: 0.1,
+                ..base.clone()
+            },
+            SegmentParams {
                 smoothing_m: 3.0,
                 ..base.clone()
             },
@@ -926,10 +939,17 @@ mod tests {
             max_distance_m: 1.0,
             overlap_m: 0.0,
         };
-        assert_eq!(tiny.validate(), Ok(()));
         let e = segment(&line(100, 0.1), &tiny).unwrap_err();
-        assert!(matches!(e, SegmentError::TooManyStretches { .. }), "{e:?}");
-        assert!(e.to_string().contains("more than memory can hold"), "{e}");
+        assert!(matches!(e, SegmentError::BadParams(_)), "{e:?}");
+        assert!(e.to_string().contains("at least 0.5 m"), "{e}");
+        let half = SegmentParams {
+            vector_length_m: 0.5,
+            smoothing_m: 0.25,
+            ..tiny.clone()
+        };
+        assert_eq!(half.validate(), Ok(()));
+        // Below the parameter check, the station count itself is bounded.
+        assert!(node_stations(1.0, 1e-300, 0.0).is_none());
         // Just a path with two samples works.
         let two = [
             PathSample::untimed(0.0, 0.0, 0.0),
