@@ -663,7 +663,7 @@ pub(crate) fn run_shard_pass(
 /// run of `a` writes the outputs without diagnosing anything again.
 pub(crate) fn write_full_journal(
     a: &DiagnoseArgs,
-    committed: &std::collections::BTreeMap<usize, stream::journal::Committed>,
+    committed: &std::collections::BTreeMap<usize, crate::plan::ShardStretch>,
 ) -> Result<usize> {
     let setup = prepare(a)?;
     let n = setup.seg.stretches().len();
@@ -684,8 +684,9 @@ pub(crate) fn write_full_journal(
     // another umbral process out of the directory meanwhile.
     let _lock = journal.lock()?;
     let mut w = journal.start(&run_identity(a, &setup)?)?;
+    // One stretch's labelled points in memory at a time.
     for c in committed.values() {
-        w.commit(&c.result, &c.labelled)?;
+        w.commit(&c.committed.result, &c.labels()?)?;
     }
     Ok(n)
 }

@@ -733,9 +733,52 @@ fn remap_id(id: u64, inputs: &[usize]) -> Option<u64> {
     Some(crate::model::point_id(*global, id & ((1u64 << 40) - 1)))
 }
 
+/// One committed stretch of a shard, read from its journal with its
+/// labelled points left in the file: `umbral merge` loads them one stretch
+/// at a time, so it never holds a campaign's labels at once.
+#[derive(Debug, Clone)]
+pub struct ShardStretch {
+    /// The result (steps already in the plan's point ids) and where its
+    /// labelled points are.
+    pub committed: Committed,
+    /// The shard's journal file.
+    pub records: std::sync::Arc<Path>,
+    /// The shard's id.
+    pub shard: usize,
+    /// The plan's input index of each of the shard's inputs.
+    pub inputs: std::sync::Arc<[usize]>,
+}
+
+impl ShardStretch {
+    /// The stretch's labelled points, in the plan's point ids (read from
+    /// the shard's journal each time: nothing is kept).
+    pub fn labels(&self) -> Result<Vec<(u64, u8)>> {
+        let mut labelled = self.committed.read_labels(&self.records)?;
+        for (id, _) in &mut labelled {
+            *id = remap_id(*id, &self.inputs).ok_or_else(|| self.foreign(*id))?;
+        }
+        Ok(labelled)
+    }
+
+    fn foreign(&self, id: u64) -> Error {
+        Error::bad_input(
+            &self.records,
+            format!(
+                "stretch {}: point id {id} names input {} but shard {} read {} input(s): not this plan's shard journal",
+                self.committed.result.stretch,
+                id >> 40,
+                self.shard,
+                self.inputs.len()
+            ),
+        )
+    }
+}
+
 /// Reads every shard's committed stretches, in the plan's point ids;
 /// refuses a plan with a missing, failed or foreign shard, naming them.
-pub fn collect_shards(dir: &Path, plan: &Plan) -> Result<BTreeMap<usize, Committed>> {
+/// Each stretch's labelled points are checked here and left in the shard's
+/// journal ([`ShardStretch::labels`]).
+pub fn collect_shards(dir: &Path, plan: &Plan) -> Result<BTreeMap<usize, ShardStretch>> {
     let mut problems = Vec::new();
     let mut all = BTreeMap::new();
     for s in &plan.shards {
@@ -766,10 +809,14 @@ pub fn collect_shards(dir: &Path, plan: &Plan) -> Result<BTreeMap<usize, Committ
             problems.push(format!("shard {}: made from another plan", s.id));
             continue;
         }
-        let records = sd.join(journal::DIR_NAME).join(journal::RECORDS_FILE);
-        let loaded = journal::read_records(&records, plan.stretches, false)?;
+        let records: std::sync::Arc<Path> = sd
+            .join(journal::DIR_NAME)
+            .join(journal::RECORDS_FILE)
+            .into();
+        let inputs: std::sync::Arc<[usize]> = s.inputs.clone().into();
+        let mut loaded = journal::read_records(&records, plan.stretches, true)?;
         for i in s.stretches[0]..s.stretches[1] {
-            let Some(c) = loaded.committed.get(&i) else {
+            let Some(c) = loaded.committed.remove(&i) else {
                 problems.push(format!(
                     "shard {}: stretch {i} missing from {}",
                     s.id,
@@ -777,27 +824,24 @@ pub fn collect_shards(dir: &Path, plan: &Plan) -> Result<BTreeMap<usize, Committ
                 ));
                 break;
             };
-            let mut c = c.clone();
-            let foreign = |id: u64| {
-                Error::bad_input(
-                    &records,
-                    format!(
-                        "stretch {i}: point id {id} names input {} but shard {} read {} input(s): not this plan's shard journal",
-                        id >> 40,
-                        s.id,
-                        s.inputs.len()
-                    ),
-                )
+            let mut st = ShardStretch {
+                committed: c,
+                records: records.clone(),
+                shard: s.id,
+                inputs: inputs.clone(),
             };
-            for step in &mut c.result.steps {
+            let mut steps = std::mem::take(&mut st.committed.result.steps);
+            for step in &mut steps {
                 for id in &mut step.point_ids {
-                    *id = remap_id(*id, &s.inputs).ok_or_else(|| foreign(*id))?;
+                    *id = remap_id(*id, &st.inputs).ok_or_else(|| st.foreign(*id))?;
                 }
             }
-            for (id, _) in &mut c.labelled {
-                *id = remap_id(*id, &s.inputs).ok_or_else(|| foreign(*id))?;
-            }
-            let _ = all.insert(i, c);
+            st.committed.result.steps = steps;
+            // Every label is checked now, so that the merge refuses a
+            // foreign journal before it writes anything; it is read again,
+            // one stretch at a time, when the merged journal is written.
+            let _ = st.labels()?;
+            let _ = all.insert(i, st);
         }
     }
     if !problems.is_empty() {
@@ -1067,7 +1111,8 @@ mod tests {
         w.commit(&result, &ok).unwrap();
         drop(w);
         let all = collect_shards(dir.path(), &plan).unwrap();
-        assert_eq!(all[&0].labelled, ok.to_vec());
+        assert!(all[&0].committed.labelled.is_empty());
+        assert_eq!(all[&0].labels().unwrap(), ok.to_vec());
         // A point of the shard's file 2, which it never read.
         let mut w = journal::JournalWriter::open(&records, 0).unwrap();
         w.commit(&result, &[(crate::model::point_id(2, 4), 1)])

@@ -372,8 +372,18 @@ impl Committed {
     /// when the journal was read; a file changed since is an error naming
     /// it.
     pub fn load_labels(&mut self, path: &Path) -> Result<()> {
-        let Some(at) = self.labels_at.take() else {
-            return Ok(());
+        if self.labels_at.is_some() {
+            self.labelled = self.read_labels(path)?;
+            self.labels_at = None;
+        }
+        Ok(())
+    }
+
+    /// The labelled points: those loaded already, or else read from the
+    /// journal file `path` (and not kept).
+    pub fn read_labels(&self, path: &Path) -> Result<Vec<(u64, u8)>> {
+        let Some(at) = self.labels_at else {
+            return Ok(self.labelled.clone());
         };
         let bytes = at
             .count
@@ -384,7 +394,7 @@ impl Committed {
             .map_err(|e| Error::io(path, e))?;
         let mut buf = vec![0u8; bytes];
         f.read_exact(&mut buf).map_err(|e| Error::io(path, e))?;
-        self.labelled = parse_labelled(&buf).ok_or_else(|| {
+        parse_labelled(&buf).ok_or_else(|| {
             Error::bad_input(
                 path,
                 format!(
@@ -392,8 +402,7 @@ impl Committed {
                     self.result.stretch
                 ),
             )
-        })?;
-        Ok(())
+        })
     }
 }
 
