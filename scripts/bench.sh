@@ -3,17 +3,19 @@
 #
 #   scripts/bench.sh [--length M] [--kinds K,K..] [--threads N] [--out DIR]
 #                    [--seed S] [--method umbral|paper] [--scaling]
+#                    [--repeat R]
 #                    [--memory [--memory-lengths A,B]]
 #
 # For each street kind (default: straight) a street of M metres (default
 # 100, default density, seed 1) is simulated into DIR (default
 # target/bench; reused when already there). Then, in the same run, on the
 # same file and with the same thread count (default 2):
-#   decode    time to only decode the LAZ (examples/read_speed, best of 2,
-#             which also warms the page cache for the diagnosis);
-#   diagnose  wall time of `umbral diagnose` in release (GNU time), points/s,
-#             peak RSS (GNU time's maximum RSS, else summary.json's
-#             run.peak_rss_bytes);
+#   decode    time to only decode the LAZ (examples/read_speed, best of R,
+#             default 2, which also warms the page cache for the diagnosis);
+#   diagnose  wall time of `umbral diagnose` in release (GNU time), best of
+#             R runs, the same count as the decode (each run into a fresh
+#             directory; R defaults to 1 with --memory), points/s, peak RSS (the largest of the R runs;
+#             GNU time's maximum RSS, else summary.json's run.peak_rss_bytes);
 #   ratio     diagnose / decode (target: <= 1.3).
 #
 # --scaling  the same at 1 and at 2 threads, and the speed-ups (target:
@@ -40,6 +42,7 @@ method=umbral
 scaling=0
 memory=0
 memory_lengths=500,5000
+repeat=""
 
 die() {
     echo "bench.sh: $*" >&2
@@ -56,12 +59,16 @@ while [ $# -gt 0 ]; do
     --scaling) scaling=1; shift ;;
     --memory) memory=1; shift ;;
     --memory-lengths) memory_lengths="${2:?--memory-lengths needs A,B}"; shift 2 ;;
-    -h | --help) sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --repeat) repeat="${2:?--repeat needs a count}"; shift 2 ;;
+    -h | --help) sed -n '2,32p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) die "unknown argument $1 (see --help)" ;;
     esac
 done
 [[ "$length" =~ ^[0-9]+([.][0-9]+)?$ ]] || die "--length: not a number: $length"
 [[ "$threads" =~ ^[1-9][0-9]*$ ]] || die "--threads: not a positive integer: $threads"
+# The 5 km memory street takes minutes a run: once, unless asked.
+[ -n "$repeat" ] || { [ "$memory" = 1 ] && repeat=1 || repeat=2; }
+[[ "$repeat" =~ ^[1-9][0-9]*$ ]] || die "--repeat: not a positive integer: $repeat"
 [[ "$memory_lengths" =~ ^[0-9]+,[0-9]+$ ]] || die "--memory-lengths: expected A,B"
 kinds="${kinds//,/ }"
 
@@ -84,29 +91,42 @@ street() {
     echo "$dir"
 }
 
-# measure DIR THREADS -> sets points decode_s diag_s rss_mb
-measure() {
-    local dir="$1" n="$2" line res log start
-    line=$("$reader" "$dir/cloud.laz" 50000 2 "$n")
-    points=$(sed -E 's/.*: ([0-9]+) points in ([0-9.]+) s.*/\1/' <<<"$line")
-    decode_s=$(sed -E 's/.*: ([0-9]+) points in ([0-9.]+) s.*/\2/' <<<"$line")
-    res="$out/run-$(basename "$dir")-t$n"
+# run_once DIR THREADS RES LOG -> sets one_s one_mb (one diagnosis)
+run_once() {
+    local dir="$1" n="$2" res="$3" log="$4" start
     rm -rf "$res"
-    log="$out/time-$(basename "$dir")-t$n.txt"
     local cmd=("$bin" --quiet --threads "$n" diagnose "$dir/cloud.laz"
         -t "$dir/trajectory.csv" -o "$res" --method "$method")
     if [ -n "$gnu_time" ]; then
         "$gnu_time" -v -o "$log" "${cmd[@]}" >/dev/null
-        diag_s=$(awk -F': ' '/Elapsed \(wall clock\)/ {
+        one_s=$(awk -F': ' '/Elapsed \(wall clock\)/ {
             n = split($2, t, ":"); s = 0; for (i = 1; i <= n; i++) s = s * 60 + t[i]; print s }' "$log")
-        rss_mb=$(awk -F': ' '/Maximum resident set size/ {printf "%.0f", $2 / 1024}' "$log")
+        one_mb=$(awk -F': ' '/Maximum resident set size/ {printf "%.0f", $2 / 1024}' "$log")
     else
         start=$(date +%s.%N)
         "${cmd[@]}" >/dev/null
-        diag_s=$(awk -v a="$start" -v b="$(date +%s.%N)" 'BEGIN {printf "%.3f", b - a}')
-        rss_mb=$(grep -m1 '"peak_rss_bytes"' "$res/summary.json" | tr -dc '0-9' |
-            awk '{ if ($1 == "") print "?"; else printf "%.0f", $1 / 1048576 }')
+        one_s=$(awk -v a="$start" -v b="$(date +%s.%N)" 'BEGIN {printf "%.3f", b - a}')
+        one_mb=$(grep -m1 '"peak_rss_bytes"' "$res/summary.json" | tr -dc '0-9' |
+            awk '{ if ($1 == "") print "0"; else printf "%.0f", $1 / 1048576 }')
     fi
+}
+
+# measure DIR THREADS -> sets points decode_s diag_s rss_mb (best of
+# $repeat for both times, the largest RSS)
+measure() {
+    local dir="$1" n="$2" line res log k
+    line=$("$reader" "$dir/cloud.laz" 50000 "$repeat" "$n")
+    points=$(sed -E 's/.*: ([0-9]+) points in ([0-9.]+) s.*/\1/' <<<"$line")
+    decode_s=$(sed -E 's/.*: ([0-9]+) points in ([0-9.]+) s.*/\2/' <<<"$line")
+    res="$out/run-$(basename "$dir")-t$n"
+    log="$out/time-$(basename "$dir")-t$n.txt"
+    diag_s=""
+    rss_mb=0
+    for ((k = 1; k <= repeat; k++)); do
+        run_once "$dir" "$n" "$res" "$log"
+        diag_s=$(awk -v a="$diag_s" -v b="$one_s" 'BEGIN {if (a == "" || b < a) print b; else print a}')
+        rss_mb=$(awk -v a="$rss_mb" -v b="$one_mb" 'BEGIN {if (b > a) print b; else print a}')
+    done
 }
 
 header() {
