@@ -68,9 +68,22 @@ pub(super) fn carry_plan(
     Ok(Some((carry, layout)))
 }
 
+/// Points handed to the LAZ writer at once by [`write_carried`], per
+/// thread: whole LAZ chunks (the `las` writer's 50,000 points), two per
+/// thread, so that the laz crate's parallel compressor has a chunk for
+/// every thread and none is left over to be compressed alone. The batch
+/// size does not change the file: chunks are cut every 50,000 points of
+/// the stream whatever the batches, and written in order.
+const CARRIED_BATCH_PER_THREAD: usize = 2 * crate::io::las_labelled::LAZ_CHUNK_POINTS;
+
 /// Writes `points.laz` from the records carried by the streaming pass:
 /// the spooled labelled points, in stretch order, with their final labels;
 /// returns the file and the number of points.
+///
+/// A reader thread reads the spool, resolves the labels and cuts the kept
+/// records into batches of whole LAZ chunks while this thread compresses
+/// the batch before on the rayon pool (chunks in parallel, written in
+/// order): the bytes are the same for any thread count.
 pub(super) fn write_carried(
     spool: &mut RecordSpool,
     layout: &RawLayout,
@@ -82,9 +95,58 @@ pub(super) fn write_carried(
     let dest = out.join("points.laz");
     let mut w = LabelledLasWriter::create(&dest, layout, true)?;
     let len = spool.record_len();
+    let batch = CARRIED_BATCH_PER_THREAD * rayon::current_num_threads().max(1);
     let mut r = spool.reader()?;
+    // Two batches in flight (one sent, one being filled), and their
+    // buffers going back to be filled again.
+    let (tx, rx) = crossbeam_channel::bounded::<Result<Batch>>(1);
+    let (free_tx, free_rx) = crossbeam_channel::bounded::<Batch>(2);
+    std::thread::scope(|ts| -> Result<()> {
+        let reader = ts.spawn(move || {
+            if let Err(e) = carried_batches(&mut r, len, labels, choice, batch, &tx, &free_rx) {
+                let _ = tx.send(Err(e));
+            }
+        });
+        // On an error the receiver is dropped on return, which ends the
+        // reader at its next send.
+        for b in rx {
+            let b = b?;
+            progress.points(b.read);
+            w.write(&b.records, &b.labels)?;
+            let _ = free_tx.try_send(b);
+        }
+        // A reader that panicked has dropped its sender too: the loop
+        // ended early, and the file must not be finished short.
+        reader
+            .join()
+            .map_err(|_| Error::Internal("the spool reader panicked".into()))
+    })?;
+    let total = w.finish()?;
+    Ok((vec![dest], total))
+}
+
+/// Kept records with their labels, and the spool records read for them.
+#[derive(Default)]
+struct Batch {
+    records: Vec<u8>,
+    labels: Vec<u8>,
+    read: usize,
+}
+
+/// Reads the spool to its end and sends the kept records in batches of
+/// `batch` points (the last one shorter), in spool order.
+fn carried_batches(
+    r: &mut crate::stream::carry::SpoolReader<'_>,
+    len: usize,
+    labels: &LabelStore,
+    choice: PointsChoice,
+    batch: usize,
+    tx: &crossbeam_channel::Sender<Result<Batch>>,
+    free: &crossbeam_channel::Receiver<Batch>,
+) -> Result<()> {
+    let gone = || Error::Internal("the LAZ writer stopped".into());
     let (mut ids, mut carried, mut records) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut kept, mut lab) = (Vec::new(), Vec::new());
+    let mut cur = Batch::default();
     loop {
         let n = r.next_batch(
             stream::producer::CHUNK,
@@ -92,23 +154,33 @@ pub(super) fn write_carried(
             &mut carried,
             &mut records,
         )?;
-        if n == 0 {
-            break;
-        }
-        progress.points(n);
-        kept.clear();
-        lab.clear();
+        cur.read += n;
         for (k, (id, c)) in ids.iter().zip(&carried).enumerate() {
             let l = labels.resolve(*id, *c);
             if choice.keeps(l) {
-                kept.extend_from_slice(&records[k * len..(k + 1) * len]);
-                lab.push(l);
+                cur.records.extend_from_slice(&records[k * len..(k + 1) * len]);
+                cur.labels.push(l);
             }
         }
-        w.write(&kept, &lab)?;
+        if n == 0 || cur.labels.len() >= batch {
+            let mut next = free.try_recv().unwrap_or_default();
+            next.records.clear();
+            next.labels.clear();
+            next.read = 0;
+            if n != 0 {
+                // Whole chunks go; the rest starts the next batch.
+                next.records.extend_from_slice(&cur.records[batch * len..]);
+                next.labels.extend_from_slice(&cur.labels[batch..]);
+                cur.records.truncate(batch * len);
+                cur.labels.truncate(batch);
+            }
+            tx.send(Ok(std::mem::replace(&mut cur, next)))
+                .map_err(|_| gone())?;
+        }
+        if n == 0 {
+            return Ok(());
+        }
     }
-    let total = w.finish()?;
-    Ok((vec![dest], total))
 }
 
 /// Writes the chosen points of every input with their labels, reading the

@@ -32,6 +32,10 @@ use crate::io::las::RawLayout;
 use crate::io::las_writer::{extra_bytes_vlr_data, ExtraDataType, ExtraFieldDef, TmpLasFile};
 use std::path::Path;
 
+/// Points per chunk of the LAZ files written (the `las` crate's default,
+/// the laz crate's `DEFAULT_CHUNK_SIZE`): writers that batch their
+/// records for parallel compression cut the batches at multiples of it.
+pub const LAZ_CHUNK_POINTS: usize = 50_000;
 /// Name of the label field.
 pub const LABEL_FIELD: &str = "umbral_label";
 /// Size of one Extra Bytes descriptor.
