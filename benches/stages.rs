@@ -10,7 +10,9 @@
 //! the producer's decode (geometry and raw records, `read_geometry_raw`),
 //! the router over every chunk (`Router::route_raw` with records, closing
 //! and recycling each stretch's buffers), the whole per-stretch stage
-//! (`detect_stretch`) and the entrance candidates alone.
+//! (`detect_stretch`) and the entrance candidates alone. Added by the
+//! perf2 branch: the LAZ write in batches of whole chunks for every thread
+//! (`labelled_laz_roi_points_batched`, as `points.laz` is written now).
 
 #[path = "../tests/support/normals_kiddo.rs"]
 mod normals_kiddo;
@@ -276,6 +278,24 @@ fn stages(c: &mut Criterion) {
                 let mut w = LabelledLasWriter::create(&path, &layout, true).expect("writer");
                 let len = layout.record_len;
                 for (r, l) in records.chunks(CHUNK * len).zip(labels.chunks(CHUNK)) {
+                    w.write(r, l).expect("write");
+                }
+                w.finish().expect("finish")
+            },
+            BatchSize::PerIteration,
+        )
+    });
+    // As `write_carried` hands them over: batches of two whole LAZ chunks
+    // per thread, so that every thread compresses a chunk (the bytes are
+    // the same as above).
+    let batch = 2 * umbral::io::las_labelled::LAZ_CHUNK_POINTS * rayon::current_num_threads();
+    g.bench_function("labelled_laz_roi_points_batched", |b| {
+        b.iter_batched(
+            || out.path().join("points.laz"),
+            |path| {
+                let mut w = LabelledLasWriter::create(&path, &layout, true).expect("writer");
+                let len = layout.record_len;
+                for (r, l) in records.chunks(batch * len).zip(labels.chunks(batch)) {
                     w.write(r, l).expect("write");
                 }
                 w.finish().expect("finish")
