@@ -71,28 +71,6 @@ fn keep_largest<T>(pool: &mut Vec<T>, v: T, cap: impl Fn(&T) -> usize) {
     }
 }
 
-/// Where a point goes: its owner, and the neighbours it is overlap for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Dest {
-    owner: usize,
-    previous: Option<usize>,
-    next: Option<usize>,
-}
-
-/// Appends the points `r` of `cols` (of input `file`) to `p`; a point
-/// without a GPS time gets NaN.
-fn extend_run(p: &mut StretchPoints, file: usize, cols: &PointColumns, r: std::ops::Range<usize>) {
-    p.x.extend_from_slice(&cols.x[r.clone()]);
-    p.y.extend_from_slice(&cols.y[r.clone()]);
-    p.z.extend_from_slice(&cols.z[r.clone()]);
-    let timed = cols.gps_time.len().clamp(r.start, r.end);
-    p.gps_time
-        .extend_from_slice(cols.gps_time.get(r.start..timed).unwrap_or_default());
-    p.gps_time
-        .extend(std::iter::repeat_n(f64::NAN, r.end - timed));
-    p.id.extend(cols.index[r].iter().map(|&k| point_id(file, k)));
-}
-
 /// How many points went where.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct RouteCounts {
@@ -295,100 +273,55 @@ impl<'a> Router<'a> {
     /// [`Router::route`], with the raw records of the chunk's points
     /// (`raw`, concatenated; used when the router carries records, see
     /// [`Router::with_records`], and then it must hold every point's).
-    ///
-    /// Consecutive points with the same destinations (owner and overlap
-    /// targets: nearly all of a time-ordered chunk's points come in long
-    /// such runs) are copied run by run, each column and the records with
-    /// one bulk copy. Every buffer still receives its points in chunk
-    /// order, so the buffers are those a point-by-point copy fills.
     pub fn route_raw(&mut self, file: usize, cols: &PointColumns, raw: &[u8]) {
         let len = self.record_len;
-        let n = cols.len();
-        debug_assert!(len == 0 || raw.len() == len * n);
-        self.counts.read += n as u64;
-        let mut run: Option<(Dest, usize)> = None;
-        for i in 0..n {
-            let dest = match self
-                .index
-                .try_locate_near(self.hint, cols.x[i], cols.y[i], cols.z[i])
-            {
+        debug_assert!(len == 0 || raw.len() == len * cols.len());
+        for i in 0..cols.len() {
+            let (x, y, z) = (cols.x[i], cols.y[i], cols.z[i]);
+            self.counts.read += 1;
+            match self.index.try_locate_near(self.hint, x, y, z) {
                 Ok(loc) => {
                     self.hint = loc.stretch;
-                    let t = self.index.overlap_targets(&loc);
-                    Some(Dest {
-                        owner: loc.stretch,
-                        previous: t.previous,
-                        next: t.next,
-                    })
-                }
-                Err(why) => {
-                    match why {
-                        Outside::BeforeStart => self.counts.before_start += 1,
-                        Outside::AfterEnd => self.counts.after_end += 1,
-                        Outside::TooFar => self.counts.too_far += 1,
+                    if self.closed[loc.stretch] {
+                        self.counts.late += 1;
+                        continue;
                     }
-                    None
-                }
-            };
-            match (run, dest) {
-                (Some((d, _)), Some(e)) if d == e => {}
-                _ => {
-                    if let Some((d, a)) = run {
-                        self.copy_run(d, file, cols, raw, a..i);
+                    self.counts.routed += 1;
+                    self.held += 1;
+                    let id = point_id(file, cols.index[i]);
+                    let t = cols.gps_time.get(i).copied().unwrap_or(f64::NAN);
+                    if self.skip[loc.stretch] {
+                        let _ = self.buffers(loc.stretch);
+                        self.virt[loc.stretch] += 1;
+                    } else {
+                        let b = self.buffers(loc.stretch);
+                        b.owned.push(x, y, z, t, id);
+                        if len > 0 {
+                            b.records.extend_from_slice(&raw[i * len..(i + 1) * len]);
+                        }
                     }
-                    run = dest.map(|d| (d, i));
+                    for j in self.index.overlap_targets(&loc).iter() {
+                        if self.closed[j] {
+                            self.counts.late_overlap += 1;
+                            continue;
+                        }
+                        self.held += 1;
+                        if self.skip[j] {
+                            let _ = self.buffers(j);
+                            self.virt[j] += 1;
+                            self.counts.overlap_copies += 1;
+                            continue;
+                        }
+                        self.buffers(j).overlap.push(x, y, z, t, id);
+                        self.counts.overlap_copies += 1;
+                    }
                 }
+                Err(Outside::BeforeStart) => self.counts.before_start += 1,
+                Err(Outside::AfterEnd) => self.counts.after_end += 1,
+                Err(Outside::TooFar) => self.counts.too_far += 1,
             }
-        }
-        if let Some((d, a)) = run {
-            self.copy_run(d, file, cols, raw, a..n);
         }
         self.max_held = self.max_held.max(self.held);
-    }
-
-    /// Copies the points `r` of a chunk, all bound for `d`, to their
-    /// owner's buffers and its neighbours' overlap buffers.
-    fn copy_run(
-        &mut self,
-        d: Dest,
-        file: usize,
-        cols: &PointColumns,
-        raw: &[u8],
-        r: std::ops::Range<usize>,
-    ) {
-        let k = r.len();
-        if self.closed[d.owner] {
-            self.counts.late += k as u64;
-            return;
-        }
-        self.counts.routed += k as u64;
-        self.held += k;
-        let len = self.record_len;
-        if self.skip[d.owner] {
-            let _ = self.buffers(d.owner);
-            self.virt[d.owner] += k;
-        } else {
-            let b = self.buffers(d.owner);
-            extend_run(&mut b.owned, file, cols, r.clone());
-            if len > 0 {
-                b.records
-                    .extend_from_slice(&raw[r.start * len..r.end * len]);
-            }
-        }
-        for j in d.previous.into_iter().chain(d.next) {
-            if self.closed[j] {
-                self.counts.late_overlap += k as u64;
-                continue;
-            }
-            self.held += k;
-            self.counts.overlap_copies += k as u64;
-            if self.skip[j] {
-                let _ = self.buffers(j);
-                self.virt[j] += k;
-            } else {
-                extend_run(&mut self.buffers(j).overlap, file, cols, r.clone());
-            }
-        }
     }
 
     /// True when stretch `i` has been closed.
@@ -488,121 +421,6 @@ mod tests {
             c.index.push(k);
         }
         (seg, c)
-    }
-
-    /// Each stretch's owned and overlap points and records as a
-    /// point-by-point reference routing gives them: every point located on
-    /// its own, copied to its owner (unless closed) and, when near a plane,
-    /// to the open neighbour's overlap.
-    fn reference(
-        index: &StretchIndex,
-        chunks: &[PointColumns],
-        closed: &[bool],
-    ) -> (Vec<(StretchPoints, StretchPoints, Vec<u8>)>, [u64; 3]) {
-        let n = index.stretch_count();
-        let mut out: Vec<_> =
-            (0..n)
-                .map(|_| Default::default())
-                .collect::<Vec<(StretchPoints, StretchPoints, Vec<u8>)>>();
-        let (mut late, mut late_overlap, mut outside) = (0, 0, 0);
-        for c in chunks {
-            for i in 0..c.len() {
-                let Ok(loc) = index.try_locate(c.x[i], c.y[i], c.z[i]) else {
-                    outside += 1;
-                    continue;
-                };
-                if closed[loc.stretch] {
-                    late += 1;
-                    continue;
-                }
-                let (x, y, z, t) = (
-                    c.x[i],
-                    c.y[i],
-                    c.z[i],
-                    c.gps_time.get(i).copied().unwrap_or(f64::NAN),
-                );
-                let id = point_id(0, c.index[i]);
-                out[loc.stretch].0.push(x, y, z, t, id);
-                out[loc.stretch]
-                    .2
-                    .extend_from_slice(&c.index[i].to_le_bytes());
-                for j in index.overlap_targets(&loc).iter() {
-                    if closed[j] {
-                        late_overlap += 1;
-                    } else {
-                        out[j].1.push(x, y, z, t, id);
-                    }
-                }
-            }
-        }
-        (out, [late, late_overlap, outside])
-    }
-
-    #[test]
-    fn runs_are_routed_as_point_by_point() {
-        let (seg, mut c) = street();
-        // Points off the path and before the start break the runs.
-        for k in (5..3000).step_by(97) {
-            c.y[k] = 500.0;
-        }
-        c.x[0] = -3.0;
-        let index = StretchIndex::new(&seg);
-        let n = seg.stretches().len();
-        assert!(n >= 4);
-        let mut closed = vec![false; n];
-        closed[2] = true;
-        let mut router = Router::new(&index).with_records(8);
-        let frames = seg.stretches();
-        let _ = router.close(2, &frames[2]).unwrap();
-        let mut chunks = Vec::new();
-        for part in 0..3 {
-            let mut chunk = PointColumns::default();
-            for i in part * 1000..(part + 1) * 1000 {
-                chunk.x.push(c.x[i]);
-                chunk.y.push(c.y[i]);
-                chunk.z.push(c.z[i]);
-                // The last chunk has no times.
-                if part < 2 {
-                    chunk.gps_time.push(c.gps_time[i]);
-                }
-                chunk.index.push(c.index[i]);
-            }
-            let raw: Vec<u8> = chunk.index.iter().flat_map(|i| i.to_le_bytes()).collect();
-            router.route_raw(0, &chunk, &raw);
-            chunks.push(chunk);
-        }
-        let (want, [late, late_overlap, outside]) = reference(&index, &chunks, &closed);
-        let counts = router.counts().clone();
-        assert!(late > 0 && late_overlap > 0 && outside > 0);
-        assert_eq!(counts.late, late);
-        assert_eq!(counts.late_overlap, late_overlap);
-        assert_eq!(counts.dropped() - counts.late, outside);
-        assert_eq!(counts.read, 3000);
-        for (i, f) in frames.iter().enumerate() {
-            if i == 2 {
-                continue;
-            }
-            let (s, records) = router.close_carried(i, f).unwrap();
-            let (mut own, mut ovl, rec) = (want[i].0.clone(), want[i].1.clone(), &want[i].2);
-            assert_eq!(s.owned, own.len(), "stretch {i}");
-            append(&mut own, &mut ovl);
-            assert!(s
-                .points
-                .x
-                .iter()
-                .zip(&own.x)
-                .all(|(a, b)| a.to_bits() == b.to_bits()));
-            assert!(s
-                .points
-                .gps_time
-                .iter()
-                .zip(&own.gps_time)
-                .all(|(a, b)| a.to_bits() == b.to_bits()));
-            assert_eq!(s.points.y, own.y);
-            assert_eq!(s.points.z, own.z);
-            assert_eq!(s.points.id, own.id, "stretch {i}");
-            assert_eq!(&records, rec, "stretch {i}");
-        }
     }
 
     #[test]
