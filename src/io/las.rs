@@ -787,8 +787,12 @@ impl LazReader {
         count: u64,
     ) -> Result<(), String> {
         self.pos = 0;
-        self.buf.clear();
         let bytes = n.checked_mul(record_len).ok_or("read request too large")?;
+        // Not cleared first: the decompression below writes every byte of
+        // every record it returns (whole records, no field selection), so
+        // zeroing the batch again each time (a memset of the whole buffer,
+        // the same size every batch) was wasted; only a longer buffer gets
+        // new (zeroed) bytes.
         self.buf.resize(bytes, 0);
         let last = first + n as u64 - 1;
         let result = match &mut self.decompressor {
