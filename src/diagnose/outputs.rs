@@ -158,7 +158,8 @@ fn carried_batches(
         for (k, (id, c)) in ids.iter().zip(&carried).enumerate() {
             let l = labels.resolve(*id, *c);
             if choice.keeps(l) {
-                cur.records.extend_from_slice(&records[k * len..(k + 1) * len]);
+                cur.records
+                    .extend_from_slice(&records[k * len..(k + 1) * len]);
                 cur.labels.push(l);
             }
         }
