@@ -243,25 +243,34 @@ impl<'a> Router<'a> {
         )
     }
 
+    /// The buffers of stretch `i`, opened (from the pools) at its first
+    /// point; called for every point routed, so the usual case (open
+    /// already) is inlined into the routing loop.
+    #[inline]
     fn buffers(&mut self, i: usize) -> &mut Buffers {
         if self.buffers[i].is_none() {
-            self.open += 1;
-            self.max_open = self.max_open.max(self.open);
-            let [own, ovl] = self.size_hint;
-            // The owned columns have room for the overlap too, which is
-            // appended to them when the stretch closes.
-            let owned = self.fresh(0, own + ovl);
-            let overlap = self.fresh(1, ovl);
-            let mut records =
-                take_largest(&mut self.record_pool, Vec::capacity).unwrap_or_default();
-            records.reserve_exact(own * self.record_len);
-            self.buffers[i] = Some(Buffers {
-                owned,
-                overlap,
-                records,
-            });
+            self.open_buffers(i);
         }
         self.buffers[i].get_or_insert_with(Buffers::default)
+    }
+
+    /// Opens the buffers of stretch `i`.
+    #[cold]
+    fn open_buffers(&mut self, i: usize) {
+        self.open += 1;
+        self.max_open = self.max_open.max(self.open);
+        let [own, ovl] = self.size_hint;
+        // The owned columns have room for the overlap too, which is
+        // appended to them when the stretch closes.
+        let owned = self.fresh(0, own + ovl);
+        let overlap = self.fresh(1, ovl);
+        let mut records = take_largest(&mut self.record_pool, Vec::capacity).unwrap_or_default();
+        records.reserve_exact(own * self.record_len);
+        self.buffers[i] = Some(Buffers {
+            owned,
+            overlap,
+            records,
+        });
     }
 
     /// Routes a chunk of file number `file`: each point goes to its owning
