@@ -93,7 +93,7 @@ pub(super) fn surface(
 /// (the level of a tread or a sidewalk changes little over 3 bins).
 fn surface_or_wide(
     pts: &[(f64, f64, u32)],
-    wide: &[(f64, f64, u32)],
+    wide: &mut Wide<'_>,
     d0: f64,
     d1: f64,
     up: &UmbralParams,
@@ -103,7 +103,39 @@ fn surface_or_wide(
     if n >= up.min_window_points {
         surface(pts, d0, d1, up, hs)
     } else {
-        surface(wide, d0, d1, up, hs)
+        surface(wide.get(), d0, d1, up, hs)
+    }
+}
+
+/// The section of a bin and its two neighbours sorted by d, built the
+/// first time a window too sparse in its own bin asks for it: at ordinary
+/// density most bins never need it, and sorting it for every bin was half
+/// of the detector's time.
+pub(super) struct Wide<'a> {
+    /// The three bins' points (each bin sorted by d).
+    src: &'a [(f64, f64, u32)],
+    /// Reused from bin to bin.
+    buf: &'a mut Vec<(f64, f64, u32)>,
+    ready: bool,
+}
+
+impl<'a> Wide<'a> {
+    pub(super) fn new(src: &'a [(f64, f64, u32)], buf: &'a mut Vec<(f64, f64, u32)>) -> Self {
+        Wide {
+            src,
+            buf,
+            ready: false,
+        }
+    }
+
+    fn get(&mut self) -> &[(f64, f64, u32)] {
+        if !self.ready {
+            self.buf.clear();
+            self.buf.extend_from_slice(self.src);
+            self.buf.sort_unstable_by(|p, q| p.0.total_cmp(&q.0));
+            self.ready = true;
+        }
+        self.buf
     }
 }
 
@@ -131,7 +163,7 @@ pub(super) fn densest_centre(v: &mut [f64], half: f64) -> Option<(f64, usize)> {
 pub(super) fn section_edges(
     bin: usize,
     pts: &[(f64, f64, u32)],
-    wide: &[(f64, f64, u32)],
+    wide: &mut Wide<'_>,
     up: &UmbralParams,
     hs: &mut Vec<f64>,
     out: &mut Vec<Edge>,
@@ -149,8 +181,8 @@ pub(super) fn section_edges(
     for s in 0..ns {
         let d = dlo + s as f64 * up.scan_step_m;
         let (Some((upper, s_upper)), Some((lower, s_lower))) = (
-            surface_or_wide(pts, wide, d - reach, d - up.gap_m, up, hs),
-            surface_or_wide(pts, wide, d + up.gap_m, d + reach, up, hs),
+            surface_or_wide(pts, &mut *wide, d - reach, d - up.gap_m, up, hs),
+            surface_or_wide(pts, &mut *wide, d + up.gap_m, d + reach, up, hs),
         ) else {
             continue;
         };
@@ -189,8 +221,8 @@ pub(super) fn section_edges(
         // Ramp test: moving the windows apart must not raise the offset.
         let far = up.gap_m + up.window_m;
         if let (Some((u2, _)), Some((l2, _))) = (
-            surface_or_wide(pts, wide, e.d - far - up.window_m, e.d - far, up, hs),
-            surface_or_wide(pts, wide, e.d + far, e.d + far + up.window_m, up, hs),
+            surface_or_wide(pts, &mut *wide, e.d - far - up.window_m, e.d - far, up, hs),
+            surface_or_wide(pts, &mut *wide, e.d + far, e.d + far + up.window_m, up, hs),
         ) {
             let grow = (u2 - l2) - e.delta();
             if grow > up.detect_min_m.max(0.5 * e.delta()) {

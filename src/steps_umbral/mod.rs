@@ -70,7 +70,7 @@ use crate::config::{StepRules, UmbralParams};
 use crate::model::{label, Step, Stretch};
 use crate::roi::{percentile, LocalFrame, SideRoi};
 use crate::steps::{base_labels, touches_border, SideDetection};
-use edges::{densest_centre, section_edges};
+use edges::{densest_centre, section_edges, Wide};
 use risers::{chain_scales, extend_ends, is_riser, Chain};
 
 /// Runs umbral's detector on one side's ROI.
@@ -121,15 +121,16 @@ pub fn detect(
     let mut edges = Vec::new();
     // Each bin's section with its two neighbours, for windows too sparse
     // to fit in the bin alone (see `edges::section_edges`).
-    let mut wide: Vec<(f64, f64, u32)> = Vec::new();
+    let mut wide_buf: Vec<(f64, f64, u32)> = Vec::new();
     for b in 0..nb {
-        wide.clear();
-        wide.extend_from_slice(&sec[start[b.saturating_sub(1)]..start[(b + 2).min(nb)]]);
-        wide.sort_unstable_by(|p, q| p.0.total_cmp(&q.0));
+        let mut wide = Wide::new(
+            &sec[start[b.saturating_sub(1)]..start[(b + 2).min(nb)]],
+            &mut wide_buf,
+        );
         section_edges(
             b,
             &sec[start[b]..start[b + 1]],
-            &wide,
+            &mut wide,
             up,
             &mut hs,
             &mut edges,
