@@ -40,8 +40,13 @@ while [ $# -gt 0 ]; do
 done
 out="${out:-$(mktemp -d)}"
 mkdir -p "$out"
-cargo build --release --quiet
-bin=target/release/umbral
+# UMBRAL_BIN: run that binary instead of building this checkout's.
+if [ -n "${UMBRAL_BIN:-}" ]; then
+    bin="$UMBRAL_BIN"
+else
+    cargo build --release --quiet
+    bin=target/release/umbral
+fi
 rows="$out/rows.jsonl"
 : >"$rows"
 for seed in ${seeds//,/ }; do
@@ -71,6 +76,7 @@ print(json.dumps({
     "tp": p["tp"], "fp": p["fp"], "fn": p["fn_"], "precision": p["precision"],
     "recall": p["recall"], "f1": p["f1"], "found": n["tp"],
     "barriers": n["barrier_entrances"], "false": n["fp"], "length": float(length),
+    "vis_found": n["visible_tp"], "visible": n["visible_barrier_entrances"],
     "seconds": float(t1) - float(t0),
 }))
 PY
@@ -83,20 +89,22 @@ import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1])]
 pct = lambda v: f"{100 * v:.1f} %"
 print("| seed | street | density | method | TP | FP | FN | precision | recall | F1 "
-      "| barrier entrances found | false entrances | length (m) | diagnose (s) |")
-print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+      "| barrier entrances found | visible found | false entrances | length (m) | diagnose (s) |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 na = lambda r, v: pct(v) if r["tp"] + r["fn"] + r["fp"] > 0 else "–"
 for r in rows:
     print(f"| {r['seed']} | {r['kind']} | {r['density']:g}× | {r['method']} | {r['tp']} "
           f"| {r['fp']} | {r['fn']} | {na(r, r['precision'])} | {na(r, r['recall'])} "
-          f"| {na(r, r['f1'])} | {r['found']} of {r['barriers']} | {r['false']} "
+          f"| {na(r, r['f1'])} | {r['found']} of {r['barriers']} "
+          f"| {r['vis_found']} of {r['visible']} | {r['false']} "
           f"| {r['length']:g} | {r['seconds']:.1f} |")
 print()
 print("Means over the streets with barrier risers; pooled: all points together.")
 print()
 print("| density | method | streets | mean precision | mean recall | mean F1 | min F1 "
-      "| pooled F1 | barrier entrances found | false entrances | mean diagnose (s) |")
-print("|---|---|---|---|---|---|---|---|---|---|---|")
+      "| pooled F1 | barrier entrances found | visible found | false entrances "
+      "| mean diagnose (s) |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|")
 keys = []
 for r in rows:
     k = (r["density"], r["method"])
@@ -112,6 +120,7 @@ for dens, method in keys:
     print(f"| {dens:g}× | {method} | {len(g)} | {pct(m('precision'))} | {pct(m('recall'))} "
           f"| {pct(m('f1'))} | {pct(min(r['f1'] for r in g))} | {pct(pooled)} "
           f"| {sum(r['found'] for r in a)} of {sum(r['barriers'] for r in a)} "
+          f"| {sum(r['vis_found'] for r in a)} of {sum(r['visible'] for r in a)} "
           f"| {sum(r['false'] for r in a)} "
           f"| {sum(r['seconds'] for r in a) / len(a):.1f} |")
 PY

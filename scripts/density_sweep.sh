@@ -7,7 +7,7 @@
 # each step against the truth.
 #
 #   scripts/density_sweep.sh [--seed S] [--out DIR] [--quick]
-#                            [--paper-max-scale F]
+#                            [--paper-max-scale F] [--scales "F1 F2 ..."]
 #   scripts/density_sweep.sh --report DIR   # the tables again, from DIR/results.tsv
 #
 # Density: `step_scene.foot_density` of truth.json, measured as
@@ -32,12 +32,14 @@ out=""
 quick=0
 paper_max=8
 report=0
+scales_arg=""
 while [ $# -gt 0 ]; do
     case "$1" in
         --seed) seed="$2"; shift 2 ;;
         --out) out="$2"; shift 2 ;;
         --quick) quick=1; shift ;;
         --paper-max-scale) paper_max="$2"; shift 2 ;;
+        --scales) scales_arg="$2"; shift 2 ;;
         --report) out="$2"; report=1; shift 2 ;;
         *) echo "density_sweep.sh: unknown argument $1" >&2; exit 2 ;;
     esac
@@ -53,11 +55,18 @@ if [ "$report" = 1 ]; then
     scales=""
     elapsed="n/a"
 else
-cargo build --release --quiet
-bin=target/release/umbral
+# UMBRAL_BIN: run that binary instead of building this checkout's.
+if [ -n "${UMBRAL_BIN:-}" ]; then
+    bin="$UMBRAL_BIN"
+else
+    cargo build --release --quiet
+    bin=target/release/umbral
+fi
 cfg=config/simulate-step.toml
 
-if [ "$quick" = 1 ]; then
+if [ -n "$scales_arg" ]; then
+    scales="$scales_arg"
+elif [ "$quick" = 1 ]; then
     scales="0.055 0.22 1 4"
 else
     scales="0.055 0.11 0.22 0.44 1 2 4 8 15 30"
@@ -74,7 +83,7 @@ ground_proximity_m = 0.200
 min_width_m = 0.800
 EOF
 
-printf 'scale\tseed\tfoot_density\twall_density\tpoints\tmethod\theight\tfound\tmeasured\tfp\tseconds\n' >"$results"
+printf 'scale\tseed\tfoot_density\twall_density\tpoints\tmethod\theight\tfound\tmeasured\tfp\tseconds\tdiag_density\n' >"$results"
 started=$(date +%s)
 for scale in $scales; do
     if [ "$quick" = 1 ]; then
@@ -124,8 +133,12 @@ for e in truth["entrances"]:
         found = 1 if abs(hm - h) <= 0.003 + 0.25 * h else 2  # 2: found, height off
     rows.append((h, found, meas))
 fp = len(steps) - len(used)
+# The foot density diagnose itself measured (what the detectability lookup
+# is keyed by at run time), mean over its steps' rows.
+dd = [float(st["foot_density_pts_m2"]) for st in steps if st.get("foot_density_pts_m2")]
+ddm = f"{sum(dd) / len(dd):.0f}" if dd else ""
 for h, found, meas in rows:
-    print(f"{scale}\t{seed}\t{fd:.0f}\t{wd:.0f}\t{points}\t{method}\t{h:.3f}\t{found}\t{meas}\t{fp}\t{float(t1)-float(t0):.1f}")
+    print(f"{scale}\t{seed}\t{fd:.0f}\t{wd:.0f}\t{points}\t{method}\t{h:.3f}\t{found}\t{meas}\t{fp}\t{float(t1)-float(t0):.1f}\t{ddm}")
 PY
         done
     done

@@ -23,11 +23,16 @@
 //!
 //! **Entrances.** A barrier step of `steps.csv` matches a true barrier
 //! entrance when the plan distance from its edge segment to the entrance's
-//! centre is at most half the entrance's width plus 0.5 m. Entrance TP:
+//! centre is at most the reach of its footprint (the hypotenuse of half its
+//! width and its protrusion in front of the façade: the lowest riser of a
+//! deep stair stands that far out) plus 0.5 m. Entrance TP:
 //! barrier entrances matched by some step; FN: the others; FP: steps that
 //! match no barrier entrance. The height error of a matched entrance is the
 //! step's median height minus the true first riser (the mean of its
-//! smallest and largest height along the width).
+//! smallest and largest height along the width). Beside these, the same
+//! counts restricted to *visible* barrier entrances: those whose first
+//! riser the scan reached over at least `min_visible_riser_m`
+//! (`config/evaluate.toml`) of its width.
 
 use crate::cli::EvaluateArgs;
 use crate::error::{Error, Result};
@@ -40,6 +45,45 @@ use std::path::{Path, PathBuf};
 
 /// Extra margin around an entrance's span for a step to match it, metres.
 pub const ENTRANCE_MATCH_M: f64 = 0.5;
+
+/// How far (plan distance from the entrance's centre, at the façade) a
+/// detected step may lie to match an entrance: the farthest point of its
+/// footprint (half its width along the façade, its protrusion in front of
+/// it: the lowest riser of a deep stair) plus `ENTRANCE_MATCH_M`.
+pub fn match_reach(e: &serde_json::Value) -> f64 {
+    let num = |k: &str| e.get(k).and_then(|v| v.as_f64()).unwrap_or(0.0);
+    (num("width") / 2.0).hypot(num("protrusion").max(0.0)) + ENTRANCE_MATCH_M
+}
+
+/// `config/evaluate.toml`, compiled in.
+pub const DEFAULT_TOML: &str = include_str!("../config/evaluate.toml");
+
+/// Settings of the entrance scores (`config/evaluate.toml`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvaluateConfig {
+    /// Smallest seen length of a barrier entrance's first riser (width x
+    /// `riser_visible_fraction`) for it to count as visible, metres.
+    pub min_visible_riser_m: f64,
+}
+
+impl EvaluateConfig {
+    /// The compiled-in defaults.
+    pub fn load_default() -> Self {
+        toml::from_str(DEFAULT_TOML).expect("config/evaluate.toml is valid")
+    }
+}
+
+/// Whether a truth entrance's first riser was seen over at least
+/// `min_visible_riser_m` (width x `riser_visible_fraction`; an entrance
+/// without that field counts as visible).
+pub fn riser_visible(e: &serde_json::Value, cfg: &EvaluateConfig) -> bool {
+    let width = e.get("width").and_then(|v| v.as_f64()).unwrap_or(0.0);
+    match e.get("riser_visible_fraction").and_then(|v| v.as_f64()) {
+        Some(f) => f * width >= cfg.min_visible_riser_m,
+        None => true,
+    }
+}
 
 /// Per-point scores.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
@@ -67,6 +111,9 @@ pub struct PointScores {
     pub reference_positives_written: u64,
     /// Those points per predicted label code (index = `umbral_label`).
     pub reference_positive_labels: Vec<u64>,
+    /// Per entrance of the reference (`umbral_entrance`, when it has that
+    /// field), its reference positives and the labels they were given.
+    pub per_entrance: Vec<EntrancePositives>,
     /// How points were matched: `"gps time and coordinates"` or
     /// `"coordinates"` (a reference without GPS time).
     pub matched_by: &'static str,
@@ -85,6 +132,21 @@ impl PointScores {
         };
         self
     }
+}
+
+/// The reference positives of one entrance and what the prediction made
+/// of them (a diagnostic: which stage lost a missed entrance).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct EntrancePositives {
+    /// Entrance id (`umbral_entrance`).
+    pub id: u64,
+    /// Its reference positives.
+    pub positives: u64,
+    /// Of them, among the prediction's points (the rest lie outside the
+    /// written points: outside every ROI with `--points roi`).
+    pub written: u64,
+    /// Those written, per predicted label code (index = `umbral_label`).
+    pub labels: Vec<u64>,
 }
 
 /// One matched barrier entrance.
@@ -113,6 +175,15 @@ pub struct EntranceScores {
     pub entrances: u64,
     /// Of them, barriers under the paper's rule.
     pub barrier_entrances: u64,
+    /// Barrier entrances whose first riser was seen over at least
+    /// `min_visible_riser_m` (`config/evaluate.toml`).
+    pub visible_barrier_entrances: u64,
+    /// Of them, found.
+    pub visible_tp: u64,
+    /// Of them, missed.
+    pub visible_fn: u64,
+    /// The `min_visible_riser_m` used, metres.
+    pub min_visible_riser_m: f64,
     /// Mean absolute height error over matched entrances, metres.
     pub mean_abs_height_error_m: Option<f64>,
     /// Each matched entrance.
@@ -229,6 +300,8 @@ fn positives_written(
     dir: &Path,
     by: MatchBy,
     mut left: HashMap<Key, u32>,
+    entrance_of: &HashMap<Key, u64>,
+    per_entrance: &mut std::collections::BTreeMap<u64, EntrancePositives>,
 ) -> Result<(u64, Vec<u64>)> {
     let mut n = 0u64;
     let mut per_label = Vec::new();
@@ -241,7 +314,8 @@ fn positives_written(
         while src.read_chunk(65_536, &mut cols)? > 0 {
             let labels = cols.extra(LABEL_FIELD).unwrap_or_default().to_vec();
             for (i, l) in labels.iter().enumerate() {
-                if let Some(c) = left.get_mut(&key(&cols, i, by)).filter(|c| **c > 0) {
+                let k = key(&cols, i, by);
+                if let Some(c) = left.get_mut(&k).filter(|c| **c > 0) {
                     *c -= 1;
                     n += 1;
                     let l = *l as usize;
@@ -249,6 +323,13 @@ fn positives_written(
                         per_label.resize(l + 1, 0);
                     }
                     per_label[l] += 1;
+                    if let Some(pe) = entrance_of.get(&k).and_then(|e| per_entrance.get_mut(e)) {
+                        pe.written += 1;
+                        if pe.labels.len() <= l {
+                            pe.labels.resize(l + 1, 0);
+                        }
+                        pe.labels[l] += 1;
+                    }
                 }
             }
         }
@@ -302,6 +383,8 @@ pub fn score_points(
     let mut cols = PointColumns::default();
     let mut matched = 0u64;
     let mut positives: HashMap<Key, u32> = HashMap::new();
+    let mut entrance_of: HashMap<Key, u64> = HashMap::new();
+    let mut per_entrance: std::collections::BTreeMap<u64, EntrancePositives> = Default::default();
     while src.read_chunk(65_536, &mut cols)? > 0 {
         s.reference_points += cols.len() as u64;
         let labels = cols.extra(label_field).unwrap_or_default();
@@ -315,6 +398,13 @@ pub fn score_points(
             let k = key(&cols, i, by);
             if truth {
                 *positives.entry(k).or_insert(0) += 1;
+                if let Some(e) = entrances {
+                    let id = e[i] as u64;
+                    entrance_of.insert(k, id);
+                    let pe = per_entrance.entry(id).or_default();
+                    pe.id = id;
+                    pe.positives += 1;
+                }
             }
             let predicted = match pred.get_mut(&k) {
                 Some(c) if *c > 0 => {
@@ -332,7 +422,9 @@ pub fn score_points(
             }
         }
     }
-    let (written, per_label) = positives_written(dir, by, positives)?;
+    let (written, per_label) =
+        positives_written(dir, by, positives, &entrance_of, &mut per_entrance)?;
+    s.per_entrance = per_entrance.into_values().collect();
     s.reference_positives_written = written;
     s.reference_positive_labels = per_label;
     s.unmatched_predicted_positives = pred_total - matched;
@@ -392,8 +484,10 @@ pub fn score_entrances(
         .and_then(|e| e.as_array())
         .ok_or_else(|| Error::bad_input(truth_path, "has no \"entrances\" list"))?;
     let num = |e: &serde_json::Value, k: &str| e.get(k).and_then(|v| v.as_f64());
+    let cfg = EvaluateConfig::load_default();
     let mut s = EntranceScores {
         entrances: list.len() as u64,
+        min_visible_riser_m: cfg.min_visible_riser_m,
         ..EntranceScores::default()
     };
     let mut step_used = vec![false; steps.len()];
@@ -402,10 +496,12 @@ pub fn score_entrances(
             continue;
         }
         s.barrier_entrances += 1;
+        let visible = riser_visible(e, &cfg);
+        s.visible_barrier_entrances += u64::from(visible);
         let (Some(x), Some(y)) = (num(e, "x"), num(e, "y")) else {
             return Err(Error::bad_input(truth_path, "an entrance lacks x or y"));
         };
-        let reach = num(e, "width").unwrap_or(0.0) / 2.0 + ENTRANCE_MATCH_M;
+        let reach = match_reach(e);
         let c = [x, y, 0.0];
         let best = steps
             .iter()
@@ -416,6 +512,7 @@ pub fn score_entrances(
         match best {
             Some((k, _)) => {
                 s.tp += 1;
+                s.visible_tp += u64::from(visible);
                 let truth_h =
                     (num(e, "riser_min").unwrap_or(0.0) + num(e, "riser_max").unwrap_or(0.0)) / 2.0;
                 s.matches.push(EntranceMatch {
@@ -431,7 +528,10 @@ pub fn score_entrances(
                     }
                 }
             }
-            None => s.fn_ += 1,
+            None => {
+                s.fn_ += 1;
+                s.visible_fn += u64::from(visible);
+            }
         }
     }
     s.fp = step_used.iter().filter(|u| !**u).count() as u64;
@@ -549,6 +649,83 @@ pub fn text(e: &Evaluation) -> String {
             s.push_str(&format!("  mean |height error| {:.1} mm", h * 1000.0));
         }
         s.push('\n');
+        s.push_str(&format!(
+            "  visible barrier entrances (first riser seen over >= {:.2} m): {} of {} found, {} missed\n",
+            en.min_visible_riser_m, en.visible_tp, en.visible_barrier_entrances, en.visible_fn
+        ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn entrance(id: u64, x: f64, width: f64, visible: Option<f64>) -> serde_json::Value {
+        serde_json::json!({
+            "id": id, "x": x, "y": 0.0, "width": width, "riser_min": 0.05,
+            "riser_max": 0.05, "paper_barrier": true,
+            "riser_visible_fraction": visible,
+        })
+    }
+
+    #[test]
+    fn visible_entrances_are_scored_beside_all_barrier_entrances() {
+        let cfg = EvaluateConfig::load_default();
+        assert_eq!(cfg.min_visible_riser_m, 0.8);
+        // 1.2 m seen over 0.9: 1.08 m visible; 0.5: 0.6 m, not visible.
+        assert!(riser_visible(&entrance(1, 0.0, 1.2, Some(0.9)), &cfg));
+        assert!(!riser_visible(&entrance(2, 0.0, 1.2, Some(0.5)), &cfg));
+        assert!(riser_visible(&entrance(3, 0.0, 1.2, None), &cfg));
+        let dir = tempfile::tempdir().unwrap();
+        // One step at entrance 1 (x = 0) and one at entrance 2 (x = 10);
+        // entrance 3 (x = 20, visible) and 4 (x = 30, hidden) are missed.
+        std::fs::write(
+            dir.path().join("steps.csv"),
+            "x0,y0,x1,y1,height_median_m,barrier\n\
+             -0.5,0,0.5,0,0.05,true\n9.5,0,10.5,0,0.05,true\n",
+        )
+        .unwrap();
+        let truth = serde_json::json!({"entrances": [
+            entrance(1, 0.0, 1.2, Some(0.9)),
+            entrance(2, 10.0, 1.2, Some(0.5)),
+            entrance(3, 20.0, 1.2, Some(1.0)),
+            entrance(4, 30.0, 1.2, Some(0.2)),
+        ]});
+        let s = score_entrances(dir.path(), &truth, Path::new("truth.json")).unwrap();
+        assert_eq!((s.tp, s.fn_, s.fp, s.barrier_entrances), (2, 2, 0, 4));
+        assert_eq!(
+            (s.visible_tp, s.visible_fn, s.visible_barrier_entrances),
+            (1, 1, 2)
+        );
+    }
+}
+
+#[cfg(test)]
+mod reach_tests {
+    use super::*;
+
+    #[test]
+    fn the_lowest_riser_of_a_deep_narrow_stair_matches_its_entrance() {
+        // A 0.96 m wide stair whose lowest riser stands 1.16 m in front of
+        // the façade: half the width + 0.5 m (0.98 m) would not reach it.
+        let e = serde_json::json!({
+            "id": 1, "x": 0.0, "y": 0.0, "width": 0.96, "protrusion": 1.16,
+            "riser_min": 0.18, "riser_max": 0.18, "paper_barrier": true,
+            "riser_visible_fraction": 1.0,
+        });
+        assert!((match_reach(&e) - (0.48f64.hypot(1.16) + 0.5)).abs() < 1e-12);
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(
+            dir.path().join("steps.csv"),
+            "x0,y0,x1,y1,height_median_m,barrier\n\
+             -0.48,-1.16,0.48,-1.16,0.18,true\n-0.48,-0.29,0.48,-0.29,0.18,true\n\
+             -0.48,-3.0,0.48,-3.0,0.18,true\n",
+        )
+        .unwrap();
+        let truth = serde_json::json!({ "entrances": [e] });
+        let s = score_entrances(dir.path(), &truth, Path::new("truth.json")).unwrap();
+        // Both risers match; the step 3 m out is still a false entrance.
+        assert_eq!((s.tp, s.fn_, s.fp), (1, 0, 1));
+    }
 }
