@@ -617,6 +617,11 @@ pub struct UmbralParams {
     pub link_across_m: f64,
     /// Upper-level tolerance of linking edges along the façade.
     pub link_level_m: f64,
+    /// Steepest along-façade slope of a tread's top over its sidewalk
+    /// that still links an edge to the edge of the adjacent bin (a
+    /// variable step), on top of `link_level_m`, when the lower level
+    /// continues within `link_level_m`.
+    pub link_slope_max: f64,
     /// Longest gap along the façade inside one step.
     pub max_gap_m: f64,
     /// Bins with an edge a chain needs.

@@ -102,15 +102,23 @@ impl Scene {
     /// A box step against the façade at `facade_y`: x in [x0, x1], depth
     /// `depth` in front, from the ground (at z0 + grade·x) up to `h` above it.
     fn step(&mut self, facade_y: f64, x0: f64, x1: f64, depth: f64, z0: f64, h: f64) {
+        self.wedge(facade_y, x0, x1, depth, z0, h, h);
+    }
+    /// [`Scene::step`] whose height changes linearly along x from `h0` at
+    /// `x0` to `h1` at `x1` (a variable step: its top slopes along the façade).
+    #[allow(clippy::too_many_arguments)]
+    fn wedge(&mut self, facade_y: f64, x0: f64, x1: f64, depth: f64, z0: f64, h0: f64, h1: f64) {
         let g = self.grade;
         let y = facade_y - depth;
         let s = self.spacing;
         let nx = ((x1 - x0) / s) as usize;
-        let nz = (h / s).ceil() as usize + 1;
         let nd = (depth / s) as usize;
+        let height = |x: f64| h0 + (h1 - h0) * (x - x0) / (x1 - x0);
         for i in 0..=nx {
             let x = x0 + i as f64 * (x1 - x0) / nx as f64;
             let base = g * x + z0;
+            let h = height(x);
+            let nz = (h / s).ceil() as usize + 1;
             for j in 0..=nz {
                 self.push(x, y, base + h * j as f64 / nz as f64);
             }
@@ -120,6 +128,8 @@ impl Scene {
         }
         for x in [x0, x1] {
             let base = g * x + z0;
+            let h = height(x);
+            let nz = (h / s).ceil() as usize + 1;
             for j in 0..=nz {
                 for k in 0..=nd {
                     self.push(
@@ -326,6 +336,36 @@ fn small_step_on_a_sloped_street_is_found_by_umbral() {
         b[0].height_max_m
     );
     assert!((b[0].width_m - 1.2).abs() <= 0.06, "{}", b[0].width_m);
+}
+
+#[test]
+fn variable_step_whose_top_slopes_along_the_facade_is_one_barrier() {
+    // A 1.2 m wide step 0.3 m deep rising from 10 mm to 190 mm along the
+    // façade: its top changes by 30 mm per 0.2 m bin, more than
+    // `link_level_m` (25 mm) allows, so only the sloping-top link holds it together.
+    let (cfg, prof) = cfg();
+    let mut sc = Scene::new(0.0);
+    let (x0, x1, depth) = (2.0, 3.2, 0.3);
+    sc.ground(2.0, 6.0, 0.0, &|x, y| x > x0 && x < x1 && y > 6.0 - depth);
+    sc.wall(6.0);
+    sc.wedge(6.0, x0, x1, depth, 0.0, 0.01, 0.19);
+    let st = sc.stretch();
+    let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+    let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
+    assert_eq!(b.len(), 1, "{:?}", r.steps);
+    assert!(b[0].height_max_m > 0.13, "{}", b[0].height_max_m);
+    assert!(b[0].width_m > 0.9, "{}", b[0].width_m);
+    // Without it the chain breaks where the top changes faster than
+    // link_level_m per bin: no piece is a door wide.
+    let mut no_slope = cfg.clone();
+    no_slope.umbral.link_slope_max = 0.0;
+    let r = detect_stretch(&st, &no_slope, &prof, Method::Umbral);
+    let wide = r
+        .steps
+        .iter()
+        .filter(|s| s.barrier && s.width_m > 0.9)
+        .count();
+    assert_eq!(wide, 0, "{:?}", r.steps);
 }
 
 /// Simulated streets, on seeds the detector was not developed on (its

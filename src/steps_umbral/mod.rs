@@ -37,7 +37,9 @@
 //! 4. **Chains along the façade.** Edges of successive bins are linked when
 //!    their position across the façade (`link_across_m`) and their upper
 //!    level (`link_level_m`, from the last edge or along the trend of the
-//!    last few: a variable step's top slopes) agree, tolerating `max_gap_m`
+//!    last few: a variable step's top slopes; or, between adjacent bins
+//!    over the same lower level, within `link_slope_max` × `bin_m` more, so
+//!    that such a chain can start) agree, tolerating `max_gap_m`
 //!    without an edge (a pedestrian, a bollard in front). A chain is a riser.
 //! 5. **Measures.** Height: the largest running median of `height_run_bins`
 //!    offsets (max) and the median offset; width: the along-façade extent of
@@ -72,6 +74,16 @@ use crate::roi::{percentile, LocalFrame, SideRoi};
 use crate::steps::{base_labels, touches_border, SideDetection};
 use edges::{densest_centre, section_edges};
 use risers::{chain_scales, extend_ends, is_riser, Chain};
+
+/// Whether edge `e` continues edge `l` of the adjacent bin as the riser of
+/// a tread whose top slopes along the façade (`umbral.link_slope_max`): the
+/// same lower level (the sidewalk at the riser's foot) and an upper level
+/// changed by no more than that slope over one bin, beyond `link_level_m`.
+fn sloping_top(l: &edges::Edge, e: &edges::Edge, up: &UmbralParams) -> bool {
+    e.bin == l.bin + 1
+        && (l.lower - e.lower).abs() <= up.link_level_m
+        && (l.upper - e.upper).abs() <= up.link_level_m + up.link_slope_max * up.bin_m
+}
 
 /// Runs umbral's detector on one side's ROI.
 pub fn detect(
@@ -157,7 +169,8 @@ pub fn detect(
                         && b - l.bin <= gap_bins + 1
                         && (l.d - e.d).abs() <= up.link_across_m
                         && ((l.upper - e.upper).abs() <= up.link_level_m
-                            || (c.upper_at(b) - e.upper).abs() <= up.link_level_m)
+                            || (c.upper_at(b) - e.upper).abs() <= up.link_level_m
+                            || sloping_top(l, e, up))
                 })
                 .min_by(|x, y| {
                     let dx = (x.1.edges.last().map_or(0.0, |l| l.d) - e.d).abs();
