@@ -47,6 +47,9 @@ else
     cargo build --release --quiet
     bin=target/release/umbral
 fi
+# UMBRAL_EVAL_BIN: score with that binary's `evaluate` (to compare two
+# detectors under one evaluator); default the same binary.
+eval_bin="${UMBRAL_EVAL_BIN:-$bin}"
 rows="$out/rows.jsonl"
 : >"$rows"
 for seed in ${seeds//,/ }; do
@@ -63,7 +66,7 @@ for seed in ${seeds//,/ }; do
                 "$bin" --quiet diagnose "$s/cloud.laz" -t "$s/trajectory.csv" -o "$d" \
                     --method "$method" >/dev/null
                 t1=$(date +%s.%N)
-                "$bin" evaluate --prediction "$d" --reference "$s/cloud.laz" --json \
+                "$eval_bin" evaluate --prediction "$d" --reference "$s/cloud.laz" --json \
                     >"$d/eval.json"
                 python3 - "$d/eval.json" "$seed" "$kind" "$dens" "$method" "$length" \
                     "$t0" "$t1" >>"$rows" <<'PY'

@@ -55,7 +55,9 @@
 //!    within `riser_max_sigma` of the plane; plus the end faces of
 //!    protruding steps (`end_face_m`, found where their candidates gather
 //!    within `end_face_search_m` of the riser's end, and kept when they
-//!    rise over `end_face_min_span_share` of the step).
+//!    rise over `end_face_min_span_share` of the step; a step with an end
+//!    face found is as wide as from that face, which the riser's corner
+//!    points can fall a few centimetres short of).
 //! 6. **Verdict** under the profile: a riser whose bottom is within
 //!    `ground_proximity_m` of the local ground, or which sits on the tread of
 //!    such a riser (a stair: `stair_link_m`), with height in
@@ -338,7 +340,11 @@ pub fn detect(
             continue;
         }
         let mut extra = Vec::new();
-        for (a_end, (lo, hi)) in [(r.amin, r.ends[0]), (r.amax, r.ends[1])] {
+        let mut faces = [r.amin, r.amax];
+        for (end, (a_end, (lo, hi))) in [(r.amin, r.ends[0]), (r.amax, r.ends[1])]
+            .into_iter()
+            .enumerate()
+        {
             // Face candidates near the riser's end; the face itself is
             // where they gather along the façade (the riser's measured end
             // can fall a few centimetres short of it).
@@ -379,8 +385,14 @@ pub fn detect(
                     >= up.end_face_min_span_share * (hi - lo)
             {
                 extra.extend(face);
+                faces[end] = a_face;
             }
         }
+        // The step ends at its end faces: its width runs from face to face
+        // (the riser's own points near a corner are ambiguous and can stop
+        // a few centimetres short of it, enough to fail a door's width).
+        r.amin = r.amin.min(faces[0]);
+        r.amax = r.amax.max(faces[1]);
         r.points.extend(extra);
         r.points.sort_unstable();
         r.points.dedup();
