@@ -4,7 +4,7 @@ the runs of scripts/accuracy.sh (DIR/KIND-DENSITY-SEED/{truth.json,
 diag-METHOD/{eval.json,steps.csv}}; eval.json from `umbral evaluate --json`
 with per-entrance labels).
 
-    scripts/misses.py DIR [METHOD]
+    scripts/misses.py DIR [METHOD] [DENSITY]
 
 For each true barrier entrance not found: street, kind, heights, width,
 visible riser share, protrusion, recess, occluders, and what the pipeline
@@ -17,6 +17,7 @@ from collections import Counter, defaultdict
 
 root = sys.argv[1]
 method = sys.argv[2] if len(sys.argv) > 2 else "umbral"
+only = sys.argv[3] if len(sys.argv) > 3 else None
 NAMES = {0: "outside", 1: "roi", 2: "ground", 3: "vertical", 4: "level",
          5: "barrier", 6: "ramp", 7: "narrow", 8: "below-detectable"}
 
@@ -34,6 +35,8 @@ for s in sorted(glob.glob(os.path.join(root, "*-*-*"))):
     if not os.path.exists(os.path.join(d, "eval.json")):
         continue
     kind, dens, seed = os.path.basename(s).split("-")
+    if only is not None and float(dens) != float(only):
+        continue
     t = json.load(open(os.path.join(s, "truth.json")))
     ev = json.load(open(os.path.join(d, "eval.json")))
     steps = list(csv.DictReader(open(os.path.join(d, "steps.csv"))))
