@@ -370,25 +370,39 @@ fn variable_step_whose_top_slopes_along_the_facade_is_one_barrier() {
 
 #[test]
 fn protruding_step_is_as_wide_as_between_its_end_faces() {
-    // A 0.86 m wide, 0.1 m high step 0.3 m deep whose riser was not seen
-    // within 8 cm of either end (the corners: a pole, a pedestrian's legs),
-    // but whose end faces were: 0.70 m of riser, 0.86 m from face to face.
+    // A 0.86 m wide, 0.1 m high step 0.3 m deep whose corners were not seen
+    // (the riser within 8 cm of either end, the tread's and the end faces'
+    // front 6 cm there: a pole, a pedestrian's legs), but whose end faces
+    // were behind them: 0.70 m of riser, 0.86 m from face to face. (With
+    // the riser's own extent as its width, this step is narrow.)
     let (cfg, prof) = cfg();
     let mut sc = Scene::new(0.0);
     let (x0, x1, depth, h) = (2.0, 2.86, 0.3, 0.1);
     let y = 6.0 - depth;
     sc.ground(2.0, 6.0, 0.0, &|x, yy| x > x0 && x < x1 && yy > y);
     sc.wall(6.0);
-    let none = |_: f64, _: f64, _: f64| false;
     sc.rect(
         [x0, y, 0.0],
         [x1 - x0, 0.0, 0.0],
         [0.0, 0.0, h],
         &|x, _, _| x < x0 + 0.08 || x > x1 - 0.08,
     );
-    sc.rect([x0, y, h], [x1 - x0, 0.0, 0.0], [0.0, depth, 0.0], &none);
+    // ... nor the tread's front edge there (the corner).
+    sc.rect(
+        [x0, y, h],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, depth, 0.0],
+        &|x, yy, _| (x < x0 + 0.08 || x > x1 - 0.08) && yy < y + 0.06,
+    );
+    // The end faces' front 6 cm (at the corners) are hidden too, so no
+    // riser-line point reaches the step's ends.
     for x in [x0, x1] {
-        sc.rect([x, y, 0.0], [0.0, depth, 0.0], [0.0, 0.0, h], &none);
+        sc.rect(
+            [x, y, 0.0],
+            [0.0, depth, 0.0],
+            [0.0, 0.0, h],
+            &|_, yy, _| yy < y + 0.06,
+        );
     }
     let st = sc.stretch();
     let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
