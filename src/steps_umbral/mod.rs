@@ -37,7 +37,9 @@
 //! 4. **Chains along the façade.** Edges of successive bins are linked when
 //!    their position across the façade (`link_across_m`) and their upper
 //!    level (`link_level_m`, from the last edge or along the trend of the
-//!    last few: a variable step's top slopes) agree, tolerating `max_gap_m`
+//!    last few: a variable step's top slopes; or, between adjacent bins
+//!    over the same lower level, within `link_slope_max` × `bin_m` more, so
+//!    that such a chain can start) agree, tolerating `max_gap_m`
 //!    without an edge (a pedestrian, a bollard in front). A chain is a riser.
 //! 5. **Measures.** Height: the largest running median of `height_run_bins`
 //!    offsets (max) and the median offset; width: the along-façade extent of
@@ -53,7 +55,9 @@
 //!    within `riser_max_sigma` of the plane; plus the end faces of
 //!    protruding steps (`end_face_m`, found where their candidates gather
 //!    within `end_face_search_m` of the riser's end, and kept when they
-//!    rise over `end_face_min_span_share` of the step).
+//!    rise over `end_face_min_span_share` of the step; a step with an end
+//!    face found is as wide as from that face, which the riser's corner
+//!    points can fall a few centimetres short of).
 //! 6. **Verdict** under the profile: a riser whose bottom is within
 //!    `ground_proximity_m` of the local ground, or which sits on the tread of
 //!    such a riser (a stair: `stair_link_m`), with height in
@@ -72,6 +76,16 @@ use crate::roi::{percentile, LocalFrame, SideRoi};
 use crate::steps::{base_labels, touches_border, SideDetection};
 use edges::{densest_centre, section_edges, Wide};
 use risers::{chain_scales, extend_ends, is_riser, Chain};
+
+/// Whether edge `e` continues edge `l` of the adjacent bin as the riser of
+/// a tread whose top slopes along the façade (`umbral.link_slope_max`): the
+/// same lower level (the sidewalk at the riser's foot) and an upper level
+/// changed by no more than that slope over one bin, beyond `link_level_m`.
+fn sloping_top(l: &edges::Edge, e: &edges::Edge, up: &UmbralParams) -> bool {
+    e.bin == l.bin + 1
+        && (l.lower - e.lower).abs() <= up.link_level_m
+        && (l.upper - e.upper).abs() <= up.link_level_m + up.link_slope_max * up.bin_m
+}
 
 /// Runs umbral's detector on one side's ROI.
 pub fn detect(
@@ -158,7 +172,8 @@ pub fn detect(
                         && b - l.bin <= gap_bins + 1
                         && (l.d - e.d).abs() <= up.link_across_m
                         && ((l.upper - e.upper).abs() <= up.link_level_m
-                            || (c.upper_at(b) - e.upper).abs() <= up.link_level_m)
+                            || (c.upper_at(b) - e.upper).abs() <= up.link_level_m
+                            || sloping_top(l, e, up))
                 })
                 .min_by(|x, y| {
                     let dx = (x.1.edges.last().map_or(0.0, |l| l.d) - e.d).abs();
@@ -326,7 +341,11 @@ pub fn detect(
             continue;
         }
         let mut extra = Vec::new();
-        for (a_end, (lo, hi)) in [(r.amin, r.ends[0]), (r.amax, r.ends[1])] {
+        let mut faces = [r.amin, r.amax];
+        for (end, (a_end, (lo, hi))) in [(r.amin, r.ends[0]), (r.amax, r.ends[1])]
+            .into_iter()
+            .enumerate()
+        {
             // Face candidates near the riser's end; the face itself is
             // where they gather along the façade (the riser's measured end
             // can fall a few centimetres short of it).
@@ -367,8 +386,14 @@ pub fn detect(
                     >= up.end_face_min_span_share * (hi - lo)
             {
                 extra.extend(face);
+                faces[end] = a_face;
             }
         }
+        // The step ends at its end faces: its width runs from face to face
+        // (the riser's own points near a corner are ambiguous and can stop
+        // a few centimetres short of it, enough to fail a door's width).
+        r.amin = r.amin.min(faces[0]);
+        r.amax = r.amax.max(faces[1]);
         r.points.extend(extra);
         r.points.sort_unstable();
         r.points.dedup();
