@@ -18,7 +18,7 @@
 # Defaults: seeds 61,62, kinds straight,curved, 40 m. Streets and diagnoses
 # stay in DIR (a new temporary directory by default); a street already
 # simulated there is reused. Prints a Markdown table per street and the
-# means per variant. ~10 s per street (simulation and diagnosis) on 2 free
+# means per variant (environment variables: see below). ~10 s per street (simulation and diagnosis) on 2 free
 # cores: ~4 min with the defaults.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -45,8 +45,18 @@ done
 [[ "$length" =~ ^[0-9]+([.][0-9]+)?$ ]] || die "--length: not a number: $length"
 out="${out:-$(mktemp -d)}"
 mkdir -p "$out"
-cargo build --release --quiet --locked --bin umbral
-bin=target/release/umbral
+# UMBRAL_BIN: run that binary instead of building this checkout's;
+# UMBRAL_EVAL_BIN: score with that binary's `evaluate` (default the same);
+# UMBRAL_TAG: name of each street's diagnosis directory (default diag), so
+# that two binaries' runs on the same streets can sit side by side.
+if [ -n "${UMBRAL_BIN:-}" ]; then
+    bin="$UMBRAL_BIN"
+else
+    cargo build --release --quiet --locked --bin umbral
+    bin=target/release/umbral
+fi
+eval_bin="${UMBRAL_EVAL_BIN:-$bin}"
+tag="${UMBRAL_TAG:-diag}"
 
 # variant NAME FILE: writes the simulator configuration of variant NAME.
 variant() {
@@ -80,9 +90,9 @@ for v in ${variants//,/ }; do
                 "$bin" --quiet simulate --config "$cfg" --out "$s" --kind "$kind" \
                     --length "$length" --seed "$seed" >/dev/null
             fi
-            d="$s/diag"
+            d="$s/$tag"
             "$bin" --quiet diagnose "$s/cloud.laz" -t "$s/trajectory.csv" -o "$d" >/dev/null
-            "$bin" evaluate --prediction "$d" --reference "$s/cloud.laz" --json >"$d/eval.json"
+            "$eval_bin" evaluate --prediction "$d" --reference "$s/cloud.laz" --json >"$d/eval.json"
             python3 - "$d/eval.json" "$v" "$kind" "$seed" >>"$rows" <<'PY'
 import json, sys
 e = json.load(open(sys.argv[1]))
