@@ -62,7 +62,7 @@ tag="${UMBRAL_TAG:-diag}"
 variant() {
     local expr
     case "$1" in
-        base) expr='' ;;
+        base) cp config/simulate.toml "$2"; return ;;
         sidewalk) expr='s/^sidewalk_width = .*/sidewalk_width = [1.5, 1.7]/' ;;
         noise) expr='s/^range_noise = [0-9.]*/range_noise = 0.015/' ;;
         onehead) expr='s/^heads = "two"/heads = "one"/' ;;
@@ -70,10 +70,10 @@ variant() {
         tall) expr='s/^height = 2\.4 /height = 3.0 /; s/^curb_height = .*/curb_height = [0.15, 0.20]/' ;;
         *) die "unknown variant $1" ;;
     esac
-    sed -e "${expr:-p;d}" config/simulate.toml >"$2"
+    sed -e "$expr" config/simulate.toml >"$2"
     # Each substitution must have changed the file (a renamed key would
     # otherwise silently give the base scene).
-    if [ -n "$expr" ] && cmp -s config/simulate.toml "$2"; then
+    if cmp -s config/simulate.toml "$2"; then
         die "variant $1 changed nothing in config/simulate.toml"
     fi
 }

@@ -69,8 +69,27 @@ pub struct EvaluateConfig {
 
 impl EvaluateConfig {
     /// The compiled-in defaults.
-    pub fn load_default() -> Self {
-        toml::from_str(DEFAULT_TOML).expect("config/evaluate.toml is valid")
+    pub fn load_default() -> Result<Self> {
+        let origin = Path::new("config/evaluate.toml");
+        let c: Self = toml::from_str(DEFAULT_TOML).map_err(|e| {
+            Error::bad_input(
+                origin,
+                format!(
+                    "invalid configuration: {}",
+                    crate::config::toml_problem(&e, DEFAULT_TOML)
+                ),
+            )
+        })?;
+        if !(c.min_visible_riser_m.is_finite() && c.min_visible_riser_m >= 0.0) {
+            return Err(Error::bad_input(
+                origin,
+                format!(
+                    "min_visible_riser_m must be a finite length >= 0, not {}",
+                    c.min_visible_riser_m
+                ),
+            ));
+        }
+        Ok(c)
     }
 }
 
@@ -484,7 +503,7 @@ pub fn score_entrances(
         .and_then(|e| e.as_array())
         .ok_or_else(|| Error::bad_input(truth_path, "has no \"entrances\" list"))?;
     let num = |e: &serde_json::Value, k: &str| e.get(k).and_then(|v| v.as_f64());
-    let cfg = EvaluateConfig::load_default();
+    let cfg = EvaluateConfig::load_default()?;
     let mut s = EntranceScores {
         entrances: list.len() as u64,
         min_visible_riser_m: cfg.min_visible_riser_m,
@@ -671,7 +690,7 @@ mod tests {
 
     #[test]
     fn visible_entrances_are_scored_beside_all_barrier_entrances() {
-        let cfg = EvaluateConfig::load_default();
+        let cfg = EvaluateConfig::load_default().unwrap();
         assert_eq!(cfg.min_visible_riser_m, 0.8);
         // 1.2 m seen over 0.9: 1.08 m visible; 0.5: 0.6 m, not visible.
         assert!(riser_visible(&entrance(1, 0.0, 1.2, Some(0.9)), &cfg));

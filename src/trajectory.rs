@@ -930,8 +930,9 @@ mod tests {
                 "{e}"
             );
         }
-        // A valid but tiny vector length on a real path: too many stretches
-        // for any memory, refused before anything is allocated.
+        // A tiny vector length (it would make more stretches than memory
+        // holds) is refused by the parameter check, before anything is
+        // allocated.
         let tiny = SegmentParams {
             vector_length_m: 1e-300,
             smoothing_m: 1e-301,

@@ -181,8 +181,8 @@ pub(super) fn section_edges(
     for s in 0..ns {
         let d = dlo + s as f64 * up.scan_step_m;
         let (Some((upper, s_upper)), Some((lower, s_lower))) = (
-            surface_or_wide(pts, &mut *wide, d - reach, d - up.gap_m, up, hs),
-            surface_or_wide(pts, &mut *wide, d + up.gap_m, d + reach, up, hs),
+            surface_or_wide(pts, wide, d - reach, d - up.gap_m, up, hs),
+            surface_or_wide(pts, wide, d + up.gap_m, d + reach, up, hs),
         ) else {
             continue;
         };
@@ -221,8 +221,8 @@ pub(super) fn section_edges(
         // Ramp test: moving the windows apart must not raise the offset.
         let far = up.gap_m + up.window_m;
         if let (Some((u2, _)), Some((l2, _))) = (
-            surface_or_wide(pts, &mut *wide, e.d - far - up.window_m, e.d - far, up, hs),
-            surface_or_wide(pts, &mut *wide, e.d + far, e.d + far + up.window_m, up, hs),
+            surface_or_wide(pts, wide, e.d - far - up.window_m, e.d - far, up, hs),
+            surface_or_wide(pts, wide, e.d + far, e.d + far + up.window_m, up, hs),
         ) {
             let grow = (u2 - l2) - e.delta();
             if grow > up.detect_min_m.max(0.5 * e.delta()) {

@@ -464,13 +464,15 @@ fn decode(payload: &[u8], lazy: Option<u64>) -> Option<Committed> {
         s.point_ids = ids;
     }
     let (labelled, labels_at) = match lazy {
-        Some(at) => (
+        // The same check as the eager parse: whole (id, label) entries.
+        Some(at) if rest.len().is_multiple_of(9) => (
             Vec::new(),
             Some(LabelsAt {
                 offset: at.checked_add(u64::try_from(4 + n).ok()?)?,
                 count: rest.len() / 9,
             }),
         ),
+        Some(_) => return None,
         None => (parse_labelled(rest)?, None),
     };
     Some(Committed {
