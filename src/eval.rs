@@ -130,6 +130,12 @@ pub struct PointScores {
     pub reference_positives_written: u64,
     /// Those points per predicted label code (index = `umbral_label`).
     pub reference_positive_labels: Vec<u64>,
+    /// False positives matched to a reference point, per value of the
+    /// reference's label field (index = code, for codes 0 to 255; the
+    /// simulator's truth classes: 3 sidewalk, 4 façade, 5 riser (of an
+    /// entrance that is not a barrier, when the truth restricts), 6 tread,
+    /// 7 ramp, ...). Where the detector's false points lie.
+    pub fp_reference_labels: Vec<u64>,
     /// Per entrance of the reference (`umbral_entrance`, when it has that
     /// field), its reference positives and the labels they were given.
     pub per_entrance: Vec<EntrancePositives>,
@@ -435,7 +441,17 @@ pub fn score_points(
             };
             match (predicted, truth) {
                 (true, true) => s.tp += 1,
-                (true, false) => s.fp += 1,
+                (true, false) => {
+                    s.fp += 1;
+                    let l = labels[i];
+                    if l >= 0.0 && l <= 255.0 && l.fract() == 0.0 {
+                        let l = l as usize;
+                        if s.fp_reference_labels.len() <= l {
+                            s.fp_reference_labels.resize(l + 1, 0);
+                        }
+                        s.fp_reference_labels[l] += 1;
+                    }
+                }
                 (false, true) => s.fn_ += 1,
                 (false, false) => {}
             }
@@ -657,6 +673,19 @@ pub fn text(e: &Evaluation) -> String {
             } else {
                 format!(" ({})", labels.join(", "))
             }
+        ));
+    }
+    let fp_labels: Vec<String> = p
+        .fp_reference_labels
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| **c > 0)
+        .map(|(l, c)| format!("{c} of {l}"))
+        .collect();
+    if !fp_labels.is_empty() {
+        s.push_str(&format!(
+            "  false positives by reference label: {}\n",
+            fp_labels.join(", ")
         ));
     }
     if let Some(en) = &e.entrances {

@@ -362,6 +362,9 @@ fn evaluate_counts_a_hand_made_pair_exactly() {
     assert!((p["precision"].as_f64().unwrap() - 0.5).abs() < 1e-12);
     assert!((p["recall"].as_f64().unwrap() - 0.6).abs() < 1e-12);
     assert_eq!(p["unmatched_predicted_positives"], 1);
+    // The two matched false positives are façade points of the reference
+    // (the unmatched one has no reference label).
+    assert_eq!(p["fp_reference_labels"], serde_json::json!([0, 0, 0, 0, 2]));
     assert!(v["entrances"].is_null());
 }
 
