@@ -444,7 +444,7 @@ pub fn score_points(
                 (true, false) => {
                     s.fp += 1;
                     let l = labels[i];
-                    if l >= 0.0 && l <= 255.0 && l.fract() == 0.0 {
+                    if (0.0..=255.0).contains(&l) && l.fract() == 0.0 {
                         let l = l as usize;
                         if s.fp_reference_labels.len() <= l {
                             s.fp_reference_labels.resize(l + 1, 0);
