@@ -643,6 +643,10 @@ pub struct UmbralParams {
     /// ... and lie at least this share of the step height above its lower
     /// level (the ground in front of the riser is not riser).
     pub end_min_rise_share: f64,
+    /// Fewest riser points whose gaps along the façade are trusted to tell
+    /// how far the riser's ends lie beyond its last points (below, the
+    /// width is the points' extent).
+    pub shortfall_min_points: usize,
     /// Stair linking tolerance between a riser's lower and the next's upper level.
     pub stair_link_m: f64,
     /// Narrow chains this close to the owned extent's ends are reported.

@@ -75,7 +75,7 @@ use crate::model::{label, Step, Stretch};
 use crate::roi::{percentile, LocalFrame, SideRoi};
 use crate::steps::{base_labels, touches_border, SideDetection};
 use edges::{densest_centre, section_edges, Wide};
-use risers::{chain_scales, extend_ends, is_riser, Chain};
+use risers::{chain_scales, end_shortfall, extend_ends, is_riser, Chain};
 
 /// Whether edge `e` continues edge `l` of the adjacent bin as the riser of
 /// a tread whose top slopes along the façade (`umbral.link_slope_max`): the
@@ -212,6 +212,13 @@ pub fn detect(
         ends: [(f64, f64); 2],
         /// Noise scale of the lower level.
         s_lower: f64,
+        /// Expected distance from each end's last point to the riser's
+        /// true end ([`end_shortfall`]).
+        shortfall: f64,
+        /// Whether an end face fixed the riser's (start, end).
+        faced: [bool; 2],
+        /// Per end, the wall point that stopped the riser following.
+        wall_at: [Option<f64>; 2],
     }
     let mut risers: Vec<Riser> = Vec::new();
     for c in &chains {
@@ -282,12 +289,15 @@ pub fn detect(
             continue;
         }
         let s_lower = sc.lower;
-        extend_ends(c, &mut points, &sec, &start, roi, up);
-        let (amin, amax) = points
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |acc, &k| {
-                (acc.0.min(roi.a[k]), acc.1.max(roi.a[k]))
-            });
+        let followed = extend_ends(c, &mut points, &sec, &start, roi, up);
+        let mut along: Vec<f64> = points.iter().map(|&k| roi.a[k]).collect();
+        along.sort_unstable_by(f64::total_cmp);
+        let (amin, amax) = (along[0], along[along.len() - 1]);
+        let shortfall = if along.len() >= up.shortfall_min_points {
+            end_shortfall(&along, followed.max_gap)
+        } else {
+            0.0
+        };
         risers.push(Riser {
             points,
             hmax,
@@ -300,6 +310,9 @@ pub fn detect(
             amax,
             near: lower <= rules.ground_proximity_m,
             s_lower,
+            shortfall,
+            faced: [false; 2],
+            wall_at: followed.wall_at,
             ends: [
                 (c.edges[0].lower, c.edges[0].upper),
                 (
@@ -387,6 +400,7 @@ pub fn detect(
             {
                 extra.extend(face);
                 faces[end] = a_face;
+                r.faced[end] = true;
             }
         }
         // The step ends at its end faces: its width runs from face to face
@@ -397,6 +411,28 @@ pub fn detect(
         r.points.extend(extra);
         r.points.sort_unstable();
         r.points.dedup();
+    }
+    // Elsewhere the riser's last points are not its ends: sampling leaves
+    // the true end beyond them. Where the following stopped at a wall
+    // point (a flush riser running into the coplanar wall beside the
+    // door), the end lies between the last riser point and that wall
+    // point: midway on average. Where it stopped for want of riser points,
+    // the end lies on average `shortfall` beyond the last one. Taking the
+    // extent of the points alone made free ends too short (a 0.82 m door
+    // step measured 0.78 m fails the paper's 0.8 m).
+    for r in risers.iter_mut().filter(|r| r.shortfall > 0.0) {
+        if !r.faced[0] {
+            r.amin = match r.wall_at[0] {
+                Some(w) if w < r.amin => 0.5 * (r.amin + w),
+                _ => r.amin - r.shortfall,
+            };
+        }
+        if !r.faced[1] {
+            r.amax = match r.wall_at[1] {
+                Some(w) if w > r.amax => 0.5 * (r.amax + w),
+                _ => r.amax + r.shortfall,
+            };
+        }
     }
 
     let fr = LocalFrame::of(stretch);

@@ -108,6 +108,20 @@ impl Chain {
     }
 }
 
+/// How the riser following of [`extend_ends`] went.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Followed {
+    /// The widest gap along the façade the following bridges (0 when the
+    /// chain has fewer than two points).
+    pub(super) max_gap: f64,
+    /// Per end (the start, then the end of the chain along the façade):
+    /// where the first point of a wall rising above the upper level stood
+    /// on the riser line, when such a point stopped the following (the
+    /// riser then ends between the last riser point and it: a flush step's
+    /// riser runs on into the coplanar wall beside the door).
+    pub(super) wall_at: [Option<f64>; 2],
+}
+
 /// Follows a chain's riser point by point into the bin beyond each of its
 /// ends (see `umbral.end_gap_factor`), adding the riser points found there.
 pub(super) fn extend_ends(
@@ -117,11 +131,12 @@ pub(super) fn extend_ends(
     start: &[usize],
     roi: &SideRoi,
     up: &UmbralParams,
-) {
+) -> Followed {
     let nb = start.len() - 1;
     let mut a: Vec<f64> = points.iter().map(|&k| roi.a[k]).collect();
+    let mut out = Followed::default();
     if a.len() < 2 {
-        return;
+        return out;
     }
     a.sort_unstable_by(f64::total_cmp);
     let (amin, amax) = (a[0], a[a.len() - 1]);
@@ -134,7 +149,11 @@ pub(super) fn extend_ends(
     let (w, np) = ((amax - amin).max(0.0), a.len() as f64);
     let spacing = (w * height / np).sqrt().max(w / np);
     let max_gap = up.end_gap_factor * spacing;
-    for (e, dir, from) in [(first, -1.0f64, amin), (last, 1.0, amax)] {
+    out.max_gap = max_gap;
+    for (end, (e, dir, from)) in [(first, -1.0f64, amin), (last, 1.0, amax)]
+        .into_iter()
+        .enumerate()
+    {
         let b = if dir < 0.0 {
             match e.bin.checked_sub(1) {
                 Some(b) => b,
@@ -168,11 +187,75 @@ pub(super) fn extend_ends(
         line.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
         let mut reach = 0.0;
         for (t, riser, k) in line {
-            if !riser || t - reach > max_gap {
+            if t - reach > max_gap {
+                break;
+            }
+            if !riser {
+                out.wall_at[end] = Some(from + dir * t);
                 break;
             }
             reach = t;
             points.push(k);
         }
+    }
+    out
+}
+
+/// How far, on average, a riser's true end lies beyond its last sampled
+/// point, from the gaps between its points along the façade (`a`, sorted):
+/// an end falls at a random place of the sampling pattern, so into a gap
+/// with probability proportional to the gap's length, and lies on average
+/// half that gap beyond the last point before it: `Σg² / (2 Σg)` (the
+/// length-biased mean gap, halved). Points of one scan line lie
+/// millimetres apart and scan lines centimetres, so the large gaps
+/// between lines dominate, as they should. Gaps wider than `max_gap` (the
+/// widest the riser following bridges; an occluded stretch of the riser)
+/// are not sampling gaps and are left out.
+pub(super) fn end_shortfall(a: &[f64], max_gap: f64) -> f64 {
+    let (mut s1, mut s2) = (0.0, 0.0);
+    for w in a.windows(2) {
+        let g = w[1] - w[0];
+        if g > 0.0 && g <= max_gap {
+            s1 += g;
+            s2 += g * g;
+        }
+    }
+    if s1 > 0.0 {
+        s2 / (2.0 * s1)
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::end_shortfall;
+
+    #[test]
+    fn shortfall_is_half_the_length_biased_gap() {
+        // Evenly spaced points 4 cm apart: an end at a random place lies on
+        // average 2 cm beyond the last point before it.
+        let even: Vec<f64> = (0..21).map(|k| k as f64 * 0.04).collect();
+        assert!((end_shortfall(&even, 0.1) - 0.02).abs() < 1e-12);
+        // Scan lines 4 cm apart, 5 points 2 mm apart in each: the ends fall
+        // mostly into the 3.2 cm gaps between lines, 1.6 cm from the last
+        // point on average; rarely into the tiny gaps within a line.
+        let lines: Vec<f64> = (0..10)
+            .flat_map(|l| (0..5).map(move |k| l as f64 * 0.04 + k as f64 * 0.002))
+            .collect();
+        let s = end_shortfall(&lines, 0.1);
+        let (g1, g2) = (
+            9.0 * 0.032 + 40.0 * 0.002,
+            9.0 * 0.032f64.powi(2) + 40.0 * 0.002f64.powi(2),
+        );
+        assert!((s - g2 / (2.0 * g1)).abs() < 1e-12, "{s}");
+        assert!(s > 0.012 && s < 0.016, "{s}");
+        // A hidden stretch wider than the following bridges (an occlusion)
+        // is no sampling gap; coincident points and a single point give 0.
+        let mut hidden = even.clone();
+        hidden.extend((0..21).map(|k| 1.5 + k as f64 * 0.04));
+        assert!((end_shortfall(&hidden, 0.1) - 0.02).abs() < 1e-12);
+        assert_eq!(end_shortfall(&[1.0, 1.0], 0.1), 0.0);
+        assert_eq!(end_shortfall(&[1.0], 0.1), 0.0);
     }
 }
