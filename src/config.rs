@@ -647,6 +647,10 @@ pub struct UmbralParams {
     /// how far the riser's ends lie beyond its last points (below, the
     /// width is the points' extent).
     pub shortfall_min_points: usize,
+    /// ... and the two ends' shortfall together may add at most this share
+    /// of the points' extent (a riser crossed by fewer scan lines is too
+    /// sparsely sampled to extrapolate its ends).
+    pub shortfall_max_share: f64,
     /// Stair linking tolerance between a riser's lower and the next's upper level.
     pub stair_link_m: f64,
     /// Narrow chains this close to the owned extent's ends are reported.

@@ -57,7 +57,12 @@
 //!    within `end_face_search_m` of the riser's end, and kept when they
 //!    rise over `end_face_min_span_share` of the step; a step with an end
 //!    face found is as wide as from that face, which the riser's corner
-//!    points can fall a few centimetres short of).
+//!    points can fall a few centimetres short of). An end without a face
+//!    lies beyond the riser's last point: by half the length-biased gap
+//!    between its points along the façade (the sampling's expected
+//!    shortfall), or midway to the wall point that stopped the following;
+//!    only for risers sampled finely enough (`shortfall_min_points`,
+//!    `shortfall_max_share`), otherwise the width is the points' extent.
 //! 6. **Verdict** under the profile: a riser whose bottom is within
 //!    `ground_proximity_m` of the local ground, or which sits on the tread of
 //!    such a riser (a stair: `stair_link_m`), with height in
@@ -294,7 +299,12 @@ pub fn detect(
         along.sort_unstable_by(f64::total_cmp);
         let (amin, amax) = (along[0], along[along.len() - 1]);
         let shortfall = if along.len() >= up.shortfall_min_points {
-            end_shortfall(&along, followed.max_gap)
+            let s = end_shortfall(&along, followed.max_gap);
+            if 2.0 * s <= up.shortfall_max_share * (amax - amin) {
+                s
+            } else {
+                0.0
+            }
         } else {
             0.0
         };
