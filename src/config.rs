@@ -651,6 +651,9 @@ pub struct UmbralParams {
     /// of the points' extent (a riser crossed by fewer scan lines is too
     /// sparsely sampled to extrapolate its ends).
     pub shortfall_max_share: f64,
+    /// ... and only at an end whose edge still offsets at least this share
+    /// of the riser's median height (a hard end, not a riser fading out).
+    pub shortfall_min_end_share: f64,
     /// Stair linking tolerance between a riser's lower and the next's upper level.
     pub stair_link_m: f64,
     /// Narrow chains this close to the owned extent's ends are reported.

@@ -431,13 +431,14 @@ pub fn detect(
     // extent of the points alone made free ends too short (a 0.82 m door
     // step measured 0.78 m fails the paper's 0.8 m).
     for r in risers.iter_mut().filter(|r| r.shortfall > 0.0) {
-        if !r.faced[0] {
+        let hard = |(lo, hi): (f64, f64)| hi - lo >= up.shortfall_min_end_share * r.hmed;
+        if !r.faced[0] && hard(r.ends[0]) {
             r.amin = match r.wall_at[0] {
                 Some(w) if w < r.amin => 0.5 * (r.amin + w),
                 _ => r.amin - r.shortfall,
             };
         }
-        if !r.faced[1] {
+        if !r.faced[1] && hard(r.ends[1]) {
             r.amax = match r.wall_at[1] {
                 Some(w) if w > r.amax => 0.5 * (r.amax + w),
                 _ => r.amax + r.shortfall,
