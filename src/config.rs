@@ -656,6 +656,9 @@ pub struct UmbralParams {
     /// A riser point lies within this many noise scales of the riser plane
     /// and nearer to it (in noise scales) than to either level.
     pub riser_max_sigma: f64,
+    /// A bin of a step's chain is *strong* evidence when its offset is at
+    /// least this many of its own standard errors (`Step::evidence`).
+    pub evidence_z: f64,
 }
 
 impl PipelineConfig {

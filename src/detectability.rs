@@ -32,6 +32,47 @@ pub struct Detectability {
     pub noise_m: f64,
     /// Rows in increasing density.
     pub point: Vec<CalibrationPoint>,
+    /// When a found step lower than the detectable height is kept all the
+    /// same (absent: never; every such step is demoted).
+    #[serde(default)]
+    pub evidence: EvidenceRule,
+}
+
+/// A found step lower than the detectable height is still a barrier when
+/// its own measurement says it is a real step (`[evidence]`; see
+/// `config/detectability.toml`): the calibration is a recall measure (the
+/// smallest height found in every seed of the sweep), not a bound on what
+/// one well-measured step can show.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvidenceRule {
+    /// At least this many bins of the step's chain whose own offset stands
+    /// `umbral.evidence_z` standard errors above zero (`strong_bins`).
+    pub min_strong_bins: u32,
+    /// The tread above the edge is level across the façade: the magnitude
+    /// of its median slope (`upper_slope`) is at most this. The foot of a
+    /// ramp rising towards the door also makes a real level offset between
+    /// the two windows, but under a sloping upper surface.
+    pub max_tread_slope: f64,
+}
+
+impl Default for EvidenceRule {
+    /// Never keeps a step below the detectable height.
+    fn default() -> Self {
+        EvidenceRule {
+            min_strong_bins: u32::MAX,
+            max_tread_slope: 0.0,
+        }
+    }
+}
+
+impl EvidenceRule {
+    /// Whether `e` is strong enough evidence for its step's height.
+    pub fn holds(&self, e: &crate::model::StepEvidence) -> bool {
+        e.bins > 0
+            && e.strong_bins >= self.min_strong_bins
+            && e.upper_slope.abs() <= self.max_tread_slope
+    }
 }
 
 impl Detectability {
@@ -56,6 +97,13 @@ impl Detectability {
             return bad(format!(
                 "density_cell_m must be positive, not {}",
                 d.density_cell_m
+            ));
+        }
+        let ev = d.evidence;
+        if !(ev.max_tread_slope >= 0.0 && ev.max_tread_slope.is_finite()) {
+            return bad(format!(
+                "[evidence] max_tread_slope must be a finite slope >= 0, not {}",
+                ev.max_tread_slope
             ));
         }
         if d.point.is_empty() {
@@ -186,6 +234,9 @@ pub struct StepDetectability {
     /// support it (a barrier by its measured height is demoted, see
     /// `docs/outputs.md`).
     pub below_detectable: bool,
+    /// The step's own measurement passes the evidence rule
+    /// ([`EvidenceRule`]): below the detectable height, it stays a barrier.
+    pub well_supported: bool,
 }
 
 /// [`StepDetectability`] of each step, from the foot density of the
@@ -218,6 +269,7 @@ pub fn step_detectability(
                 density_pts_m2: density,
                 detectable_m,
                 below_detectable: s.height_max_m < detectable_m,
+                well_supported: det.evidence.holds(&s.evidence),
             }
         })
         .collect()
@@ -292,6 +344,7 @@ mod tests {
             ground_z: 0.0,
             point_ids: Vec::new(),
             barrier: true,
+            evidence: Default::default(),
         };
         let steps = vec![
             step(0, Side::Right, 0.03),
@@ -310,6 +363,78 @@ mod tests {
         // No density measured: nothing can be told, so nothing supports it.
         assert!(f[3].density_pts_m2.is_nan() && f[3].detectable_m.is_infinite());
         assert!(f[3].below_detectable);
+    }
+
+    #[test]
+    fn a_well_supported_step_below_detectable_is_kept_a_weak_one_is_not() {
+        use crate::entrance::{SideFoot, StretchEntrances};
+        use crate::model::{Side, Step, StepEvidence, StretchResult};
+        let d = Detectability::load_default().unwrap();
+        let results = vec![StretchResult {
+            stretch: 0,
+            labels: Vec::new(),
+            steps: Vec::new(),
+            sides: Vec::new(),
+            entrances: StretchEntrances {
+                candidates: Vec::new(),
+                sides: vec![SideFoot {
+                    side: Side::Right,
+                    density_pts_m2: 400.0,
+                    facade_m: 10.0,
+                    facade_line: [[0.0, 0.0], [10.0, 0.0]],
+                }],
+            },
+        }];
+        // A 15 mm step measured over 1.2 m: 6 bins, each ~1.5 mm standard
+        // error, so each on its own 10 standard errors above zero.
+        let strong = StepEvidence {
+            bins: 6,
+            wide_bins: 0,
+            support_lower: 120,
+            support_upper: 110,
+            bin_se_m: 0.0015,
+            height_se_m: 0.0006,
+            strong_bins: 6,
+            upper_slope: 0.01,
+        };
+        let step = |evidence| Step {
+            stretch: 0,
+            side: Side::Right,
+            height_max_m: 0.015,
+            height_median_m: 0.015,
+            width_m: 1.2,
+            edge: [[0.0; 3], [1.2, 0.0, 0.0]],
+            ground_z: 0.0,
+            point_ids: Vec::new(),
+            barrier: true,
+            evidence,
+        };
+        let steps = vec![
+            step(strong),
+            // The same height from 2 bins that stand out and 3 that do not.
+            step(StepEvidence {
+                bins: 5,
+                strong_bins: 2,
+                bin_se_m: 0.005,
+                ..strong
+            }),
+            // A ramp's foot: a real offset under a surface sloping 9 %.
+            step(StepEvidence {
+                upper_slope: -0.09,
+                ..strong
+            }),
+            // The paper's detector measures no per-bin offsets.
+            step(StepEvidence::default()),
+        ];
+        let f = step_detectability(&steps, &results, &d);
+        assert!(d.min_detectable_m(400.0) > 0.02, "the case is below it");
+        assert!(f.iter().all(|x| x.below_detectable), "{f:?}");
+        let kept: Vec<bool> = f.iter().map(|x| x.well_supported).collect();
+        assert_eq!(kept, [true, false, false, false]);
+        // A calibration without an [evidence] table keeps none.
+        let old = "density_cell_m = 0.25\nnoise_m = 0.008\n[[point]]\ndensity_pts_m2 = 1041.0\nmin_height_m = 0.015\n";
+        let old = Detectability::from_toml(old, Path::new("t.toml")).unwrap();
+        assert!(!step_detectability(&steps, &results, &old)[0].well_supported);
     }
 
     #[test]

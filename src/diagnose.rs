@@ -750,7 +750,7 @@ fn demote_below_detectable(
         .iter_mut()
         .zip(flags)
         .map(|(s, flags)| {
-            let demoted = s.barrier && flags.below_detectable;
+            let demoted = s.barrier && flags.below_detectable && !flags.well_supported;
             if demoted {
                 s.barrier = false;
                 for &id in &s.point_ids {

@@ -372,6 +372,88 @@ pub struct Step {
     /// True when it passes every test of the profile (height in range,
     /// near the ground, wide enough): an inaccessible step.
     pub barrier: bool,
+    /// What its height measurement rests on (umbral's detector; all zero
+    /// for the paper's, which measures no level offset).
+    #[serde(default)]
+    pub evidence: StepEvidence,
+}
+
+/// The evidence behind a step's measured height (umbral's detector): the
+/// edge chain's per-bin level-offset measurements along the façade.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepEvidence {
+    /// Bins along the façade (`umbral.bin_m`) with an edge in the chain.
+    pub bins: u32,
+    /// Of them, bins where a level was fitted on the bin and its two
+    /// neighbours (a sparse window), so that fit shares points with the
+    /// adjacent bins' fits.
+    pub wide_bins: u32,
+    /// Inliers of the lower (sidewalk) level fits, summed over the bins.
+    pub support_lower: u32,
+    /// Inliers of the upper (tread, sill) level fits, summed over the bins.
+    pub support_upper: u32,
+    /// Median over the bins of one bin's offset standard error (each
+    /// level's residual RMS over the square root of its inliers, in
+    /// quadrature), metres.
+    pub bin_se_m: f64,
+    /// Standard error of the chain's inverse-variance weighted mean offset
+    /// (bins taken as independent), metres.
+    pub height_se_m: f64,
+    /// Bins whose own offset is at least `umbral.evidence_z` of its own
+    /// standard errors (a bin that noise alone almost never makes).
+    pub strong_bins: u32,
+    /// Median over the bins of the upper level's slope across the façade
+    /// (height per metre away from the building; a tread is level, a ramp
+    /// rising towards the door is negative).
+    pub upper_slope: f64,
+}
+
+impl StepEvidence {
+    /// The evidence of a step joined from pieces (across stretch borders):
+    /// counts add up, the standard error of the mean combines by inverse
+    /// variance, the per-bin one is the bin-weighted median of the pieces'.
+    /// A piece without bins (the paper's detector) adds nothing.
+    pub fn joined<'a>(parts: impl IntoIterator<Item = &'a StepEvidence>) -> StepEvidence {
+        let mut out = StepEvidence::default();
+        let mut wsum = 0.0;
+        let mut per_bin: Vec<(f64, u32, f64)> = Vec::new();
+        for p in parts {
+            if p.bins == 0 {
+                continue;
+            }
+            out.bins = out.bins.saturating_add(p.bins);
+            out.wide_bins = out.wide_bins.saturating_add(p.wide_bins);
+            out.support_lower = out.support_lower.saturating_add(p.support_lower);
+            out.support_upper = out.support_upper.saturating_add(p.support_upper);
+            out.strong_bins = out.strong_bins.saturating_add(p.strong_bins);
+            if p.height_se_m > 0.0 {
+                wsum += 1.0 / (p.height_se_m * p.height_se_m);
+            }
+            per_bin.push((p.bin_se_m, p.bins, p.upper_slope));
+        }
+        if wsum > 0.0 {
+            out.height_se_m = 1.0 / wsum.sqrt();
+        }
+        let mut slopes: Vec<(f64, u32)> = per_bin.iter().map(|p| (p.2, p.1)).collect();
+        out.upper_slope = weighted_median(&mut slopes, out.bins);
+        let mut ses: Vec<(f64, u32)> = per_bin.iter().map(|p| (p.0, p.1)).collect();
+        out.bin_se_m = weighted_median(&mut ses, out.bins);
+        out
+    }
+}
+
+/// Median of values weighted by counts summing to `total` (0 when empty).
+fn weighted_median(v: &mut [(f64, u32)], total: u32) -> f64 {
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let half = f64::from(total) / 2.0;
+    let mut acc = 0.0;
+    for &(x, n) in v.iter() {
+        acc += f64::from(n);
+        if acc >= half {
+            return x;
+        }
+    }
+    0.0
 }
 
 /// What the stages found on one side of one stretch.

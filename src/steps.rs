@@ -350,6 +350,7 @@ pub fn detect(
             ground_z,
             point_ids: m.iter().map(|&k| pts.id[roi.idx[k] as usize]).collect(),
             barrier,
+            evidence: Default::default(),
         });
     }
     SideDetection {

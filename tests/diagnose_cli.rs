@@ -200,10 +200,11 @@ fn summary_counts_add_up_and_steps_are_in_lon_lat() {
     assert_eq!(barriers as u64, n("steps"));
     for f in feats {
         let pr = &f["properties"];
-        assert_eq!(
-            pr["barrier"].as_bool(),
-            pr["below_detectable"].as_bool().map(|b| !b)
-        );
+        // Listed: barriers, and the steps demoted below the detectable
+        // height (below it, and not well supported by their own evidence).
+        let demoted =
+            pr["below_detectable"].as_bool().unwrap() && !pr["well_supported"].as_bool().unwrap();
+        assert_eq!(pr["barrier"].as_bool(), Some(!demoted));
         assert_eq!(f["geometry"]["type"], "LineString");
         for p in f["geometry"]["coordinates"].as_array().unwrap() {
             let (lon, lat) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());

@@ -295,11 +295,14 @@ fn lille_with_a_derived_axis_and_local_crs() {
         );
         assert!(num("height_max_m") < 0.10, "step {row}");
         // Each step carries the smallest height detectable at its foot
-        // density; one lower than that is flagged and is no barrier.
+        // density; one lower than that is flagged and is no barrier unless
+        // its own measurement is well supported (the evidence rule).
         let below = num("height_max_m") < num("detectable_m");
         assert_eq!(f[col("below_detectable")], below.to_string(), "{row}");
-        assert_eq!(f[col("barrier")], (!below).to_string(), "{row}");
-        demoted += usize::from(below);
+        let supported = f[col("well_supported")] == "true";
+        let is_demoted = below && !supported;
+        assert_eq!(f[col("barrier")], (!is_demoted).to_string(), "{row}");
+        demoted += usize::from(is_demoted);
     }
     // At 41-169 points/m² most of the sidewalk's unevenness at the wall is
     // below what can be told: demoted, and not counted as barrier steps.

@@ -26,6 +26,8 @@ struct Scene {
     noise: Noise,
     spacing: f64,
     grade: f64,
+    /// Half-range of the uniform noise on each coordinate.
+    noise_m: f64,
 }
 
 impl Scene {
@@ -35,10 +37,11 @@ impl Scene {
             noise: Noise(0x9e37_79b9_7f4a_7c15),
             spacing: 0.015,
             grade,
+            noise_m: 0.003,
         }
     }
     fn push(&mut self, x: f64, y: f64, z: f64) {
-        let n = 0.003;
+        let n = self.noise_m;
         let p = [
             x + self.noise.next(n),
             y + self.noise.next(n),
@@ -336,6 +339,63 @@ fn small_step_on_a_sloped_street_is_found_by_umbral() {
         b[0].height_max_m
     );
     assert!((b[0].width_m - 1.2).abs() <= 0.06, "{}", b[0].width_m);
+}
+
+/// A 15 mm × 1.2 m step on a sidewalk scanned at `spacing` with uniform
+/// noise of ±`noise_m`: the found steps and how each compares with the
+/// detectable height and the evidence rule.
+fn sparse_small_step(
+    spacing: f64,
+    noise_m: f64,
+) -> Vec<(
+    umbral::model::Step,
+    umbral::detectability::StepDetectability,
+)> {
+    let (cfg, prof) = cfg();
+    let mut s = Scene::new(0.0);
+    s.spacing = spacing;
+    s.noise_m = noise_m;
+    let under = |x: f64, y: f64| x > 2.0 && x < 3.2 && y > 5.7;
+    s.ground(2.0, 6.0, 0.0, &under);
+    s.wall(6.0);
+    s.step(6.0, 2.0, 3.2, 0.3, 0.0, 0.015);
+    let r = detect_stretch(&s.stretch(), &cfg, &prof, Method::Umbral);
+    let det = umbral::detectability::Detectability::load_default().unwrap();
+    let f = umbral::detectability::step_detectability(&r.steps, std::slice::from_ref(&r), &det);
+    r.steps.into_iter().zip(f).collect()
+}
+
+#[test]
+fn a_well_measured_step_below_the_detectable_height_stays_a_barrier() {
+    // ~490 pts/m² (0.045 m grid), noise ±6 mm (σ 3.5 mm): the calibration
+    // asks for ~22 mm there, but each 0.2 m bin of the riser measures the
+    // 15 mm offset on ~10 points a side.
+    let found = sparse_small_step(0.045, 0.006);
+    let b: Vec<_> = found.iter().filter(|(s, _)| s.barrier).collect();
+    assert_eq!(b.len(), 1, "{found:?}");
+    let (s, d) = b[0];
+    assert!(
+        d.below_detectable && d.well_supported,
+        "{d:?} {:?}",
+        s.evidence
+    );
+    assert!(
+        (s.height_max_m - 0.015).abs() <= 0.004,
+        "{}",
+        s.height_max_m
+    );
+    assert!(s.evidence.strong_bins >= 4, "{:?}", s.evidence);
+    // The same step in noise ±20 mm (σ 11.5 mm): found, but no bin stands
+    // out enough, so it is demoted.
+    let found = sparse_small_step(0.045, 0.020);
+    let weak: Vec<_> = found
+        .iter()
+        .filter(|(s, d)| s.barrier && d.below_detectable)
+        .collect();
+    assert!(!weak.is_empty(), "{found:?}");
+    for (s, d) in weak {
+        assert!(!d.well_supported, "{d:?} {:?}", s.evidence);
+    }
 }
 
 #[test]

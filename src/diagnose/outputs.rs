@@ -427,12 +427,22 @@ pub(super) fn write_steps(
         CsvColumn::fixed("detectable_m", 4),
         CsvColumn::new("below_detectable"),
         CsvColumn::new("barrier"),
+        CsvColumn::new("bins"),
+        CsvColumn::new("strong_bins"),
+        CsvColumn::new("wide_bins"),
+        CsvColumn::new("support_lower"),
+        CsvColumn::new("support_upper"),
+        CsvColumn::fixed("bin_se_m", 4),
+        CsvColumn::fixed("height_se_m", 4),
+        CsvColumn::fixed("upper_slope", 3),
+        CsvColumn::new("well_supported"),
     ];
     let mut csv = CsvWriter::create(out.join("steps.csv"), &cols)?;
     let finite = |v: f64| v.is_finite().then_some(v);
     for (k, (s, d)) in steps.iter().enumerate() {
         let [a, b] = s.edge;
         let det = finite(d.detectable_m);
+        let ev = s.evidence;
         let (cx, cy) = ((a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0);
         if let (Some(geo), Some(gj)) = (geo, gj.as_mut()) {
             let (lon0, lat0) = geo.lonlat(a[0], a[1])?;
@@ -460,7 +470,21 @@ pub(super) fn write_steps(
             )
             .with("detectable_m", det.map(r4))
             .with("below_detectable", d.below_detectable)
-            .with("barrier", s.barrier);
+            .with("barrier", s.barrier)
+            .with(
+                "evidence",
+                serde_json::json!({
+                    "bins": ev.bins,
+                    "strong_bins": ev.strong_bins,
+                    "wide_bins": ev.wide_bins,
+                    "support_lower": ev.support_lower,
+                    "support_upper": ev.support_upper,
+                    "bin_se_m": r4(ev.bin_se_m),
+                    "height_se_m": r4(ev.height_se_m),
+                    "upper_slope": (ev.upper_slope * 1000.0).round() / 1000.0,
+                }),
+            )
+            .with("well_supported", d.well_supported);
             gj.write_feature(&f)?;
         }
         csv.write_row(&[
@@ -485,6 +509,15 @@ pub(super) fn write_steps(
             det.map_or(Field::Empty, Field::Float),
             Field::Bool(d.below_detectable),
             Field::Bool(s.barrier),
+            Field::from(ev.bins),
+            Field::from(ev.strong_bins),
+            Field::from(ev.wide_bins),
+            Field::from(ev.support_lower),
+            Field::from(ev.support_upper),
+            Field::Float(ev.bin_se_m),
+            Field::Float(ev.height_se_m),
+            Field::Float(ev.upper_slope),
+            Field::Bool(d.well_supported),
         ])?;
     }
     if let Some(gj) = gj {

@@ -14,23 +14,53 @@ pub(super) struct Edge {
     /// Residual RMS of the lower and upper level's inliers.
     pub(super) s_lower: f64,
     pub(super) s_upper: f64,
+    /// Inliers of the lower and upper level's fits.
+    pub(super) n_lower: u32,
+    pub(super) n_upper: u32,
+    /// Slope across the façade of the upper level's fit (d grows away
+    /// from the building: a ramp rising towards the door is negative).
+    pub(super) slope_upper: f64,
+    /// Whether either level was fitted on the section of the bin and its
+    /// two neighbours (so its fit shares points with the adjacent bins').
+    pub(super) wide: bool,
 }
 
 impl Edge {
     pub(super) fn delta(&self) -> f64 {
         self.upper - self.lower
     }
+
+    /// Standard error of this bin's offset: each level's residual RMS
+    /// (floored by `floor`) over the square root of its inlier count,
+    /// combined in quadrature.
+    pub(super) fn delta_se(&self, floor: f64) -> f64 {
+        let v = |s: f64, n: u32| s.max(floor).powi(2) / f64::from(n.max(1));
+        (v(self.s_lower, self.n_lower) + v(self.s_upper, self.n_upper)).sqrt()
+    }
+}
+
+/// A fitted walkable level: mean height, residual RMS, inlier count.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Level {
+    pub(super) z: f64,
+    pub(super) rms: f64,
+    pub(super) n: u32,
+    /// Least-squares slope of the inliers' height across the façade (per
+    /// metre of d; 0 when undefined).
+    pub(super) slope: f64,
+    /// Fitted on the wide (3-bin) section.
+    pub(super) wide: bool,
 }
 
 /// Level of the surface in `pts` (sorted by d) within `[d0, d1)`:
-/// `Some((level, residual RMS))` when it is a walkable surface.
+/// `Some(level)` when it is a walkable surface.
 pub(super) fn surface(
     pts: &[(f64, f64, u32)],
     d0: f64,
     d1: f64,
     up: &UmbralParams,
     hs: &mut Vec<f64>,
-) -> Option<(f64, f64)> {
+) -> Option<Level> {
     let i0 = pts.partition_point(|p| p.0 < d0);
     let i1 = pts.partition_point(|p| p.0 < d1);
     let w = &pts[i0..i1];
@@ -79,11 +109,22 @@ pub(super) fn surface(
     // wall mixed with the ground in front of it is not.
     let nf = n as f64;
     let den = nf * sdd - sd * sd;
-    if den > 0.0 && ((nf * sdh - sd * sum) / den).abs() > up.max_surface_slope {
+    let slope = if den > 0.0 {
+        (nf * sdh - sd * sum) / den
+    } else {
+        0.0
+    };
+    if slope.abs() > up.max_surface_slope {
         return None;
     }
     let mean = sum / nf;
-    Some((mean, (shh / nf - mean * mean).max(0.0).sqrt()))
+    Some(Level {
+        z: mean,
+        rms: (shh / nf - mean * mean).max(0.0).sqrt(),
+        n: u32::try_from(n).unwrap_or(u32::MAX),
+        slope,
+        wide: false,
+    })
 }
 
 /// `surface` in the bin's own section `pts`, or, when the window holds
@@ -98,12 +139,12 @@ fn surface_or_wide(
     d1: f64,
     up: &UmbralParams,
     hs: &mut Vec<f64>,
-) -> Option<(f64, f64)> {
+) -> Option<Level> {
     let n = pts.partition_point(|p| p.0 < d1) - pts.partition_point(|p| p.0 < d0);
     if n >= up.min_window_points {
         surface(pts, d0, d1, up, hs)
     } else {
-        surface(wide.get(), d0, d1, up, hs)
+        surface(wide.get(), d0, d1, up, hs).map(|l| Level { wide: true, ..l })
     }
 }
 
@@ -180,20 +221,24 @@ pub(super) fn section_edges(
     let mut cand: Vec<Edge> = Vec::new();
     for s in 0..ns {
         let d = dlo + s as f64 * up.scan_step_m;
-        let (Some((upper, s_upper)), Some((lower, s_lower))) = (
+        let (Some(u), Some(l)) = (
             surface_or_wide(pts, wide, d - reach, d - up.gap_m, up, hs),
             surface_or_wide(pts, wide, d + up.gap_m, d + reach, up, hs),
         ) else {
             continue;
         };
-        if upper - lower >= up.detect_min_m {
+        if u.z - l.z >= up.detect_min_m {
             cand.push(Edge {
                 bin,
                 d,
-                lower,
-                upper,
-                s_lower,
-                s_upper,
+                lower: l.z,
+                upper: u.z,
+                s_lower: l.rms,
+                s_upper: u.rms,
+                n_lower: l.n,
+                n_upper: u.n,
+                slope_upper: u.slope,
+                wide: l.wide || u.wide,
             });
         }
     }
@@ -220,7 +265,7 @@ pub(super) fn section_edges(
         }
         // Ramp test: moving the windows apart must not raise the offset.
         let far = up.gap_m + up.window_m;
-        if let (Some((u2, _)), Some((l2, _))) = (
+        if let (Some(Level { z: u2, .. }), Some(Level { z: l2, .. })) = (
             surface_or_wide(pts, wide, e.d - far - up.window_m, e.d - far, up, hs),
             surface_or_wide(pts, wide, e.d + far, e.d + far + up.window_m, up, hs),
         ) {

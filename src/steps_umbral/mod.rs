@@ -87,6 +87,36 @@ fn sloping_top(l: &edges::Edge, e: &edges::Edge, up: &UmbralParams) -> bool {
         && (l.upper - e.upper).abs() <= up.link_level_m + up.link_slope_max * up.bin_m
 }
 
+/// What a chain's height rests on: its bins' offsets and their standard
+/// errors (see [`crate::model::StepEvidence`]).
+fn chain_evidence(c: &Chain, up: &UmbralParams) -> crate::model::StepEvidence {
+    let se: Vec<f64> = c.edges.iter().map(|e| e.delta_se(up.min_noise_m)).collect();
+    let mut tmp = se.clone();
+    let bin_se_m = percentile(&mut tmp, 50.0);
+    let (mut wsum, mut strong) = (0.0, 0u32);
+    for (e, &s) in c.edges.iter().zip(&se) {
+        wsum += 1.0 / (s * s);
+        if e.delta() >= up.evidence_z * s {
+            strong += 1;
+        }
+    }
+    let sum = |f: fn(&edges::Edge) -> u32| c.edges.iter().map(f).fold(0u32, u32::saturating_add);
+    crate::model::StepEvidence {
+        bins: u32::try_from(c.edges.len()).unwrap_or(u32::MAX),
+        wide_bins: sum(|e| u32::from(e.wide)),
+        support_lower: sum(|e| e.n_lower),
+        support_upper: sum(|e| e.n_upper),
+        bin_se_m,
+        height_se_m: 1.0 / wsum.sqrt(),
+        strong_bins: strong,
+        upper_slope: {
+            tmp.clear();
+            tmp.extend(c.edges.iter().map(|e| e.slope_upper));
+            percentile(&mut tmp, 50.0)
+        },
+    }
+}
+
 /// Runs umbral's detector on one side's ROI.
 pub fn detect(
     stretch: &Stretch,
@@ -212,6 +242,7 @@ pub fn detect(
         ends: [(f64, f64); 2],
         /// Noise scale of the lower level.
         s_lower: f64,
+        evidence: crate::model::StepEvidence,
     }
     let mut risers: Vec<Riser> = Vec::new();
     for c in &chains {
@@ -282,6 +313,7 @@ pub fn detect(
             continue;
         }
         let s_lower = sc.lower;
+        let evidence = chain_evidence(c, up);
         extend_ends(c, &mut points, &sec, &start, roi, up);
         let (amin, amax) = points
             .iter()
@@ -300,6 +332,7 @@ pub fn detect(
             amax,
             near: lower <= rules.ground_proximity_m,
             s_lower,
+            evidence,
             ends: [
                 (c.edges[0].lower, c.edges[0].upper),
                 (
@@ -456,6 +489,7 @@ pub fn detect(
                 .map(|&k| pts.id[roi.idx[k] as usize])
                 .collect(),
             barrier,
+            evidence: r.evidence,
         });
         let _ = r.upper;
     }

@@ -731,6 +731,7 @@ mod tests {
                 ground_z: 101.123_456_789_012_34,
                 point_ids: vec![7, 1 << 41, 9],
                 barrier: true,
+                evidence: Default::default(),
             }],
             sides: vec![SideReport {
                 side: Side::Left,

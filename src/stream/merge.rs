@@ -227,6 +227,7 @@ fn join(parts: &[&Step], profile: &Profile, label_of: &impl Fn(u64) -> Option<u8
         ground_z: parts.iter().map(|s| s.ground_z * weight(s)).sum::<f64>() / total,
         point_ids: ids,
         barrier: height_ok && width >= profile.step.min_width_m - 1e-9,
+        evidence: crate::model::StepEvidence::joined(parts.iter().map(|s| &s.evidence)),
     }
 }
 
@@ -249,6 +250,7 @@ mod tests {
             ground_z: 0.0,
             point_ids: ids.collect(),
             barrier,
+            evidence: Default::default(),
         }
     }
 
