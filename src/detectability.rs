@@ -49,6 +49,10 @@ pub struct EvidenceRule {
     /// At least this many bins of the step's chain whose own offset stands
     /// `umbral.evidence_z` standard errors above zero (`strong_bins`).
     pub min_strong_bins: u32,
+    /// ... and at least this share of all its bins: the height is borne by
+    /// most of the chain, not by a few bins of a long one (the sidewalk's
+    /// unevenness along a wall chains many bins, a few of them strong).
+    pub min_strong_share: f64,
     /// The tread above the edge is level across the façade: the magnitude
     /// of its median slope (`upper_slope`) is at most this. The foot of a
     /// ramp rising towards the door also makes a real level offset between
@@ -61,6 +65,7 @@ impl Default for EvidenceRule {
     fn default() -> Self {
         EvidenceRule {
             min_strong_bins: u32::MAX,
+            min_strong_share: 1.0,
             max_tread_slope: 0.0,
         }
     }
@@ -71,6 +76,7 @@ impl EvidenceRule {
     pub fn holds(&self, e: &crate::model::StepEvidence) -> bool {
         e.bins > 0
             && e.strong_bins >= self.min_strong_bins
+            && f64::from(e.strong_bins) >= self.min_strong_share * f64::from(e.bins)
             && e.upper_slope.abs() <= self.max_tread_slope
     }
 }
@@ -104,6 +110,12 @@ impl Detectability {
             return bad(format!(
                 "[evidence] max_tread_slope must be a finite slope >= 0, not {}",
                 ev.max_tread_slope
+            ));
+        }
+        if !(0.0..=1.0).contains(&ev.min_strong_share) {
+            return bad(format!(
+                "[evidence] min_strong_share must be a share in [0, 1], not {}",
+                ev.min_strong_share
             ));
         }
         if d.point.is_empty() {
@@ -418,6 +430,13 @@ mod tests {
                 bin_se_m: 0.005,
                 ..strong
             }),
+            // A long chain of which only a few bins stand out.
+            step(StepEvidence {
+                bins: 30,
+                strong_bins: 6,
+                bin_se_m: 0.005,
+                ..strong
+            }),
             // A ramp's foot: a real offset under a surface sloping 9 %.
             step(StepEvidence {
                 upper_slope: -0.09,
@@ -430,7 +449,7 @@ mod tests {
         assert!(d.min_detectable_m(400.0) > 0.02, "the case is below it");
         assert!(f.iter().all(|x| x.below_detectable), "{f:?}");
         let kept: Vec<bool> = f.iter().map(|x| x.well_supported).collect();
-        assert_eq!(kept, [true, false, false, false]);
+        assert_eq!(kept, [true, false, false, false, false]);
         // A calibration without an [evidence] table keeps none.
         let old = "density_cell_m = 0.25\nnoise_m = 0.008\n[[point]]\ndensity_pts_m2 = 1041.0\nmin_height_m = 0.015\n";
         let old = Detectability::from_toml(old, Path::new("t.toml")).unwrap();

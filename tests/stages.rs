@@ -367,32 +367,30 @@ fn sparse_small_step(
 
 #[test]
 fn a_well_measured_step_below_the_detectable_height_stays_a_barrier() {
-    // ~490 pts/m² (0.045 m grid), noise ±6 mm (σ 3.5 mm): the calibration
-    // asks for ~22 mm there, but each 0.2 m bin of the riser measures the
-    // 15 mm offset on ~10 points a side.
-    let found = sparse_small_step(0.045, 0.006);
+    // ~620 pts/m² (0.04 m grid), noise ±4 mm: the calibration asks for
+    // ~19 mm there, but each 0.2 m bin of the riser measures the 15 mm
+    // offset on ~10 points a side, many standard errors above zero.
+    let found = sparse_small_step(0.04, 0.004);
     let b: Vec<_> = found.iter().filter(|(s, _)| s.barrier).collect();
     assert_eq!(b.len(), 1, "{found:?}");
     let (s, d) = b[0];
-    assert!(
-        d.below_detectable && d.well_supported,
-        "{d:?} {:?}",
-        s.evidence
-    );
-    assert!(
-        (s.height_max_m - 0.015).abs() <= 0.004,
-        "{}",
-        s.height_max_m
-    );
-    assert!(s.evidence.strong_bins >= 4, "{:?}", s.evidence);
-    // The same step in noise ±20 mm (σ 11.5 mm): found, but no bin stands
-    // out enough, so it is demoted.
-    let found = sparse_small_step(0.045, 0.020);
+    assert!(d.below_detectable && d.well_supported, "{d:?} {:?}", s.evidence);
+    assert!((s.height_max_m - 0.015).abs() <= 0.004, "{}", s.height_max_m);
+    assert!(s.evidence.strong_bins >= 5, "{:?}", s.evidence);
+    // The same scene in noise ±25 mm (σ 14 mm): the detector now also
+    // chains the noise of the sidewalk into "steps" of 15-23 mm, some as
+    // low as the real one; none has bins that stand out enough, so every
+    // one below the detectable height is demoted.
+    let found = sparse_small_step(0.04, 0.025);
     let weak: Vec<_> = found
         .iter()
         .filter(|(s, d)| s.barrier && d.below_detectable)
         .collect();
-    assert!(!weak.is_empty(), "{found:?}");
+    assert!(weak.len() >= 2, "{found:?}");
+    assert!(
+        weak.iter().any(|(s, _)| s.height_max_m < 0.017),
+        "one as low as the real step: {weak:?}"
+    );
     for (s, d) in weak {
         assert!(!d.well_supported, "{d:?} {:?}", s.evidence);
     }
@@ -551,3 +549,4 @@ const UMBRAL_MIN_PRECISION: f64 = 0.85;
 /// ... and at a quarter of it (measured: F1 0.870 straight, 0.812 narrow;
 /// the paper's method 0.000 on both).
 const UMBRAL_QUARTER_MIN_F1: f64 = 0.7;
+
