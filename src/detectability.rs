@@ -53,11 +53,12 @@ pub struct EvidenceRule {
     /// most of the chain, not by a few bins of a long one (the sidewalk's
     /// unevenness along a wall chains many bins, a few of them strong).
     pub min_strong_share: f64,
-    /// The tread above the edge is level across the façade: the magnitude
-    /// of its median slope (`upper_slope`) is at most this. The foot of a
-    /// ramp rising towards the door also makes a real level offset between
-    /// the two windows, but under a sloping upper surface.
-    pub max_tread_slope: f64,
+    /// Both surfaces at the edge are level across the façade: the
+    /// magnitude of their median slopes (`upper_slope`, `lower_slope`) is
+    /// at most this. The foot and the top of a ramp rising towards a door
+    /// also make a real level offset between the two windows, but with one
+    /// of them on the sloping ramp.
+    pub max_level_slope: f64,
 }
 
 impl Default for EvidenceRule {
@@ -66,7 +67,7 @@ impl Default for EvidenceRule {
         EvidenceRule {
             min_strong_bins: u32::MAX,
             min_strong_share: 1.0,
-            max_tread_slope: 0.0,
+            max_level_slope: 0.0,
         }
     }
 }
@@ -77,7 +78,8 @@ impl EvidenceRule {
         e.bins > 0
             && e.strong_bins >= self.min_strong_bins
             && f64::from(e.strong_bins) >= self.min_strong_share * f64::from(e.bins)
-            && e.upper_slope.abs() <= self.max_tread_slope
+            && e.upper_slope.abs() <= self.max_level_slope
+            && e.lower_slope.abs() <= self.max_level_slope
     }
 }
 
@@ -106,10 +108,10 @@ impl Detectability {
             ));
         }
         let ev = d.evidence;
-        if !(ev.max_tread_slope >= 0.0 && ev.max_tread_slope.is_finite()) {
+        if !(ev.max_level_slope >= 0.0 && ev.max_level_slope.is_finite()) {
             return bad(format!(
-                "[evidence] max_tread_slope must be a finite slope >= 0, not {}",
-                ev.max_tread_slope
+                "[evidence] max_level_slope must be a finite slope >= 0, not {}",
+                ev.max_level_slope
             ));
         }
         if !(0.0..=1.0).contains(&ev.min_strong_share) {
@@ -408,6 +410,7 @@ mod tests {
             height_se_m: 0.0006,
             strong_bins: 6,
             upper_slope: 0.01,
+            lower_slope: -0.015,
         };
         let step = |evidence| Step {
             stretch: 0,
@@ -442,6 +445,11 @@ mod tests {
                 upper_slope: -0.09,
                 ..strong
             }),
+            // A ramp's top: a level landing above a ramp sloping 9 %.
+            step(StepEvidence {
+                lower_slope: -0.09,
+                ..strong
+            }),
             // The paper's detector measures no per-bin offsets.
             step(StepEvidence::default()),
         ];
@@ -449,7 +457,7 @@ mod tests {
         assert!(d.min_detectable_m(400.0) > 0.02, "the case is below it");
         assert!(f.iter().all(|x| x.below_detectable), "{f:?}");
         let kept: Vec<bool> = f.iter().map(|x| x.well_supported).collect();
-        assert_eq!(kept, [true, false, false, false, false]);
+        assert_eq!(kept, [true, false, false, false, false, false]);
         // A calibration without an [evidence] table keeps none.
         let old = "density_cell_m = 0.25\nnoise_m = 0.008\n[[point]]\ndensity_pts_m2 = 1041.0\nmin_height_m = 0.015\n";
         let old = Detectability::from_toml(old, Path::new("t.toml")).unwrap();

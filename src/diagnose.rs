@@ -734,11 +734,15 @@ struct Demotion {
 }
 
 /// Barrier steps lower than the smallest height detectable at their foot
-/// density are demoted: no longer barriers, their points go from label 5
-/// to 8 (`label::BELOW_DETECTABLE`). Label 5 claims "point of an
-/// inaccessible step"; such a step's measured height is within what noise
-/// makes at that density, so the data supports neither that claim nor its
-/// opposite. They stay listed in `steps.csv`/`steps.geojson`, flagged.
+/// density, unless their own measurement is well supported (the
+/// calibration's `[evidence]` rule: many bins that each stand well above
+/// their standard error, over level surfaces), are demoted: no longer
+/// barriers, their points go from label 5 to 8 (`label::BELOW_DETECTABLE`).
+/// Label 5 claims "point of an inaccessible step"; where steps of that
+/// height are not reliably found, a weakly measured one is within what
+/// noise, joints and ramps make, so the data supports neither that claim
+/// nor its opposite. They stay listed in `steps.csv`/`steps.geojson`,
+/// flagged.
 fn demote_below_detectable(
     steps: &mut [Step],
     results: &[crate::model::StretchResult],

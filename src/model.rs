@@ -286,9 +286,10 @@ pub mod label {
     pub const NARROW_STEP: u8 = 7;
     /// Point of a step that is a barrier by its measured height but lower
     /// than the smallest height detectable at the foot density where it
-    /// stands (`config/detectability.toml`): the data cannot support it, so
-    /// it is not counted as a barrier (set by `diagnose` after the border
-    /// join).
+    /// stands (`config/detectability.toml`), and whose own measurement is
+    /// not well supported (its `[evidence]` rule): the data cannot support
+    /// it, so it is not counted as a barrier (set by `diagnose` after the
+    /// border join).
     pub const BELOW_DETECTABLE: u8 = 8;
 }
 
@@ -406,6 +407,9 @@ pub struct StepEvidence {
     /// (height per metre away from the building; a tread is level, a ramp
     /// rising towards the door is negative).
     pub upper_slope: f64,
+    /// The same for the lower level (the sidewalk in front of the edge; at
+    /// the top of a ramp, the ramp).
+    pub lower_slope: f64,
 }
 
 impl StepEvidence {
@@ -416,7 +420,7 @@ impl StepEvidence {
     pub fn joined<'a>(parts: impl IntoIterator<Item = &'a StepEvidence>) -> StepEvidence {
         let mut out = StepEvidence::default();
         let mut wsum = 0.0;
-        let mut per_bin: Vec<(f64, u32, f64)> = Vec::new();
+        let mut per_bin: Vec<(f64, u32, f64, f64)> = Vec::new();
         for p in parts {
             if p.bins == 0 {
                 continue;
@@ -429,13 +433,15 @@ impl StepEvidence {
             if p.height_se_m > 0.0 {
                 wsum += 1.0 / (p.height_se_m * p.height_se_m);
             }
-            per_bin.push((p.bin_se_m, p.bins, p.upper_slope));
+            per_bin.push((p.bin_se_m, p.bins, p.upper_slope, p.lower_slope));
         }
         if wsum > 0.0 {
             out.height_se_m = 1.0 / wsum.sqrt();
         }
         let mut slopes: Vec<(f64, u32)> = per_bin.iter().map(|p| (p.2, p.1)).collect();
         out.upper_slope = weighted_median(&mut slopes, out.bins);
+        let mut slopes: Vec<(f64, u32)> = per_bin.iter().map(|p| (p.3, p.1)).collect();
+        out.lower_slope = weighted_median(&mut slopes, out.bins);
         let mut ses: Vec<(f64, u32)> = per_bin.iter().map(|p| (p.0, p.1)).collect();
         out.bin_se_m = weighted_median(&mut ses, out.bins);
         out

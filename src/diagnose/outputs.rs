@@ -435,6 +435,7 @@ pub(super) fn write_steps(
         CsvColumn::fixed("bin_se_m", 4),
         CsvColumn::fixed("height_se_m", 4),
         CsvColumn::fixed("upper_slope", 3),
+        CsvColumn::fixed("lower_slope", 3),
         CsvColumn::new("well_supported"),
     ];
     let mut csv = CsvWriter::create(out.join("steps.csv"), &cols)?;
@@ -482,6 +483,7 @@ pub(super) fn write_steps(
                     "bin_se_m": r4(ev.bin_se_m),
                     "height_se_m": r4(ev.height_se_m),
                     "upper_slope": (ev.upper_slope * 1000.0).round() / 1000.0,
+                    "lower_slope": (ev.lower_slope * 1000.0).round() / 1000.0,
                 }),
             )
             .with("well_supported", d.well_supported);
@@ -517,6 +519,7 @@ pub(super) fn write_steps(
             Field::Float(ev.bin_se_m),
             Field::Float(ev.height_se_m),
             Field::Float(ev.upper_slope),
+            Field::Float(ev.lower_slope),
             Field::Bool(d.well_supported),
         ])?;
     }

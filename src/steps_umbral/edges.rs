@@ -20,6 +20,8 @@ pub(super) struct Edge {
     /// Slope across the façade of the upper level's fit (d grows away
     /// from the building: a ramp rising towards the door is negative).
     pub(super) slope_upper: f64,
+    /// Slope across the façade of the lower level's fit.
+    pub(super) slope_lower: f64,
     /// Whether either level was fitted on the section of the bin and its
     /// two neighbours (so its fit shares points with the adjacent bins').
     pub(super) wide: bool,
@@ -238,6 +240,7 @@ pub(super) fn section_edges(
                 n_lower: l.n,
                 n_upper: u.n,
                 slope_upper: u.slope,
+                slope_lower: l.slope,
                 wide: l.wide || u.wide,
             });
         }

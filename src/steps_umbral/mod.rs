@@ -114,6 +114,11 @@ fn chain_evidence(c: &Chain, up: &UmbralParams) -> crate::model::StepEvidence {
             tmp.extend(c.edges.iter().map(|e| e.slope_upper));
             percentile(&mut tmp, 50.0)
         },
+        lower_slope: {
+            tmp.clear();
+            tmp.extend(c.edges.iter().map(|e| e.slope_lower));
+            percentile(&mut tmp, 50.0)
+        },
     }
 }
 
