@@ -374,8 +374,16 @@ fn a_well_measured_step_below_the_detectable_height_stays_a_barrier() {
     let b: Vec<_> = found.iter().filter(|(s, _)| s.barrier).collect();
     assert_eq!(b.len(), 1, "{found:?}");
     let (s, d) = b[0];
-    assert!(d.below_detectable && d.well_supported, "{d:?} {:?}", s.evidence);
-    assert!((s.height_max_m - 0.015).abs() <= 0.004, "{}", s.height_max_m);
+    assert!(
+        d.below_detectable && d.well_supported,
+        "{d:?} {:?}",
+        s.evidence
+    );
+    assert!(
+        (s.height_max_m - 0.015).abs() <= 0.004,
+        "{}",
+        s.height_max_m
+    );
     assert!(s.evidence.strong_bins >= 5, "{:?}", s.evidence);
     // The same scene in noise ±25 mm (σ 14 mm): the detector now also
     // chains the noise of the sidewalk into "steps" of 15-23 mm, some as
@@ -549,4 +557,3 @@ const UMBRAL_MIN_PRECISION: f64 = 0.85;
 /// ... and at a quarter of it (measured: F1 0.870 straight, 0.812 narrow;
 /// the paper's method 0.000 on both).
 const UMBRAL_QUARTER_MIN_F1: f64 = 0.7;
-
