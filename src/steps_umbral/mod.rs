@@ -467,7 +467,7 @@ pub fn detect(
     // point: midway on average. Where it stopped for want of riser points,
     // the end lies on average `shortfall` beyond the last one. Taking the
     // extent of the points alone made free ends too short (a 0.82 m door
-    // step measured 0.78 m fails the paper's 0.8 m).
+    // step measured under 0.8 m and failed the paper's 0.8 m).
     for r in risers.iter_mut().filter(|r| r.shortfall > 0.0) {
         let hard = |(lo, hi): (f64, f64)| hi - lo >= up.shortfall_min_end_share * r.hmed;
         if !r.faced[0] && hard(r.ends[0]) {
