@@ -137,6 +137,9 @@ pub struct Dropped {
     pub after_end: u64,
     /// Farther than `segmentation.max_distance_m` from the path.
     pub too_far: u64,
+    /// Nearer the path than `roi.min_distance_m`: the scanner's own lane,
+    /// where no stage looks (not kept by the streaming engine).
+    pub in_lane: u64,
     /// Owned by a stretch the engine had already closed (0 unless the
     /// inputs break the engine's assumptions; see `docs/`).
     pub late: u64,
@@ -148,6 +151,7 @@ impl From<&RouteCounts> for Dropped {
             before_start: c.before_start,
             after_end: c.after_end,
             too_far: c.too_far,
+            in_lane: c.in_lane,
             late: c.late,
         }
     }
@@ -1072,7 +1076,7 @@ fn run_prepared(
 
     if !quiet_stdout {
         println!(
-            "diagnosed {} points in {} stretches ({:.1} s, {:.0} points/s): {} in ROI, {} barrier step points, {} barrier steps; dropped {} before the start, {} after the end, {} too far from the path",
+            "diagnosed {} points in {} stretches ({:.1} s, {:.0} points/s): {} in ROI, {} barrier step points, {} barrier steps; dropped {} before the start, {} after the end, {} too far from the path, {} in the scanner's lane",
             route.read,
             counts.stretches,
             seconds,
@@ -1082,7 +1086,8 @@ fn run_prepared(
             counts.steps,
             route.before_start,
             route.after_end,
-            route.too_far
+            route.too_far,
+            route.in_lane
         );
         for f in &files {
             println!("  wrote {}", f.display());

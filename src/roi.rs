@@ -94,6 +94,9 @@ pub struct SideModel {
     pub facade_x: Vec<f64>,
     /// Ground height `h` per bin (filled where a bin found none).
     pub ground_h: Vec<f64>,
+    /// Plan distance from the chord within which points are the scanner's
+    /// own lane (`roi.min_distance_m`): no stage looks at them.
+    pub lane_m: f64,
 }
 
 impl SideModel {
@@ -269,10 +272,16 @@ pub fn isolate(stretch: &Stretch, p: &RoiParams) -> [SideRoi; 2] {
 pub fn isolate_in(stretch: &Stretch, local: &LocalCoords, p: &RoiParams) -> [SideRoi; 2] {
     debug_assert_eq!(local.len(), stretch.points.len());
     let (la, lc, lh) = (&local.a[..], &local.c[..], &local.h[..]);
+    // The along extent of the owned points outside the scanner's lane
+    // (the points the stages look at; the streaming engine does not keep
+    // the others, see `crate::stream::Router::with_lane`).
     let (mut oa0, mut oa1) = (f64::INFINITY, f64::NEG_INFINITY);
-    for &a in &la[..stretch.owned.min(la.len())] {
-        oa0 = oa0.min(a);
-        oa1 = oa1.max(a);
+    let owned = stretch.owned.min(la.len());
+    for (&a, &c) in la[..owned].iter().zip(&lc[..owned]) {
+        if c.abs() >= p.min_distance_m {
+            oa0 = oa0.min(a);
+            oa1 = oa1.max(a);
+        }
     }
     if oa0 > oa1 {
         oa0 = 0.0;
@@ -490,6 +499,7 @@ fn isolate_side(
         bin_m: p.bin_m,
         facade_x,
         ground_h: gh.into_iter().map(|g| g.unwrap_or(0.0)).collect(),
+        lane_m: p.min_distance_m,
     };
 
     // ROI membership.

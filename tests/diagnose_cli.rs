@@ -164,7 +164,7 @@ fn summary_counts_add_up_and_steps_are_in_lon_lat() {
     let read = n("points_read");
     assert_eq!(read, read_all(&street().join("cloud.laz")).len() as u64);
     let d = &c["dropped"];
-    let dropped: u64 = ["before_start", "after_end", "too_far"]
+    let dropped: u64 = ["before_start", "after_end", "too_far", "in_lane", "late"]
         .iter()
         .map(|k| d[k].as_u64().unwrap())
         .sum();

@@ -557,3 +557,117 @@ const UMBRAL_MIN_PRECISION: f64 = 0.85;
 /// ... and at a quarter of it (measured: F1 0.870 straight, 0.812 narrow;
 /// the paper's method 0.000 on both).
 const UMBRAL_QUARTER_MIN_F1: f64 = 0.7;
+
+/// The streaming engine does not keep the points of the scanner's own lane
+/// (nearer the path than `roi.min_distance_m`, `Router::with_lane`): a
+/// quarter of a street scan. Every stage must give the same result without
+/// them, for both detectors, on a curved street (where the lane's edge and
+/// the cutting planes are not square to each other) and on a narrow
+/// pedestrian street (façades within reach of the entrance stage's
+/// cross-sections from the lane).
+#[test]
+fn stages_give_the_same_result_without_the_scanners_lane() {
+    let (cfg, prof) = cfg();
+    let base = tempfile::tempdir().unwrap();
+    let (mut total, mut lane, mut steps) = (0usize, 0usize, 0usize);
+    let mut stretches = Vec::new();
+    for kind in ["curved", "narrow"] {
+        let dir = base.path().join(kind);
+        sim_eval::simulate(&dir, kind, 30.0, 5, 1.0);
+        stretches.extend(sim_eval::load(&dir, &cfg).stretches);
+    }
+    for st in &stretches {
+        let fr = umbral::roi::LocalFrame::of(st);
+        let p = &st.points;
+        let keep: Vec<usize> = (0..p.len())
+            .filter(|&i| fr.local(p.x[i], p.y[i], p.z[i]).1.abs() >= cfg.roi.min_distance_m)
+            .collect();
+        let mut thin = StretchPoints::default();
+        for &i in &keep {
+            thin.push(p.x[i], p.y[i], p.z[i], p.gps_time[i], p.id[i]);
+        }
+        let thin = Stretch {
+            frame: st.frame.clone(),
+            points: thin,
+            owned: keep.iter().filter(|&&i| i < st.owned).count(),
+        };
+        total += st.owned;
+        lane += st.owned - thin.owned;
+        for m in [Method::Umbral, Method::Paper] {
+            let full = detect_stretch(st, &cfg, &prof, m);
+            let part = detect_stretch(&thin, &cfg, &prof, m);
+            let i = st.frame.index;
+            assert_eq!(full.steps, part.steps, "stretch {i} {m:?}: steps");
+            assert_eq!(full.sides, part.sides, "stretch {i} {m:?}: sides");
+            assert_eq!(
+                full.entrances, part.entrances,
+                "stretch {i} {m:?}: entrances"
+            );
+            let mut k = 0;
+            for (j, &l) in full.labels.iter().enumerate() {
+                if keep.get(k) == Some(&j) {
+                    assert_eq!(part.labels[k], l, "stretch {i} {m:?}: label of point {j}");
+                    k += 1;
+                } else {
+                    assert_eq!(l, label::OUTSIDE, "stretch {i} {m:?}: lane point {j}");
+                }
+            }
+            steps += full.steps.len();
+        }
+    }
+    assert!(
+        lane * 10 > total,
+        "{lane} of {total} owned points in the lane"
+    );
+    assert!(steps > 0, "no step to compare");
+}
+
+/// [`stages_give_the_same_result_without_the_scanners_lane`] where the
+/// lane is within reach of the entrance stage: a façade 2.5 m from the path
+/// (its cross-sections look 1.5 m in front of the wall), a recessed door
+/// with a 100 mm step in front, and ground from under the scanner to the
+/// wall.
+#[test]
+fn a_facade_near_the_lane_gives_the_same_entrance_without_the_lane() {
+    let (cfg, prof) = cfg();
+    let mut s = Scene::new(0.0);
+    let under = |x: f64, y: f64| x > 1.9 && x < 3.1 && y > 2.2;
+    s.ground(-1.0, 2.5, 0.0, &under);
+    let door = |x: f64, _: f64, z: f64| x > 2.0 && x < 3.0 && z < 2.2;
+    s.rect([-1.0, 2.5, 0.0], [7.0, 0.0, 0.0], [0.0, 0.0, 3.5], &door);
+    s.rect(
+        [2.0, 2.62, 0.1],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, 2.1],
+        &|_, _, _| false,
+    );
+    s.step(2.5, 1.9, 3.1, 0.3, 0.0, 0.1);
+    let st = s.stretch();
+    let fr = umbral::roi::LocalFrame::of(&st);
+    let p = &st.points;
+    let keep: Vec<usize> = (0..p.len())
+        .filter(|&i| fr.local(p.x[i], p.y[i], p.z[i]).1.abs() >= cfg.roi.min_distance_m)
+        .collect();
+    assert!(keep.len() < p.len(), "no point in the lane");
+    let mut thin = StretchPoints::default();
+    for &i in &keep {
+        thin.push(p.x[i], p.y[i], p.z[i], p.gps_time[i], p.id[i]);
+    }
+    let owned = thin.len();
+    let thin = Stretch {
+        frame: st.frame.clone(),
+        points: thin,
+        owned,
+    };
+    for m in [Method::Umbral, Method::Paper] {
+        let full = detect_stretch(&st, &cfg, &prof, m);
+        let part = detect_stretch(&thin, &cfg, &prof, m);
+        assert!(
+            !full.entrances.candidates.is_empty(),
+            "{m:?}: no entrance candidate"
+        );
+        assert_eq!(full.entrances, part.entrances, "{m:?}: entrances");
+        assert_eq!(full.steps, part.steps, "{m:?}: steps");
+        assert_eq!(full.sides, part.sides, "{m:?}: sides");
+    }
+}

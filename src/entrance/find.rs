@@ -125,8 +125,9 @@ fn openings(local: &LocalCoords, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64,
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &f| {
             (l.min(f), h.max(f))
         });
+    // Nor any point in the scanner's own lane (not looked at by any stage).
     let (x_lo, x_hi) = (
-        fmin - p.front_window_m - p.max_recess_m,
+        (fmin - p.front_window_m - p.max_recess_m).max(model.lane_m),
         fmax + p.max_recess_m,
     );
     for i in 0..local.len() {
@@ -324,6 +325,10 @@ pub fn side_candidates_in(
             }
             let back = recess.unwrap_or(0.0) + p.ramp_cell_m;
             let (c, h) = (local.c[i], local.h[i]);
+            if sign * c < model.lane_m {
+                // The scanner's own lane (looked at by no stage).
+                continue;
+            }
             let d = wall.unwrap_or_else(|| model.facade_at(a)) - sign * c;
             let hg = h - model.ground_at(a);
             if d >= -back && d < p.ramp_depth_m && hg.abs() <= p.door_band_low_m {

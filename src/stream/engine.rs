@@ -559,6 +559,7 @@ pub fn run_journalled(
     if let Some(c) = &input.carry {
         router = router.with_records(c.record_len);
     }
+    router = router.with_lane(input.cfg.roi.min_distance_m);
     let mut d = Driver {
         input,
         sched,

@@ -86,6 +86,9 @@ pub struct RouteCounts {
     pub after_end: u64,
     /// Dropped: farther than `max_distance_m` from the path (or not finite).
     pub too_far: u64,
+    /// Dropped: in the scanner's own lane, nearer the path than
+    /// `roi.min_distance_m` ([`Router::with_lane`]).
+    pub in_lane: u64,
     /// Dropped: owned by a stretch that had already been closed.
     pub late: u64,
     /// Overlap copies not made: the neighbour had already been closed.
@@ -95,7 +98,7 @@ pub struct RouteCounts {
 impl RouteCounts {
     /// Points dropped, for any reason.
     pub fn dropped(&self) -> u64 {
-        self.before_start + self.after_end + self.too_far + self.late
+        self.before_start + self.after_end + self.too_far + self.in_lane + self.late
     }
 }
 
@@ -140,7 +143,24 @@ pub struct Router<'a> {
     pool: [Vec<StretchPoints>; 2],
     /// Emptied record buffers for new stretches.
     record_pool: Vec<Vec<u8>>,
+    /// Per point of the chunk being routed: its owning stretch, or
+    /// [`NOWHERE`] (kept between chunks for its capacity).
+    owner: Vec<u32>,
+    /// Overlap copies of the chunk being routed: (point, stretch).
+    copies: Vec<(u32, u32)>,
+    /// Points nearer the path than this are not kept ([`Router::with_lane`];
+    /// 0: every point is).
+    lane: f64,
 }
+
+/// How far inside the lane's edge a point must be to be dropped: the
+/// stages measure the distance in their own frame ([`crate::roi::LocalFrame`]),
+/// which can differ from the router's in the last bits; the margin keeps
+/// every point a stage could look at.
+const LANE_MARGIN_M: f64 = 1e-6;
+
+/// [`Router::route_raw`]'s owner of a point that no stretch takes.
+const NOWHERE: u32 = u32::MAX;
 
 impl<'a> Router<'a> {
     /// A router with every stretch of `index` open and empty.
@@ -165,6 +185,9 @@ impl<'a> Router<'a> {
             size_hint: [0; 2],
             pool: [Vec::new(), Vec::new()],
             record_pool: Vec::new(),
+            owner: Vec::new(),
+            copies: Vec::new(),
+            lane: 0.0,
         }
     }
 
@@ -191,6 +214,21 @@ impl<'a> Router<'a> {
     /// [`Router::close_carried`] hands them out with the stretch.
     pub fn with_records(mut self, record_len: usize) -> Self {
         self.record_len = record_len;
+        self
+    }
+
+    /// Drops the points nearer the path than `lane_m` (plan distance from
+    /// the chord of the stretch they would go to), counted as `in_lane`:
+    /// the scanner's own lane, `roi.min_distance_m`, where no stage looks
+    /// (the ROI's façade and ground search starts beyond it, and the
+    /// entrance stage's openings and cross-sections skip it; see
+    /// [`crate::roi::SideModel::lane_m`]). On a street scan that is the
+    /// road under and beside the vehicle, a quarter of the points: the
+    /// router neither copies nor holds them. An overlap copy is made only
+    /// where the point lies outside the lane of the stretch it goes to
+    /// (measured in that stretch's frame: on a curve the chords differ).
+    pub fn with_lane(mut self, lane_m: f64) -> Self {
+        self.lane = lane_m.max(0.0);
         self
     }
 
@@ -282,55 +320,136 @@ impl<'a> Router<'a> {
     /// [`Router::route`], with the raw records of the chunk's points
     /// (`raw`, concatenated; used when the router carries records, see
     /// [`Router::with_records`], and then it must hold every point's).
+    ///
+    /// In three passes: every point is located first (the stretch that
+    /// owns it, and the overlaps it is copied into); then the owned points
+    /// go to their stretches in runs of consecutive points with the same
+    /// owner (one copy of each column and of the records per run: the
+    /// points of a scan line mostly share their stretch); then the overlap
+    /// copies, point by point. Each buffer receives its points in the
+    /// chunk's order, as one pass point by point would give them.
     pub fn route_raw(&mut self, file: usize, cols: &PointColumns, raw: &[u8]) {
         let len = self.record_len;
-        debug_assert!(len == 0 || raw.len() == len * cols.len());
-        for i in 0..cols.len() {
-            let (x, y, z) = (cols.x[i], cols.y[i], cols.z[i]);
-            self.counts.read += 1;
-            match self.index.try_locate_near(self.hint, x, y, z) {
+        let n = cols.len();
+        debug_assert!(len == 0 || raw.len() == len * n);
+        self.counts.read += n as u64;
+        let lane = self.lane - LANE_MARGIN_M;
+        let mut owner = std::mem::take(&mut self.owner);
+        let mut copies = std::mem::take(&mut self.copies);
+        owner.clear();
+        copies.clear();
+        for i in 0..n {
+            match self
+                .index
+                .try_locate_near(self.hint, cols.x[i], cols.y[i], cols.z[i])
+            {
                 Ok(loc) => {
                     self.hint = loc.stretch;
-                    if self.closed[loc.stretch] {
-                        self.counts.late += 1;
-                        continue;
-                    }
-                    self.counts.routed += 1;
-                    self.held += 1;
-                    let id = point_id(file, cols.index[i]);
-                    let t = cols.gps_time.get(i).copied().unwrap_or(f64::NAN);
-                    if self.skip[loc.stretch] {
-                        let _ = self.buffers(loc.stretch);
-                        self.virt[loc.stretch] += 1;
+                    // In the owner's lane, it may still be outside a
+                    // neighbour's (on a curve), and context there.
+                    if loc.distance < lane {
+                        owner.push(NOWHERE);
+                        self.counts.in_lane += 1;
                     } else {
-                        let b = self.buffers(loc.stretch);
-                        b.owned.push(x, y, z, t, id);
-                        if len > 0 {
-                            b.records.extend_from_slice(&raw[i * len..(i + 1) * len]);
-                        }
+                        owner.push(loc.stretch as u32);
                     }
-                    for j in self.index.overlap_targets(&loc).iter() {
-                        if self.closed[j] {
-                            self.counts.late_overlap += 1;
-                            continue;
+                    // A late point (its owner closed) is context for no one.
+                    if !self.closed[loc.stretch] {
+                        for j in self.index.overlap_targets(&loc).iter() {
+                            if lane > 0.0 && self.index.across(j, cols.x[i], cols.y[i]).abs() < lane
+                            {
+                                continue;
+                            }
+                            copies.push((i as u32, j as u32));
                         }
-                        self.held += 1;
-                        if self.skip[j] {
-                            let _ = self.buffers(j);
-                            self.virt[j] += 1;
-                            self.counts.overlap_copies += 1;
-                            continue;
-                        }
-                        self.buffers(j).overlap.push(x, y, z, t, id);
-                        self.counts.overlap_copies += 1;
                     }
                 }
-                Err(Outside::BeforeStart) => self.counts.before_start += 1,
-                Err(Outside::AfterEnd) => self.counts.after_end += 1,
-                Err(Outside::TooFar) => self.counts.too_far += 1,
+                Err(why) => {
+                    owner.push(NOWHERE);
+                    match why {
+                        Outside::BeforeStart => self.counts.before_start += 1,
+                        Outside::AfterEnd => self.counts.after_end += 1,
+                        Outside::TooFar => self.counts.too_far += 1,
+                    }
+                }
             }
         }
+        let mut i = 0;
+        while i < n {
+            let s = owner[i];
+            let mut e = i + 1;
+            while e < n && owner[e] == s {
+                e += 1;
+            }
+            if s != NOWHERE {
+                self.take_run(file, cols, raw, s as usize, i..e);
+            }
+            i = e;
+        }
+        for &(i, j) in &copies {
+            let (i, j) = (i as usize, j as usize);
+            if self.closed[j] {
+                self.counts.late_overlap += 1;
+                continue;
+            }
+            self.held += 1;
+            self.counts.overlap_copies += 1;
+            if self.skip[j] {
+                let _ = self.buffers(j);
+                self.virt[j] += 1;
+                continue;
+            }
+            let t = cols.gps_time.get(i).copied().unwrap_or(f64::NAN);
+            let id = point_id(file, cols.index[i]);
+            self.buffers(j)
+                .overlap
+                .push(cols.x[i], cols.y[i], cols.z[i], t, id);
+        }
+        self.owner = owner;
+        self.copies = copies;
         self.max_held = self.max_held.max(self.held);
+    }
+
+    /// Points `r` of the chunk, all owned by stretch `s`, into its buffers
+    /// (or counted as late, or as skipped).
+    fn take_run(
+        &mut self,
+        file: usize,
+        cols: &PointColumns,
+        raw: &[u8],
+        s: usize,
+        r: std::ops::Range<usize>,
+    ) {
+        let k = r.len();
+        if self.closed[s] {
+            self.counts.late += k as u64;
+            return;
+        }
+        self.counts.routed += k as u64;
+        self.held += k;
+        if self.skip[s] {
+            let _ = self.buffers(s);
+            self.virt[s] += k;
+            return;
+        }
+        let len = self.record_len;
+        let b = self.buffers(s);
+        let o = &mut b.owned;
+        o.x.extend_from_slice(&cols.x[r.clone()]);
+        o.y.extend_from_slice(&cols.y[r.clone()]);
+        o.z.extend_from_slice(&cols.z[r.clone()]);
+        match cols.gps_time.get(r.clone()) {
+            Some(t) => o.gps_time.extend_from_slice(t),
+            None => o.gps_time.extend(
+                r.clone()
+                    .map(|i| cols.gps_time.get(i).copied().unwrap_or(f64::NAN)),
+            ),
+        }
+        o.id.extend(cols.index[r.clone()].iter().map(|&ix| point_id(file, ix)));
+        if len > 0 {
+            b.records
+                .extend_from_slice(&raw[r.start * len..r.end * len]);
+        }
     }
 
     /// True when stretch `i` has been closed.
@@ -430,6 +549,82 @@ mod tests {
             c.index.push(k);
         }
         (seg, c)
+    }
+
+    #[test]
+    fn points_in_the_lane_are_counted_not_kept_and_copied_where_outside_a_neighbours_lane() {
+        // A path that turns by 40 degrees at x = 15: near the joint a point
+        // can lie within 1.5 m of one chord and beyond it from the other.
+        let path: Vec<PathSample> = (0..=300)
+            .map(|k| {
+                let s = k as f64 * 0.1;
+                let (x, y) = if s <= 15.0 {
+                    (s, 0.0)
+                } else {
+                    let a = 40f64.to_radians();
+                    (15.0 + (s - 15.0) * a.cos(), (s - 15.0) * a.sin())
+                };
+                PathSample::timed(s, x, y, 0.0)
+            })
+            .collect();
+        let seg = segment(&path, &SegmentParams::default()).unwrap();
+        let index = StretchIndex::new(&seg);
+        let lane = 1.5;
+        let mut c = PointColumns::default();
+        let (mut inside, mut bridged, mut outside) = (0u64, 0u64, 0u64);
+        let mut k = 0u64;
+        for i in 0..600 {
+            for j in 0..40 {
+                let (x, y) = (i as f64 * 0.05, -4.0 + j as f64 * 0.2);
+                let Ok(loc) = index.try_locate(x, y, 0.0) else {
+                    continue;
+                };
+                let targets: Vec<usize> = index.overlap_targets(&loc).iter().collect();
+                if loc.distance < lane {
+                    inside += 1;
+                    bridged += targets
+                        .iter()
+                        .filter(|&&t| index.across(t, x, y).abs() >= lane)
+                        .count() as u64;
+                } else {
+                    outside += 1;
+                }
+                c.x.push(x);
+                c.y.push(y);
+                c.z.push(0.0);
+                c.gps_time.push(k as f64 * 1e-3);
+                c.index.push(k);
+                k += 1;
+            }
+        }
+        assert!(inside > 0 && outside > 0 && bridged > 0);
+        let mut all = Router::new(&index);
+        let mut laned = Router::new(&index).with_lane(lane);
+        all.route(0, &c);
+        laned.route(0, &c);
+        assert_eq!(laned.counts().in_lane, inside);
+        assert_eq!(laned.counts().routed, outside);
+        assert_eq!(all.counts().routed, inside + outside);
+        assert_eq!(laned.counts().dropped(), all.counts().dropped() + inside);
+        let mut copies = 0;
+        for (i, f) in seg.stretches().iter().enumerate() {
+            let a = all.close(i, f).unwrap();
+            let b = laned.close(i, f).unwrap();
+            // What the lane router keeps is what the other keeps outside
+            // the lane of the stretch, in the same order.
+            let kept = |p: &Stretch, r: std::ops::Range<usize>| -> Vec<u64> {
+                r.filter(|&q| index.across(i, p.points.x[q], p.points.y[q]).abs() >= lane)
+                    .map(|q| p.points.id[q])
+                    .collect()
+            };
+            assert_eq!(kept(&a, 0..a.owned), b.points.id[..b.owned].to_vec());
+            assert_eq!(
+                kept(&a, a.owned..a.points.len()),
+                b.points.id[b.owned..].to_vec()
+            );
+            copies += b.points.len() - b.owned;
+        }
+        assert_eq!(copies as u64, laned.counts().overlap_copies);
     }
 
     #[test]

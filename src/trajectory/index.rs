@@ -271,6 +271,15 @@ impl StretchIndex {
         }
     }
 
+    /// Plan coordinate of `(x, y)` across stretch `i` (along `w`, positive
+    /// to the left), as [`Location::across`] gives it for the stretch that
+    /// owns a point (NaN for a stretch that does not exist).
+    pub fn across(&self, i: usize, x: f64, y: f64) -> f64 {
+        self.recs.get(i).map_or(f64::NAN, |r| {
+            (x - r.origin[0]) * r.w[0] + (y - r.origin[1]) * r.w[1]
+        })
+    }
+
     /// [`neighbours_within`](Self::neighbours_within) with the
     /// segmentation's `overlap_m`.
     pub fn overlap_targets(&self, loc: &Location) -> OverlapTargets {
