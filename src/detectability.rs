@@ -59,6 +59,19 @@ pub struct EvidenceRule {
     /// also make a real level offset between the two windows, but with one
     /// of them on the sloping ramp.
     pub max_level_slope: f64,
+    /// ... except the upper surface where the entrance stage found no ramp
+    /// at the step (`max_level_slope` there): then its slope may reach
+    /// this. Behind a riser of 15-30 mm at a door the upper window (0.1 m
+    /// deep) holds the threshold and the foot of the door leaf, and its
+    /// fitted slope reads 0.05-0.18 on true barriers; a ramp's foot has
+    /// the same signature, which is why a ramp found there keeps the
+    /// strict bound.
+    #[serde(default)]
+    pub max_upper_slope_without_ramp: f64,
+    /// How near (plan distance, m) an entrance candidate's span with a ramp
+    /// must come to the step's edge for the ramp to count as the step's.
+    #[serde(default)]
+    pub ramp_search_m: f64,
 }
 
 impl Default for EvidenceRule {
@@ -68,17 +81,25 @@ impl Default for EvidenceRule {
             min_strong_bins: u32::MAX,
             min_strong_share: 1.0,
             max_level_slope: 0.0,
+            max_upper_slope_without_ramp: 0.0,
+            ramp_search_m: 0.0,
         }
     }
 }
 
 impl EvidenceRule {
-    /// Whether `e` is strong enough evidence for its step's height.
-    pub fn holds(&self, e: &crate::model::StepEvidence) -> bool {
+    /// Whether `e` is strong enough evidence for its step's height;
+    /// `ramp`: the entrance stage found a ramp at the step.
+    pub fn holds(&self, e: &crate::model::StepEvidence, ramp: bool) -> bool {
+        let upper = if ramp {
+            self.max_level_slope
+        } else {
+            self.max_level_slope.max(self.max_upper_slope_without_ramp)
+        };
         e.bins > 0
             && e.strong_bins >= self.min_strong_bins
             && f64::from(e.strong_bins) >= self.min_strong_share * f64::from(e.bins)
-            && e.upper_slope.abs() <= self.max_level_slope
+            && e.upper_slope.abs() <= upper
             && e.lower_slope.abs() <= self.max_level_slope
     }
 }
@@ -113,6 +134,19 @@ impl Detectability {
                 "[evidence] max_level_slope must be a finite slope >= 0, not {}",
                 ev.max_level_slope
             ));
+        }
+        for (name, v) in [
+            (
+                "max_upper_slope_without_ramp",
+                ev.max_upper_slope_without_ramp,
+            ),
+            ("ramp_search_m", ev.ramp_search_m),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(format!(
+                    "[evidence] {name} must be finite and >= 0, not {v}"
+                ));
+            }
         }
         if !(0.0..=1.0).contains(&ev.min_strong_share) {
             return bad(format!(
@@ -253,6 +287,42 @@ pub struct StepDetectability {
     pub well_supported: bool,
 }
 
+/// Plan distance between segments `[a, b]` and `[c, d]`.
+fn segment_distance(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> f64 {
+    let point = |p: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let l = dx * dx + dy * dy;
+        let t = if l > 0.0 {
+            (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (a[0] + t * dx - p[0]).hypot(a[1] + t * dy - p[1])
+    };
+    // Segments of one façade foot do not cross; the nearest pair of points
+    // then has an end point among them.
+    point(a, c, d)
+        .min(point(b, c, d))
+        .min(point(c, a, b))
+        .min(point(d, a, b))
+}
+
+/// Whether an entrance candidate with a ramp, of the step's side and
+/// stretch or a neighbour, comes within `reach` of the step's edge.
+fn ramp_at(s: &crate::model::Step, results: &[crate::model::StretchResult], reach: f64) -> bool {
+    let xy = |p: [f64; 3]| [p[0], p[1]];
+    let (a, b) = (xy(s.edge[0]), xy(s.edge[1]));
+    results
+        .iter()
+        .filter(|r| r.stretch + 1 >= s.stretch && r.stretch <= s.stretch + 1)
+        .flat_map(|r| r.entrances.candidates.iter())
+        .any(|c| {
+            c.side == s.side
+                && c.ramp.is_some()
+                && segment_distance(a, b, xy(c.span[0]), xy(c.span[1])) <= reach
+        })
+}
+
 /// [`StepDetectability`] of each step, from the foot density of the
 /// stretch and side that found it (`StretchResult::entrances.sides`).
 pub fn step_detectability(
@@ -283,7 +353,9 @@ pub fn step_detectability(
                 density_pts_m2: density,
                 detectable_m,
                 below_detectable: s.height_max_m < detectable_m,
-                well_supported: det.evidence.holds(&s.evidence),
+                well_supported: det
+                    .evidence
+                    .holds(&s.evidence, ramp_at(s, results, det.evidence.ramp_search_m)),
             }
         })
         .collect()
@@ -440,7 +512,9 @@ mod tests {
                 bin_se_m: 0.005,
                 ..strong
             }),
-            // A ramp's foot: a real offset under a surface sloping 9 %.
+            // A ramp's foot: a real offset under a surface sloping 9 %
+            // (a ramp is found at it: see below, without one it is kept as
+            // a step at a door whose threshold slopes the upper window).
             step(StepEvidence {
                 upper_slope: -0.09,
                 ..strong
@@ -453,11 +527,52 @@ mod tests {
             // The paper's detector measures no per-bin offsets.
             step(StepEvidence::default()),
         ];
-        let f = step_detectability(&steps, &results, &d);
+        // The entrance stage found a ramp 0.5 m in front of the steps.
+        let mut with_ramp = results.clone();
+        with_ramp[0]
+            .entrances
+            .candidates
+            .push(crate::entrance::Candidate {
+                stretch: 0,
+                side: Side::Right,
+                span: [[0.2, -0.5, 0.0], [1.0, -0.5, 0.0]],
+                outward: [0.0, -1.0],
+                station_m: 0.6,
+                opening: true,
+                recess_m: Some(0.1),
+                door_rise_m: Some(0.1),
+                opening_bottom_m: None,
+                ramp: Some(crate::entrance::Ramp {
+                    slope_pct: 9.0,
+                    length_m: 1.1,
+                    rise_m: 0.1,
+                }),
+                ground_z: 0.0,
+                density_pts_m2: 400.0,
+                profile_points: Vec::new(),
+            });
         assert!(d.min_detectable_m(400.0) > 0.02, "the case is below it");
-        assert!(f.iter().all(|x| x.below_detectable), "{f:?}");
-        let kept: Vec<bool> = f.iter().map(|x| x.well_supported).collect();
-        assert_eq!(kept, [true, false, false, false, false, false]);
+        for (r, ramp_foot) in [(&results, true), (&with_ramp, false)] {
+            let f = step_detectability(&steps, r, &d);
+            assert!(f.iter().all(|x| x.below_detectable), "{f:?}");
+            let kept: Vec<bool> = f.iter().map(|x| x.well_supported).collect();
+            assert_eq!(kept, [true, false, false, ramp_foot, false, false]);
+        }
+        // Without a ramp the upper surface may slope up to
+        // max_upper_slope_without_ramp (a door's threshold), not beyond.
+        let ev = d.evidence;
+        assert!(ev.max_upper_slope_without_ramp > ev.max_level_slope);
+        for (slope, kept) in [
+            (0.15, true),
+            (ev.max_upper_slope_without_ramp + 0.01, false),
+        ] {
+            let e = StepEvidence {
+                upper_slope: -slope,
+                ..strong
+            };
+            assert_eq!(ev.holds(&e, false), kept, "upper slope {slope}");
+            assert!(!ev.holds(&e, true), "upper slope {slope} at a ramp");
+        }
         // A calibration without an [evidence] table keeps none.
         let old = "density_cell_m = 0.25\nnoise_m = 0.008\n[[point]]\ndensity_pts_m2 = 1041.0\nmin_height_m = 0.015\n";
         let old = Detectability::from_toml(old, Path::new("t.toml")).unwrap();
