@@ -16,13 +16,14 @@
 //! Every TP, FP and FN point near it (FP: within 0.5 m of its ends along the
 //! façade) is written to stdout as one CSV row:
 //!
-//! `street,stretch,side,entrance,what,truth,label,a_out,dd,hg,lo,hi`
+//! `street,stretch,side,entrance,what,truth,label,a_out,dd,hg,lo,hi,d`
 //!
 //! `what` is TP/FP/FN, `truth` the simulator's class, `label` umbral's,
 //! `a_out` the distance along the façade beyond the nearer end (negative:
 //! inside the riser's extent), `dd` the distance in front of the riser plane
 //! (negative: behind it, towards the façade), `hg` the height above the
-//! ground model, `lo`/`hi` the two levels. FN points outside every ROI are
+//! ground model, `lo`/`hi` the two levels, `d` the distance in front of the
+//! façade. FN points outside every ROI are
 //! rows with `label` 255 and no geometry. `scripts/riser_buckets.py` sums
 //! the rows into buckets. Use development seeds only.
 
@@ -38,7 +39,7 @@ fn main() {
     let user = std::env::var("UCFG").ok().map(PathBuf::from);
     let cfg = PipelineConfig::load(user.as_deref()).unwrap();
     let profile = Profile::load("paper").unwrap();
-    println!("street,stretch,side,entrance,what,truth,label,a_out,dd,hg,lo,hi");
+    println!("street,stretch,side,entrance,what,truth,label,a_out,dd,hg,lo,hi,d");
     for dir in std::env::args().skip(1).map(PathBuf::from) {
         let name = dir.file_name().unwrap().to_string_lossy().to_string();
         let street = sim_eval::load(&dir, &cfg);
@@ -101,7 +102,7 @@ fn main() {
                         let mut v: Vec<f64> = (0..roi.len())
                             .filter(|&k| {
                                 let dd = sgn * (roi.d[k] - rd);
-                                cls(k) == c
+                                owned(k) && cls(k) == c
                                     && (0.05..=0.3).contains(&dd)
                                     && roi.a[k] >= a0
                                     && roi.a[k] <= a1
@@ -142,22 +143,24 @@ fn main() {
                     let Some((e, m)) = m else {
                         if what == "FP" {
                             println!(
-                                "{name},{si},{side},0,FP,{},{l},nan,nan,{:.4},nan,nan",
+                                "{name},{si},{side},0,FP,{},{l},nan,nan,{:.4},nan,nan,{:.4}",
                                 cls(k),
-                                roi.hg[k]
+                                roi.hg[k],
+                                roi.d[k]
                             );
                         }
                         continue;
                     };
                     let a_out = (m.a0 - roi.a[k]).max(roi.a[k] - m.a1);
                     println!(
-                        "{name},{si},{side},{e},{what},{},{l},{:.4},{:.4},{:.4},{:.4},{:.4}",
+                        "{name},{si},{side},{e},{what},{},{l},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
                         cls(k),
                         a_out,
                         roi.d[k] - m.rd,
                         roi.hg[k],
                         m.lo,
-                        m.hi
+                        m.hi,
+                        roi.d[k]
                     );
                 }
             }
@@ -166,7 +169,7 @@ fn main() {
             let r = in_roi.get(&e).copied().unwrap_or(0);
             // FN points outside every ROI: one row each, no geometry.
             for _ in r..n {
-                println!("{name},-1,-,{e},FN,5,255,nan,nan,nan,nan,nan");
+                println!("{name},-1,-,{e},FN,5,255,nan,nan,nan,nan,nan,nan");
             }
         }
     }

@@ -252,6 +252,8 @@ pub fn detect(
         ends: [(f64, f64); 2],
         /// Noise scale of the lower level.
         s_lower: f64,
+        /// Noise scale of the riser plane (across the façade).
+        s_riser: f64,
         /// Expected distance from each end's last point to the riser's
         /// true end ([`end_shortfall`]).
         shortfall: f64,
@@ -329,7 +331,7 @@ pub fn detect(
         if points.is_empty() {
             continue;
         }
-        let s_lower = sc.lower;
+        let (s_lower, s_riser) = (sc.lower, sc.riser);
         let evidence = chain_evidence(c, up);
         let followed = extend_ends(c, &mut points, &sec, &start, roi, up);
         let mut along: Vec<f64> = points.iter().map(|&k| roi.a[k]).collect();
@@ -357,6 +359,7 @@ pub fn detect(
             amax,
             near: lower <= rules.ground_proximity_m,
             s_lower,
+            s_riser,
             shortfall,
             faced: [false; 2],
             wall_at: followed.wall_at,
@@ -432,12 +435,25 @@ pub fn detect(
                 .filter(|&&k| roi.d[k] >= up.riser_halfwidth_m)
                 .map(|&k| roi.a[k])
                 .collect();
-            let a_face = densest_centre(&mut on, up.end_face_m)
+            // A face is a plane across the façade: its points gather along
+            // the façade within the noise of a plane (as the riser's own,
+            // `riser_max_sigma` of its scale), where the wall beside the
+            // step and the sidewalk spread. The face's position is the
+            // densest such slice; its points run from there into the step
+            // by `end_face_m` (inside a solid step nothing else is seen)
+            // but outwards only by that noise: beyond the face lie the
+            // wall, the plinth and the sidewalk beside the step.
+            let tight = up.riser_max_sigma * r.s_riser;
+            let a_face = densest_centre(&mut on, tight)
                 .filter(|&(_, n)| n >= up.min_window_points)
                 .map_or(a_end, |(a, _)| a);
+            let outward = if end == 0 { -1.0 } else { 1.0 };
             let face: Vec<usize> = cand
                 .into_iter()
-                .filter(|&k| (roi.a[k] - a_face).abs() <= up.end_face_m)
+                .filter(|&k| {
+                    let x = outward * (roi.a[k] - a_face);
+                    x <= tight && x >= -up.end_face_m
+                })
                 .collect();
             // A face rises: its points spread over a good part of the step's
             // height (stray points above the ground's noise do not).
