@@ -254,6 +254,8 @@ pub fn detect(
         s_lower: f64,
         /// Noise scale of the riser plane (across the façade).
         s_riser: f64,
+        /// Noise scale of the upper level.
+        s_upper: f64,
         /// Expected distance from each end's last point to the riser's
         /// true end ([`end_shortfall`]).
         shortfall: f64,
@@ -331,7 +333,7 @@ pub fn detect(
         if points.is_empty() {
             continue;
         }
-        let (s_lower, s_riser) = (sc.lower, sc.riser);
+        let (s_lower, s_riser, s_upper) = (sc.lower, sc.riser, sc.upper);
         let evidence = chain_evidence(c, up);
         let followed = extend_ends(c, &mut points, &sec, &start, roi, up);
         let mut along: Vec<f64> = points.iter().map(|&k| roi.a[k]).collect();
@@ -360,6 +362,7 @@ pub fn detect(
             near: lower <= rules.ground_proximity_m,
             s_lower,
             s_riser,
+            s_upper,
             shortfall,
             faced: [false; 2],
             wall_at: followed.wall_at,
@@ -417,6 +420,9 @@ pub fn detect(
             // Above the ground's noise, not only a fixed margin: the
             // sidewalk beside a step's end is no face.
             let floor = up.riser_level_margin_m.max(up.riser_max_sigma * r.s_lower);
+            // ... and below the tread's, by the same rule: a face reaches up
+            // to its tread, whose own points lie within its noise.
+            let ceil = up.riser_max_sigma * r.s_upper;
             let b0 = bin_of(a_end - reach);
             let b1 = bin_of(a_end + reach);
             let cand: Vec<usize> = sec[start[b0]..start[b1 + 1]]
@@ -426,7 +432,7 @@ pub fn detect(
                         && p.0 >= up.riser_halfwidth_m
                         && p.0 < r.d - up.riser_halfwidth_m
                         && p.1 > lo.min(0.0) + floor
-                        && p.1 < hi - up.riser_level_margin_m
+                        && p.1 < hi - ceil
                 })
                 .map(|p| p.2 as usize)
                 .collect();
