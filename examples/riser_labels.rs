@@ -102,7 +102,8 @@ fn main() {
                         let mut v: Vec<f64> = (0..roi.len())
                             .filter(|&k| {
                                 let dd = sgn * (roi.d[k] - rd);
-                                owned(k) && cls(k) == c
+                                owned(k)
+                                    && cls(k) == c
                                     && (0.05..=0.3).contains(&dd)
                                     && roi.a[k] >= a0
                                     && roi.a[k] <= a1

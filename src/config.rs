@@ -634,7 +634,9 @@ pub struct UmbralParams {
     pub riser_halfwidth_m: f64,
     /// Riser point height margin beyond the two levels.
     pub riser_level_margin_m: f64,
-    /// Half-thickness (along the façade) of a step's end faces.
+    /// How far into the step (along the façade) a step's end-face points
+    /// reach from the face's position; outwards they reach only the riser
+    /// plane's noise (`riser_max_sigma` of its scale).
     pub end_face_m: f64,
     /// A chain's riser is followed into the bins beyond its ends while its
     /// points are no farther apart along the façade than this many times the

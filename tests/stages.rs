@@ -477,6 +477,110 @@ fn protruding_step_is_as_wide_as_between_its_end_faces() {
     assert!((b[0].width_m - 0.86).abs() <= 0.04, "{}", b[0].width_m);
 }
 
+#[test]
+fn end_faces_are_labelled_and_the_plinth_beside_them_is_not() {
+    // A 1 m wide, 0.1 m high step 0.3 m deep against the façade, its end
+    // faces seen, and beside each end a plinth 5 cm proud of the wall and
+    // 12 cm high, 1 cm clear of the face (its front lies between the wall and the riser, above the
+    // ground: where end-face candidates are looked for). Every point's
+    // surface is known: the riser's front and its end faces (what the
+    // simulator's truth counts as riser) must be labelled 5; the plinth,
+    // the wall, the tread and the sidewalk (beyond the step's ends, or in
+    // front of the riser) must not be, beyond a few points in the corners'
+    // noise.
+    let (cfg, prof) = cfg();
+    let mut sc = Scene::new(0.0);
+    let (x0, x1, depth, h) = (2.0, 3.0, 0.3, 0.1);
+    let y = 6.0 - depth;
+    let mut parts: Vec<(&str, std::ops::Range<usize>)> = Vec::new();
+    let mut mark = |sc: &Scene, name: &'static str, from: usize| {
+        parts.push((name, from..sc.pts.len()));
+        sc.pts.len()
+    };
+    let mut at = 0;
+    sc.ground(2.0, 6.0, 0.0, &|x, yy| {
+        (x > x0 && x < x1 && yy > y) || (!(x0..=x1).contains(&x) && yy > 5.95)
+    });
+    at = mark(&sc, "ground", at);
+    sc.wall(6.0);
+    at = mark(&sc, "wall", at);
+    for (p0, p1) in [(x0 - 0.6, x0 - 0.01), (x1 + 0.01, x1 + 0.6)] {
+        // Plinth: front face and top, beside the step.
+        sc.rect(
+            [p0, 5.95, 0.0],
+            [p1 - p0, 0.0, 0.0],
+            [0.0, 0.0, 0.12],
+            &|_, _, _| false,
+        );
+        sc.rect(
+            [p0, 5.95, 0.12],
+            [p1 - p0, 0.0, 0.0],
+            [0.0, 0.05, 0.0],
+            &|_, _, _| false,
+        );
+    }
+    at = mark(&sc, "plinth", at);
+    sc.rect(
+        [x0, y, 0.0],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, 0.0, h],
+        &|_, _, _| false,
+    );
+    at = mark(&sc, "riser", at);
+    for x in [x0, x1] {
+        sc.rect(
+            [x, y, 0.0],
+            [0.0, depth - 0.05, 0.0],
+            [0.0, 0.0, h],
+            &|_, _, _| false,
+        );
+    }
+    at = mark(&sc, "end face", at);
+    sc.rect(
+        [x0, y, h],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, depth, 0.0],
+        &|_, _, _| false,
+    );
+    mark(&sc, "tread", at);
+    let st = sc.stretch();
+    let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+    let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
+    assert_eq!(b.len(), 1, "{:?}", r.steps);
+    // Points of a part, and how many of them are labelled 5; `inner`: only
+    // those off the two levels (a riser's bottom and top rows lie on the
+    // ground and on the tread: no label can tell them from those).
+    let share = |name: &str, inner: bool| {
+        let rg = parts.iter().find(|p| p.0 == name).unwrap().1.clone();
+        let ks: Vec<usize> = rg
+            .filter(|&k| !inner || (st.points.z[k] > 0.01 && st.points.z[k] < h - 0.01))
+            .collect();
+        let n = ks
+            .iter()
+            .filter(|&&k| r.labels[k] == label::BARRIER_STEP)
+            .count();
+        (n, ks.len())
+    };
+    let all: Vec<_> = ["riser", "end face", "plinth", "wall", "tread", "ground"]
+        .iter()
+        .map(|&p| (p, share(p, false), share(p, true)))
+        .collect();
+    for name in ["riser", "end face"] {
+        let (n, of) = share(name, true);
+        assert!(n as f64 >= 0.95 * of as f64, "{name}: {all:?}");
+    }
+    for name in ["plinth", "wall", "ground"] {
+        let (n, _) = share(name, false);
+        assert!(n <= 5, "{name}: {all:?}");
+    }
+    // The tread's front row and side columns lie on the riser's and the
+    // faces' top corners.
+    let (n, of) = share("tread", false);
+    assert!(n as f64 <= 0.02 * of as f64, "tread: {all:?}");
+    // The width runs face to face.
+    assert!((b[0].width_m - 1.0).abs() <= 0.03, "{}", b[0].width_m);
+}
+
 /// Simulated streets, on seeds the detector was not developed on (its
 /// development used seeds 4-10; 101-199 are kept for `scripts/accuracy.sh`).
 #[test]

@@ -53,9 +53,12 @@
 //!    other level does not continue), those nearer, in units of each
 //!    surface's measured noise, to the riser plane than to either level and
 //!    within `riser_max_sigma` of the plane; plus the end faces of
-//!    protruding steps (`end_face_m`, found where their candidates gather
-//!    within `end_face_search_m` of the riser's end, and kept when they
-//!    rise over `end_face_min_span_share` of the step; a step with an end
+//!    protruding steps (found where their candidates, between the ground's
+//!    and the tread's noise, gather most densely within the riser plane's
+//!    noise along the façade, within `end_face_search_m` of the riser's end;
+//!    their points reach `end_face_m` into the step but outwards only that
+//!    noise, since beyond a face stand the wall, a plinth, the sidewalk; kept
+//!    when they rise over `end_face_min_span_share` of the step; a step with an end
 //!    face found is as wide as from that face, which the riser's corner
 //!    points can fall a few centimetres short of). An end without a face
 //!    lies beyond the riser's last point: by half the length-biased gap
