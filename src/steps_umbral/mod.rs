@@ -53,9 +53,12 @@
 //!    other level does not continue), those nearer, in units of each
 //!    surface's measured noise, to the riser plane than to either level and
 //!    within `riser_max_sigma` of the plane; plus the end faces of
-//!    protruding steps (`end_face_m`, found where their candidates gather
-//!    within `end_face_search_m` of the riser's end, and kept when they
-//!    rise over `end_face_min_span_share` of the step; a step with an end
+//!    protruding steps (found where their candidates, between the ground's
+//!    and the tread's noise, gather most densely within the riser plane's
+//!    noise along the façade, within `end_face_search_m` of the riser's end;
+//!    their points reach `end_face_m` into the step but outwards only that
+//!    noise, since beyond a face stand the wall, a plinth, the sidewalk; kept
+//!    when they rise over `end_face_min_span_share` of the step; a step with an end
 //!    face found is as wide as from that face, which the riser's corner
 //!    points can fall a few centimetres short of). An end without a face
 //!    lies beyond the riser's last point: by half the length-biased gap
@@ -252,6 +255,10 @@ pub fn detect(
         ends: [(f64, f64); 2],
         /// Noise scale of the lower level.
         s_lower: f64,
+        /// Noise scale of the riser plane (across the façade).
+        s_riser: f64,
+        /// Noise scale of the upper level.
+        s_upper: f64,
         /// Expected distance from each end's last point to the riser's
         /// true end ([`end_shortfall`]).
         shortfall: f64,
@@ -329,7 +336,7 @@ pub fn detect(
         if points.is_empty() {
             continue;
         }
-        let s_lower = sc.lower;
+        let (s_lower, s_riser, s_upper) = (sc.lower, sc.riser, sc.upper);
         let evidence = chain_evidence(c, up);
         let followed = extend_ends(c, &mut points, &sec, &start, roi, up);
         let mut along: Vec<f64> = points.iter().map(|&k| roi.a[k]).collect();
@@ -357,6 +364,8 @@ pub fn detect(
             amax,
             near: lower <= rules.ground_proximity_m,
             s_lower,
+            s_riser,
+            s_upper,
             shortfall,
             faced: [false; 2],
             wall_at: followed.wall_at,
@@ -414,6 +423,9 @@ pub fn detect(
             // Above the ground's noise, not only a fixed margin: the
             // sidewalk beside a step's end is no face.
             let floor = up.riser_level_margin_m.max(up.riser_max_sigma * r.s_lower);
+            // ... and below the tread's, by the same rule: a face reaches up
+            // to its tread, whose own points lie within its noise.
+            let ceil = up.riser_max_sigma * r.s_upper;
             let b0 = bin_of(a_end - reach);
             let b1 = bin_of(a_end + reach);
             let cand: Vec<usize> = sec[start[b0]..start[b1 + 1]]
@@ -423,7 +435,7 @@ pub fn detect(
                         && p.0 >= up.riser_halfwidth_m
                         && p.0 < r.d - up.riser_halfwidth_m
                         && p.1 > lo.min(0.0) + floor
-                        && p.1 < hi - up.riser_level_margin_m
+                        && p.1 < hi - ceil
                 })
                 .map(|p| p.2 as usize)
                 .collect();
@@ -432,12 +444,25 @@ pub fn detect(
                 .filter(|&&k| roi.d[k] >= up.riser_halfwidth_m)
                 .map(|&k| roi.a[k])
                 .collect();
-            let a_face = densest_centre(&mut on, up.end_face_m)
+            // A face is a plane across the façade: its points gather along
+            // the façade within the noise of a plane (as the riser's own,
+            // `riser_max_sigma` of its scale), where the wall beside the
+            // step and the sidewalk spread. The face's position is the
+            // densest such slice; its points run from there into the step
+            // by `end_face_m` (inside a solid step nothing else is seen)
+            // but outwards only by that noise: beyond the face lie the
+            // wall, the plinth and the sidewalk beside the step.
+            let tight = up.riser_max_sigma * r.s_riser;
+            let a_face = densest_centre(&mut on, tight)
                 .filter(|&(_, n)| n >= up.min_window_points)
                 .map_or(a_end, |(a, _)| a);
+            let outward = if end == 0 { -1.0 } else { 1.0 };
             let face: Vec<usize> = cand
                 .into_iter()
-                .filter(|&k| (roi.a[k] - a_face).abs() <= up.end_face_m)
+                .filter(|&k| {
+                    let x = outward * (roi.a[k] - a_face);
+                    x <= tight && x >= -up.end_face_m
+                })
                 .collect();
             // A face rises: its points spread over a good part of the step's
             // height (stray points above the ground's noise do not).
