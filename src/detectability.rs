@@ -287,31 +287,9 @@ pub struct StepDetectability {
     pub well_supported: bool,
 }
 
-/// Plan distance between segments `[a, b]` and `[c, d]`.
-fn segment_distance(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> f64 {
-    let point = |p: [f64; 2], a: [f64; 2], b: [f64; 2]| {
-        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-        let l = dx * dx + dy * dy;
-        let t = if l > 0.0 {
-            (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        (a[0] + t * dx - p[0]).hypot(a[1] + t * dy - p[1])
-    };
-    // Segments of one façade foot do not cross; the nearest pair of points
-    // then has an end point among them.
-    point(a, c, d)
-        .min(point(b, c, d))
-        .min(point(c, a, b))
-        .min(point(d, a, b))
-}
-
 /// Whether an entrance candidate with a ramp, of the step's side and
 /// stretch or a neighbour, comes within `reach` of the step's edge.
 fn ramp_at(s: &crate::model::Step, results: &[crate::model::StretchResult], reach: f64) -> bool {
-    let xy = |p: [f64; 3]| [p[0], p[1]];
-    let (a, b) = (xy(s.edge[0]), xy(s.edge[1]));
     results
         .iter()
         .filter(|r| r.stretch + 1 >= s.stretch && r.stretch <= s.stretch + 1)
@@ -319,7 +297,7 @@ fn ramp_at(s: &crate::model::Step, results: &[crate::model::StretchResult], reac
         .any(|c| {
             c.side == s.side
                 && c.ramp.is_some()
-                && segment_distance(a, b, xy(c.span[0]), xy(c.span[1])) <= reach
+                && crate::stream::merge::segment_distance(s.edge, c.span) <= reach
         })
 }
 

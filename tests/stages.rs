@@ -662,6 +662,27 @@ const UMBRAL_MIN_PRECISION: f64 = 0.85;
 /// the paper's method 0.000 on both).
 const UMBRAL_QUARTER_MIN_F1: f64 = 0.7;
 
+/// `st` without its points nearer the path than `lane_m` (in the
+/// stretch's own frame, as the stages measure it), and the indices of the
+/// points kept.
+fn without_lane(st: &Stretch, lane_m: f64) -> (Stretch, Vec<usize>) {
+    let fr = umbral::roi::LocalFrame::of(st);
+    let p = &st.points;
+    let keep: Vec<usize> = (0..p.len())
+        .filter(|&i| fr.local(p.x[i], p.y[i], p.z[i]).1.abs() >= lane_m)
+        .collect();
+    let mut thin = StretchPoints::default();
+    for &i in &keep {
+        thin.push(p.x[i], p.y[i], p.z[i], p.gps_time[i], p.id[i]);
+    }
+    let thin = Stretch {
+        frame: st.frame.clone(),
+        points: thin,
+        owned: keep.iter().filter(|&&i| i < st.owned).count(),
+    };
+    (thin, keep)
+}
+
 /// The streaming engine does not keep the points of the scanner's own lane
 /// (nearer the path than `roi.min_distance_m`, `Router::with_lane`): a
 /// quarter of a street scan. Every stage must give the same result without
@@ -681,20 +702,7 @@ fn stages_give_the_same_result_without_the_scanners_lane() {
         stretches.extend(sim_eval::load(&dir, &cfg).stretches);
     }
     for st in &stretches {
-        let fr = umbral::roi::LocalFrame::of(st);
-        let p = &st.points;
-        let keep: Vec<usize> = (0..p.len())
-            .filter(|&i| fr.local(p.x[i], p.y[i], p.z[i]).1.abs() >= cfg.roi.min_distance_m)
-            .collect();
-        let mut thin = StretchPoints::default();
-        for &i in &keep {
-            thin.push(p.x[i], p.y[i], p.z[i], p.gps_time[i], p.id[i]);
-        }
-        let thin = Stretch {
-            frame: st.frame.clone(),
-            points: thin,
-            owned: keep.iter().filter(|&&i| i < st.owned).count(),
-        };
+        let (thin, keep) = without_lane(st, cfg.roi.min_distance_m);
         total += st.owned;
         lane += st.owned - thin.owned;
         for m in [Method::Umbral, Method::Paper] {
@@ -747,22 +755,8 @@ fn a_facade_near_the_lane_gives_the_same_entrance_without_the_lane() {
     );
     s.step(2.5, 1.9, 3.1, 0.3, 0.0, 0.1);
     let st = s.stretch();
-    let fr = umbral::roi::LocalFrame::of(&st);
-    let p = &st.points;
-    let keep: Vec<usize> = (0..p.len())
-        .filter(|&i| fr.local(p.x[i], p.y[i], p.z[i]).1.abs() >= cfg.roi.min_distance_m)
-        .collect();
-    assert!(keep.len() < p.len(), "no point in the lane");
-    let mut thin = StretchPoints::default();
-    for &i in &keep {
-        thin.push(p.x[i], p.y[i], p.z[i], p.gps_time[i], p.id[i]);
-    }
-    let owned = thin.len();
-    let thin = Stretch {
-        frame: st.frame.clone(),
-        points: thin,
-        owned,
-    };
+    let (thin, keep) = without_lane(&st, cfg.roi.min_distance_m);
+    assert!(keep.len() < st.points.len(), "no point in the lane");
     for m in [Method::Umbral, Method::Paper] {
         let full = detect_stretch(&st, &cfg, &prof, m);
         let part = detect_stretch(&thin, &cfg, &prof, m);
