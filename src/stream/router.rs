@@ -51,10 +51,61 @@ fn clear(p: &mut StretchPoints) {
 /// reuse does not make a stretch hold more memory than it fills.
 const POOL_MAX: usize = 2;
 
-/// Takes the largest of `pool` (by `cap`), if any.
-fn take_largest<T>(pool: &mut Vec<T>, cap: impl Fn(&T) -> usize) -> Option<T> {
-    let k = (0..pool.len()).max_by_key(|&k| cap(&pool[k]))?;
+/// Takes from `pool` a buffer for `need` elements: the smallest that holds
+/// them, or else the largest (it grows).
+fn take_fitting<T>(pool: &mut Vec<T>, need: usize, cap: impl Fn(&T) -> usize) -> Option<T> {
+    let k = (0..pool.len())
+        .filter(|&k| cap(&pool[k]) >= need)
+        .min_by_key(|&k| cap(&pool[k]))
+        .or_else(|| (0..pool.len()).max_by_key(|&k| cap(&pool[k])))?;
     Some(pool.swap_remove(k))
+}
+
+/// Spare capacity released to the kernel only from this many bytes on.
+const RELEASE_MIN_BYTES: usize = 1 << 20;
+
+/// Hands the pages of `v`'s spare capacity beyond its first `keep` elements
+/// back to the kernel (`madvise(MADV_DONTNEED)`; they read as zero when
+/// touched again). A reused buffer keeps resident every page it has once
+/// filled: without this, each buffer of the pools would end up holding as
+/// much as the largest stretch it ever served, and over a long street the
+/// resident memory would creep up towards that of the largest stretches
+/// (measured: +70 MB over a 5 km street). Freeing and allocating afresh
+/// instead fragments the allocator's heap, which costs more.
+fn release_spare<T: Copy>(v: &mut Vec<T>, keep: usize) {
+    #[cfg(target_os = "linux")]
+    {
+        let size = std::mem::size_of::<T>();
+        // SAFETY: sysconf has no preconditions.
+        let page = usize::try_from(unsafe { libc::sysconf(libc::_SC_PAGESIZE) }).unwrap_or(0);
+        if page == 0 || size == 0 {
+            return;
+        }
+        let base = v.as_mut_ptr() as usize;
+        let start = (base + keep.max(v.len()).min(v.capacity()) * size).next_multiple_of(page);
+        let end = (base + v.capacity() * size) / page * page;
+        if end >= start + RELEASE_MIN_BYTES {
+            // SAFETY: [start, end) lies inside the allocation of `v`, in its
+            // spare capacity beyond `len` (uninitialised as far as `v` is
+            // concerned, so zero pages are as good as any), and is
+            // page-aligned; MADV_DONTNEED on private anonymous memory only
+            // drops those pages' contents.
+            let _ = unsafe {
+                libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_DONTNEED)
+            };
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = (v, keep);
+}
+
+/// [`release_spare`] on every column.
+fn release_spare_columns(p: &mut StretchPoints, keep: usize) {
+    release_spare(&mut p.x, keep);
+    release_spare(&mut p.y, keep);
+    release_spare(&mut p.z, keep);
+    release_spare(&mut p.gps_time, keep);
+    release_spare(&mut p.id, keep);
 }
 
 /// Keeps `v` in `pool` if there is room, or in place of a smaller one.
@@ -202,10 +253,11 @@ impl<'a> Router<'a> {
     }
 
     /// An empty column set with room for `n` points, from pool `kind` (0
-    /// owned, 1 overlap) when it holds one (the largest).
+    /// owned, 1 overlap) when it holds one that fits ([`take_fitting`]).
     fn fresh(&mut self, kind: usize, n: usize) -> StretchPoints {
-        let mut p = take_largest(&mut self.pool[kind], |p| p.x.capacity()).unwrap_or_default();
+        let mut p = take_fitting(&mut self.pool[kind], n, |p| p.x.capacity()).unwrap_or_default();
         reserve(&mut p, n);
+        release_spare_columns(&mut p, n);
         p
     }
 
@@ -302,8 +354,11 @@ impl<'a> Router<'a> {
         // appended to them when the stretch closes.
         let owned = self.fresh(0, own + ovl);
         let overlap = self.fresh(1, ovl);
-        let mut records = take_largest(&mut self.record_pool, Vec::capacity).unwrap_or_default();
-        records.reserve_exact(own * self.record_len);
+        let need = own * self.record_len;
+        let mut records =
+            take_fitting(&mut self.record_pool, need, Vec::capacity).unwrap_or_default();
+        records.reserve_exact(need);
+        release_spare(&mut records, need);
         self.buffers[i] = Some(Buffers {
             owned,
             overlap,
@@ -533,6 +588,34 @@ impl<'a> Router<'a> {
 mod tests {
     use super::*;
     use crate::trajectory::{segment, PathSample, SegmentParams};
+
+    #[test]
+    fn a_pooled_buffer_is_the_smallest_that_fits_and_its_spare_pages_can_go() {
+        let pool_of = |caps: &[usize]| -> Vec<Vec<u8>> {
+            caps.iter().map(|&c| Vec::with_capacity(c)).collect()
+        };
+        let mut pool = pool_of(&[10, 40, 100]);
+        let got = take_fitting(&mut pool, 30, Vec::capacity).unwrap();
+        assert!(got.capacity() >= 40 && got.capacity() < 100);
+        assert_eq!(pool.len(), 2);
+        // None holds it: the largest, to be grown.
+        let mut pool = pool_of(&[10, 20]);
+        let got = take_fitting(&mut pool, 30, Vec::capacity).unwrap();
+        assert!(got.capacity() >= 20 && got.capacity() < 30);
+        assert!(take_fitting(&mut Vec::<Vec<u8>>::new(), 30, Vec::capacity).is_none());
+        // Releasing the spare pages keeps the elements and the capacity.
+        let mut v: Vec<u64> = Vec::with_capacity(1 << 20);
+        v.extend((0..1000u64).map(|k| k * 3));
+        v.spare_capacity_mut().iter_mut().for_each(|s| {
+            let _ = s.write(7);
+        });
+        release_spare(&mut v, 10);
+        assert_eq!(v.len(), 1000);
+        assert!(v.capacity() >= 1 << 20);
+        assert!(v.iter().enumerate().all(|(k, &x)| x == k as u64 * 3));
+        v.resize(1 << 20, 1);
+        assert!(v[1000..].iter().all(|&x| x == 1));
+    }
 
     fn street() -> (crate::trajectory::Segmentation, PointColumns) {
         let path: Vec<PathSample> = (0..=300)
