@@ -713,8 +713,11 @@ impl LazReader {
                     start = start.saturating_add(e.byte_count);
                     (at, Some(e.byte_count))
                 });
-                check_layer_sizes(bytes, laz_vlr.items(), record_len, count, chunks)
-                    .map_err(|what| bad(path, what))?;
+                let mut released = 0;
+                check_layer_sizes(bytes, laz_vlr.items(), record_len, count, chunks, |at| {
+                    map.release(&mut released, usize::try_from(at).unwrap_or(usize::MAX))
+                })
+                .map_err(|what| bad(path, what))?;
                 let typical = table.iter().map(|e| e.point_count).max().unwrap_or(1);
                 let mut cursor = Cursor::new(map.clone());
                 cursor.set_position(data_start);
@@ -749,12 +752,14 @@ impl LazReader {
                 }
                 // Without a table the chunks are found one after the other.
                 let walk = std::iter::repeat((0u64, None));
+                let mut released = 0;
                 check_layer_sizes(
                     bytes,
                     laz_vlr.items(),
                     record_len,
                     count,
                     std::iter::once((data_start.saturating_add(8), None)).chain(walk),
+                    |at| map.release(&mut released, usize::try_from(at).unwrap_or(usize::MAX)),
                 )
                 .map_err(|what| bad(path, format!("{why}, and {what}")))?;
                 let mut cursor = Cursor::new(map.clone());
@@ -955,12 +960,20 @@ fn layer_count(item: &laz::LazItem) -> Option<u64> {
 /// until `count` points are covered or the data runs out (the decoder
 /// reports that).
 /// Pointwise (pre-1.4) chunks have no layers and pass.
+///
+/// `passed(start)` is called before each chunk is looked at, with its
+/// first byte: the pages before it may be given back. Each look faults in
+/// the kernel's fault-around window (64 KiB) around the chunk's start; kept
+/// until the end of the walk, those windows made the resident size of a
+/// large file's opening its whole chunk count times 64 KiB (650 MB for the
+/// 10,000 chunks of a 3 GB file), higher than the whole diagnosis after it.
 fn check_layer_sizes(
     bytes: &[u8],
     items: &[laz::LazItem],
     record_len: u64,
     count: u64,
     chunks: impl Iterator<Item = (u64, Option<u64>)>,
+    mut passed: impl FnMut(u64),
 ) -> Result<(), String> {
     if !items.first().is_some_and(|i| matches!(i.version(), 3 | 4)) {
         return Ok(());
@@ -975,6 +988,7 @@ fn check_layer_sizes(
     let mut next = 0u64;
     for (k, (start, len)) in chunks.enumerate() {
         let start = if start == 0 { next } else { start };
+        passed(start);
         let walking = len.is_none();
         if (walking && covered >= count) || start.saturating_add(head) > file_size {
             break;
