@@ -37,6 +37,7 @@ use crate::io::guard::guarded;
 use crate::io::las_decode::RecordDecoder;
 use crate::io::las_extra::parse_descriptors;
 use crate::io::las_header::{u32_at, u64_at, LasHeader};
+use crate::io::laz_chunks::{jobs_of, ChunkFailure, ChunkPipeline};
 use crate::io::{CloudFormat, CloudInfo, GpsTimeType, PointSource};
 use crate::model::{Bounds3, PointColumns};
 use memmap2::Mmap;
@@ -138,8 +139,9 @@ impl Seek for Unseekable {
 }
 
 enum Decompressor {
-    /// Chunk table present and checked: chunks are decoded in parallel.
-    Parallel(laz::ParLasZipDecompressor<Cursor<SharedMap>>),
+    /// Chunk table present and checked: chunks are decoded in parallel,
+    /// each a task of its own, ahead of the reader.
+    Pipelined(ChunkPipeline<SharedMap>),
     /// No usable chunk table (fixed-size chunks): decoded point by point.
     Sequential(laz::LasZipDecompressor<'static, Unseekable>),
 }
@@ -719,19 +721,17 @@ impl LazReader {
                 })
                 .map_err(|what| bad(path, what))?;
                 let typical = table.iter().map(|e| e.point_count).max().unwrap_or(1);
-                let mut cursor = Cursor::new(map.clone());
-                cursor.set_position(data_start);
-                let vlr_copy = laz_vlr.clone();
-                let dec = guarded(move || laz::ParLasZipDecompressor::new(cursor, vlr_copy))
-                    .map_err(|p| {
-                        bad(
-                            path,
-                            format!("the LAZ decompressor could not start (laz crate panic: {p})"),
-                        )
-                    })?
-                    .map_err(|e| bad(path, format!("the LAZ decompressor could not start: {e}")))?;
+                let jobs = jobs_of(&table, data_start.saturating_add(8), count);
+                let pipeline = ChunkPipeline::new(
+                    map.clone(),
+                    laz_vlr,
+                    header.record_length,
+                    jobs,
+                    2 * threads + 2,
+                    MAX_BATCH_BYTES,
+                );
                 Ok(LazReader {
-                    decompressor: Decompressor::Parallel(dec),
+                    decompressor: Decompressor::Pipelined(pipeline),
                     buf: Vec::new(),
                     pos: 0,
                     batch: batch_for(typical),
@@ -783,7 +783,8 @@ impl LazReader {
         }
     }
 
-    /// Decodes the next `n` points (starting at point `first`) into `buf`.
+    /// Decodes the next points (starting at point `first`) into `buf`: the
+    /// next chunk with a chunk table, else the next `n` points.
     fn refill(
         &mut self,
         n: usize,
@@ -792,30 +793,42 @@ impl LazReader {
         count: u64,
     ) -> Result<(), String> {
         self.pos = 0;
-        let bytes = n.checked_mul(record_len).ok_or("read request too large")?;
-        // Not cleared first: the decompression below writes every byte of
-        // every record it returns (whole records, no field selection), so
-        // zeroing the batch again each time (a memset of the whole buffer,
-        // the same size every batch) was wasted; only a longer buffer gets
-        // new (zeroed) bytes.
-        self.buf.resize(bytes, 0);
-        let last = first + n as u64 - 1;
         let result = match &mut self.decompressor {
-            Decompressor::Parallel(dec) => {
-                let buf = &mut self.buf;
-                match guarded(|| dec.decompress_many(buf)) {
-                    Ok(Ok(())) => Ok(()),
-                    Ok(Err(e)) => Err(format!(
-                        "LAZ decoding failed in points {first} to {last} (of {count} the header announces): \
-                         the compressed data is truncated or corrupt ({e})"
+            Decompressor::Pipelined(p) => {
+                // The records of the chunk before are all handed out.
+                p.recycle(std::mem::take(&mut self.buf));
+                match p.take() {
+                    None => Err(format!(
+                        "the LAZ chunks end before point {first} of the {count} the header announces"
                     )),
-                    Err(p) => Err(format!(
-                        "the LAZ decoder crashed in points {first} to {last} (of {count} the header announces): \
-                         the compressed data is corrupt (laz crate panic: {p})"
-                    )),
+                    Some((job, (buf, Ok(())))) => {
+                        self.buf = buf;
+                        debug_assert_eq!(self.buf.len() as u64, job.points * record_len as u64);
+                        Ok(())
+                    }
+                    Some((job, (buf, Err(fail)))) => {
+                        p.recycle(buf);
+                        let last = first + job.points.max(1) - 1;
+                        Err(match fail {
+                            ChunkFailure::Failed(e) => format!(
+                                "LAZ decoding failed in points {first} to {last} (of {count} the header announces): \
+                                 the compressed data is truncated or corrupt ({e})"
+                            ),
+                            ChunkFailure::Crashed(p) => format!(
+                                "the LAZ decoder crashed in points {first} to {last} (of {count} the header announces): \
+                                 the compressed data is corrupt (laz crate panic: {p})"
+                            ),
+                        })
+                    }
                 }
             }
             Decompressor::Sequential(dec) => {
+                let bytes = n.checked_mul(record_len).ok_or("read request too large")?;
+                // Not cleared first: the decompression below writes every
+                // byte of every record it returns (whole records, no field
+                // selection), so zeroing the batch again each time was
+                // wasted; only a longer buffer gets new (zeroed) bytes.
+                self.buf.resize(bytes, 0);
                 let buf = &mut self.buf;
                 let step = record_len.max(1);
                 let mut at = first;
@@ -857,10 +870,11 @@ impl LazReader {
         // out by the decompressor (the parallel one reads whole chunks into
         // its own buffer before decoding them): those pages can go.
         let read_to = match &mut self.decompressor {
-            Decompressor::Parallel(dec) => dec.get_mut().position(),
-            Decompressor::Sequential(dec) => dec.get_mut().0.position(),
+            Decompressor::Pipelined(p) => p.read_to(),
+            Decompressor::Sequential(dec) => {
+                usize::try_from(dec.get_mut().0.position()).unwrap_or(usize::MAX)
+            }
         };
-        let read_to = usize::try_from(read_to).unwrap_or(usize::MAX);
         self.map.release(&mut self.released, read_to);
         result
     }

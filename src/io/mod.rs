@@ -21,6 +21,7 @@ mod las_extra;
 mod las_header;
 pub mod las_labelled;
 pub mod las_writer;
+mod laz_chunks;
 pub mod ply;
 pub mod trajectory;
 pub mod xyz;
