@@ -100,3 +100,34 @@ for what in ("FP", "FN"):
     print("  top buckets (truth, along, across, height):")
     for k, v in c.most_common(15):
         print(f"    {v:6d} {100*v/n:5.1f}%  {' / '.join(k)}")
+
+def bucket(r):
+    """The buckets of docs/accuracy.md (Round 5): along the façade first
+    (beyond the end, corners and ends), then the bands within 1 cm of each
+    level, then the riser plane's mid-height, by the point's own riser."""
+    a, dd, hg, lo, hi = (float(r[k]) for k in ("a_out", "dd", "hg", "lo", "hi"))
+    if math.isnan(a):
+        return "other / no model"
+    if math.isnan(lo) or math.isnan(hi):
+        return "no level measurable"
+    if a > 0.02:
+        return "beyond the end (> 2 cm)" if dd > -0.02 else "beyond a protruding step's end face"
+    if a > -0.05:
+        return "corners and ends"
+    if hg < lo + 0.01:
+        return "foot band"
+    if hg > hi - 0.01:
+        return "top band"
+    if abs(dd) <= 0.02:
+        return "mid-height on the riser plane"
+    return "other / no model"
+
+print("\n== buckets (Round 5's): FP, FN")
+for what in ("FP", "FN"):
+    sel = [r for r in rows if r["what"] == what]
+    n = len(sel) or 1
+    c = Counter(bucket(r) for r in sel)
+    print(f"  {what}:", ", ".join(f"{k} {v} ({100*v/n:.0f}%)" for k, v in c.most_common()))
+mid = Counter(LAB.get(int(r["label"]), r["label"]) for r in rows
+              if r["what"] == "FN" and bucket(r) == "mid-height on the riser plane")
+print("  FN mid-height on the riser plane by label:", dict(mid))

@@ -581,6 +581,90 @@ fn end_faces_are_labelled_and_the_plinth_beside_them_is_not() {
     assert!((b[0].width_m - 1.0).abs() <= 0.03, "{}", b[0].width_m);
 }
 
+#[test]
+fn level_tread_on_a_grade_hidden_in_its_middle_is_one_step_as_wide_as_its_riser() {
+    // A 1 m wide step 0.3 m deep on an 8 % grade whose tread is level (as
+    // built: the sidewalk climbs along it), so its riser is 0.14 m high at
+    // its lower end and 0.06 m at the other. The middle 0.6 m of the tread
+    // is hidden (a pedestrian standing on it); the riser is seen all along.
+    // Only a bin at each end then holds an edge, and the two edges' heights
+    // above the sidewalk differ by 8 % x 0.8 m = 64 mm, far more than
+    // `link_level_m`: at the same absolute height they are one tread.
+    let (cfg, prof) = cfg();
+    let g = 0.08;
+    let mut sc = Scene::new(g);
+    let (x0, x1, depth) = (2.0, 3.0, 0.3);
+    let y = 6.0 - depth;
+    let top = 0.1 + g * 2.5;
+    let mut parts: Vec<(&str, std::ops::Range<usize>)> = Vec::new();
+    let at = sc.pts.len();
+    sc.ground(2.0, 6.0, 0.0, &|x, yy| x > x0 && x < x1 && yy > y);
+    parts.push(("ground", at..sc.pts.len()));
+    sc.wall(6.0);
+    // The riser, from the sidewalk up to the level top.
+    let at = sc.pts.len();
+    let sp = sc.spacing;
+    let nx = ((x1 - x0) / sp) as usize;
+    for i in 0..=nx {
+        let x = x0 + i as f64 * (x1 - x0) / nx as f64;
+        let h = top - g * x;
+        let nz = (h / sp).ceil() as usize + 1;
+        for j in 0..=nz {
+            sc.push(x, y, g * x + h * j as f64 / nz as f64);
+        }
+    }
+    parts.push(("riser", at..sc.pts.len()));
+    let at = sc.pts.len();
+    sc.rect(
+        [x0, y, top],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, depth, 0.0],
+        &|x, _, _| x > x0 + 0.2 && x < x1 - 0.2,
+    );
+    parts.push(("tread", at..sc.pts.len()));
+    // The pedestrian: legs and body rising from the tread's front, 4 cm
+    // behind the riser, over the hidden middle. In front of the upper
+    // window they are no walkable surface, so those bins have no edge.
+    sc.rect(
+        [x0 + 0.2, y + 0.04, top],
+        [x1 - x0 - 0.4, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+        &|_, _, _| false,
+    );
+    let st = sc.stretch();
+    let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+    let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
+    assert_eq!(b.len(), 1, "{:?}", r.steps);
+    assert!((b[0].width_m - 1.0).abs() <= 0.05, "{}", b[0].width_m);
+    assert!(
+        b[0].height_max_m > 0.11 && b[0].height_max_m < 0.15,
+        "{}",
+        b[0].height_max_m
+    );
+    let labelled = |name: &str, inner: bool| {
+        let rg = parts.iter().find(|p| p.0 == name).unwrap().1.clone();
+        let ks: Vec<usize> = rg
+            .filter(|&k| {
+                let (x, z) = (st.points.x[k], st.points.z[k]);
+                !inner || (z > g * x + 0.01 && z < top - 0.01)
+            })
+            .collect();
+        let n = ks
+            .iter()
+            .filter(|&&k| r.labels[k] == label::BARRIER_STEP)
+            .count();
+        (n, ks.len())
+    };
+    // The riser is labelled all along, across the hidden middle too ...
+    let (n, of) = labelled("riser", true);
+    assert!(n as f64 >= 0.95 * of as f64, "riser {n} of {of}");
+    // ... the sidewalk and the tread are not (beyond the corners' rows).
+    let (n, _) = labelled("ground", false);
+    assert!(n <= 5, "ground {n}");
+    let (n, of) = labelled("tread", false);
+    assert!(n as f64 <= 0.05 * of as f64, "tread {n} of {of}");
+}
+
 /// Simulated streets, on seeds the detector was not developed on (its
 /// development used seeds 4-10; 101-199 are kept for `scripts/accuracy.sh`).
 #[test]

@@ -39,10 +39,16 @@
 //!    level (`link_level_m`, from the last edge or along the trend of the
 //!    last few: a variable step's top slopes; or, between adjacent bins
 //!    over the same lower level, within `link_slope_max` × `bin_m` more, so
-//!    that such a chain can start) agree, tolerating `max_gap_m`
-//!    without an edge (a pedestrian, a bollard in front). A chain is a riser.
+//!    that such a chain can start; or, at any distance up to the gap
+//!    below, when the two upper levels lie at the same absolute height
+//!    within `link_level_m`, the ground model added back: a level tread on
+//!    a grade, whose height above the sidewalk changes by the grade along
+//!    the façade, 3-5 cm across a pedestrian standing on it) agree,
+//!    tolerating `max_gap_m` without an edge (a pedestrian, a bollard in
+//!    front). A chain is a riser.
 //! 5. **Measures.** Height: the largest running median of `height_run_bins`
-//!    offsets (max) and the median offset; width: the along-façade extent of
+//!    offsets (max; the smallest, for the verdict's upper bound, with the
+//!    lower median of a two-edge chain) and the median offset; width: the along-façade extent of
 //!    its riser points, the riser being followed point by point beyond the
 //!    chain's end bins (a bin only partly covered by the step often fails
 //!    the surface tests, more so at low density) while the gaps stay within
@@ -93,6 +99,27 @@ fn sloping_top(l: &edges::Edge, e: &edges::Edge, up: &UmbralParams) -> bool {
     e.bin == l.bin + 1
         && (l.lower - e.lower).abs() <= up.link_level_m
         && (l.upper - e.upper).abs() <= up.link_level_m + up.link_slope_max * up.bin_m
+}
+
+/// Whether edge `e` continues edge `l` (of an earlier bin, possibly across
+/// a gap) as the riser of a level tread on a grade: the same lower level
+/// (the sidewalk, in height above the ground model) and upper levels at the
+/// same absolute height within `link_level_m`, the ground model's height
+/// `ground_of_bin` added back. Heights above the ground model follow the
+/// grade; a level tread or landing does not, so its offset from the
+/// sidewalk changes by the grade times the distance along the façade: 6 %
+/// over a 0.6 m gap (a pedestrian standing on the tread) is 3.6 cm, more
+/// than `link_level_m`, and the chain's own trend ([`Chain::upper_at`])
+/// needs two linked edges first.
+fn level_tread(
+    l: &edges::Edge,
+    e: &edges::Edge,
+    ground_of_bin: &impl Fn(usize) -> f64,
+    up: &UmbralParams,
+) -> bool {
+    (l.lower - e.lower).abs() <= up.link_level_m
+        && (l.upper + ground_of_bin(l.bin) - e.upper - ground_of_bin(e.bin)).abs()
+            <= up.link_level_m
 }
 
 /// What a chain's height rests on: its bins' offsets and their standard
@@ -195,6 +222,7 @@ pub fn detect(
     }
     // Chains along the façade.
     let gap_bins = (up.max_gap_m / up.bin_m).round() as usize;
+    let ground_of_bin = |b: usize| model.ground_at(a0 + (b as f64 + 0.5) * up.bin_m);
     let mut chains: Vec<Chain> = Vec::new();
     let mut e_i = 0;
     while e_i < edges.len() {
@@ -216,7 +244,8 @@ pub fn detect(
                         && (l.d - e.d).abs() <= up.link_across_m
                         && ((l.upper - e.upper).abs() <= up.link_level_m
                             || (c.upper_at(b) - e.upper).abs() <= up.link_level_m
-                            || sloping_top(l, e, up))
+                            || sloping_top(l, e, up)
+                            || level_tread(l, e, &ground_of_bin, up))
                 })
                 .min_by(|x, y| {
                     let dx = (x.1.edges.last().map_or(0.0, |l| l.d) - e.d).abs();
@@ -277,9 +306,13 @@ pub fn detect(
         for w in deltas.windows(r) {
             tmp.clear();
             tmp.extend_from_slice(w);
-            let m = percentile(&mut tmp, 50.0);
-            hmax = hmax.max(m);
-            hlow = hlow.min(m);
+            tmp.sort_unstable_by(f64::total_cmp);
+            // The upper median for the highest part, the lower for the
+            // lowest (they differ only for a chain of two edges, whose
+            // window holds both: on a grade a level tread's riser is
+            // higher at one end than at the other).
+            hmax = hmax.max(tmp[tmp.len() / 2]);
+            hlow = hlow.min(tmp[(tmp.len() - 1) / 2]);
         }
         tmp.clear();
         tmp.extend_from_slice(&deltas);
