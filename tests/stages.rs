@@ -386,16 +386,20 @@ fn a_well_measured_step_below_the_detectable_height_stays_a_barrier() {
     );
     assert!(s.evidence.strong_bins >= 5, "{:?}", s.evidence);
     // The same scene in noise ±25 mm (σ 14 mm): the detector now also
-    // chains the noise of the sidewalk into "steps" of 15-23 mm; none has
-    // bins that stand out enough to be well supported, so any of them below
-    // the detectable height is demoted. (Since the riser's extent follows
-    // its points clear of the ground's noise, Round 6, these chains are
-    // trimmed and none of them comes out below the detectable height here
-    // any more: the ones found are the 19-23 mm chains.)
+    // chains the noise of the sidewalk into "steps" of 15-23 mm, some as
+    // low as the real one; none has bins that stand out enough, so every
+    // one below the detectable height is demoted.
     let found = sparse_small_step(0.04, 0.025);
-    let noise: Vec<_> = found.iter().filter(|(s, _)| s.barrier).collect();
-    assert!(noise.len() >= 2, "{found:?}");
-    for (s, d) in noise {
+    let weak: Vec<_> = found
+        .iter()
+        .filter(|(s, d)| s.barrier && d.below_detectable)
+        .collect();
+    assert!(weak.len() >= 2, "{found:?}");
+    assert!(
+        weak.iter().any(|(s, _)| s.height_max_m < 0.017),
+        "one as low as the real step: {weak:?}"
+    );
+    for (s, d) in weak {
         assert!(!d.well_supported, "{d:?} {:?}", s.evidence);
     }
 }

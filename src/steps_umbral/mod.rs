@@ -52,10 +52,7 @@
 //!    its riser points, the riser being followed point by point beyond the
 //!    chain's end bins (a bin only partly covered by the step often fails
 //!    the surface tests, more so at low density) while the gaps stay within
-//!    `end_gap_factor` times the riser's measured mean point spacing, on
-//!    points above `end_min_rise_share` of the step and the ground's noise
-//!    (`riser_max_sigma` of the lower level's scale: beyond a protruding
-//!    step the riser line crosses the open sidewalk), and
+//!    `end_gap_factor` times the riser's measured mean point spacing and
 //!    until a wall rises above the tread on the riser line; riser points:
 //!    of the band within `riser_halfwidth_m` of the edge and between the two
 //!    levels (widened by `riser_level_margin_m` only on the side where the
@@ -92,9 +89,7 @@ use crate::model::{label, Step, Stretch};
 use crate::roi::{percentile, LocalFrame, SideRoi};
 use crate::steps::{base_labels, touches_border, SideDetection};
 use edges::{densest_centre, section_edges, Wide};
-use risers::{
-    chain_scales, clear_of_ground, end_shortfall, extend_ends, is_riser, riser_spacing, Chain,
-};
+use risers::{chain_scales, end_shortfall, extend_ends, is_riser, Chain};
 
 /// Whether edge `e` continues edge `l` of the adjacent bin as the riser of
 /// a tread whose top slopes along the façade (`umbral.link_slope_max`): the
@@ -375,30 +370,8 @@ pub fn detect(
             continue;
         }
         let (s_lower, s_riser, s_upper) = (sc.lower, sc.riser, sc.upper);
-        // The riser's extent along the façade is that of its points clear
-        // of the ground's noise (the riser plane's own support): a chain's
-        // end bin is often only partly covered by the step, and beyond a
-        // protruding step's end the riser line crosses the open sidewalk,
-        // whose points near the lower level pass the nearest-surface test
-        // as often as the riser's foot does (low protruding steps came out
-        // 8-22 cm too wide). Points beyond the support by more than the
-        // following's gap are no riser.
-        let mut support: Vec<f64> = cands
-            .iter()
-            .filter(|q| {
-                is_riser(q.1, q.2, q.3, q.4, q.5, &sc, up)
-                    && clear_of_ground(q.2, q.4, q.5, s_lower, up)
-            })
-            .map(|q| roi.a[q.0])
-            .collect();
-        if !support.is_empty() {
-            support.sort_unstable_by(f64::total_cmp);
-            let tol = up.end_gap_factor * riser_spacing(c, &support);
-            let (s0, s1) = (support[0] - tol, support[support.len() - 1] + tol);
-            points.retain(|&k| roi.a[k] >= s0 && roi.a[k] <= s1);
-        }
         let evidence = chain_evidence(c, up);
-        let followed = extend_ends(c, s_lower, &mut points, &sec, &start, &bin_of, roi, up);
+        let followed = extend_ends(c, &mut points, &sec, &start, roi, up);
         let mut along: Vec<f64> = points.iter().map(|&k| roi.a[k]).collect();
         along.sort_unstable_by(f64::total_cmp);
         let (amin, amax) = (along[0], along[along.len() - 1]);

@@ -108,25 +108,6 @@ impl Chain {
     }
 }
 
-/// The riser's mean point spacing, from its points' positions along the
-/// façade (`a`, sorted, at least one): its points spread over its area
-/// (width x height), or along its width alone when it is lower than that.
-pub(super) fn riser_spacing(c: &Chain, a: &[f64]) -> f64 {
-    let mut hs: Vec<f64> = c.edges.iter().map(|e| e.delta()).collect();
-    let height = percentile(&mut hs, 50.0).max(0.0);
-    let (w, np) = ((a[a.len() - 1] - a[0]).max(0.0), a.len() as f64);
-    (w * height / np).sqrt().max(w / np)
-}
-
-/// Whether the riser point at height `ph`, between the levels `lo` and
-/// `hi` where it stands, rises clear of the lower level: above
-/// `end_min_rise_share` of the step there and above `riser_max_sigma` of
-/// the lower level's noise scale `s_lower`. Nearer the ground a point of
-/// the riser's foot and one of the sidewalk cannot be told apart.
-pub(super) fn clear_of_ground(ph: f64, lo: f64, hi: f64, s_lower: f64, up: &UmbralParams) -> bool {
-    ph > lo + (up.end_min_rise_share * (hi - lo)).max(up.riser_max_sigma * s_lower)
-}
-
 /// How the riser following of [`extend_ends`] went.
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct Followed {
@@ -141,20 +122,13 @@ pub(super) struct Followed {
     pub(super) wall_at: [Option<f64>; 2],
 }
 
-/// Follows a chain's riser point by point from its last point at each end
-/// through the bin beyond the chain's end (see `umbral.end_gap_factor`),
-/// adding the riser points found there; `bin_of` gives a position's bin.
-/// `s_lower` is the lower level's noise scale ([`Scales::lower`]): a riser
-/// point beyond the end must stand above the ground's noise
-/// (`riser_max_sigma` of it), not only `end_min_rise_share` of the step.
-#[allow(clippy::too_many_arguments)]
+/// Follows a chain's riser point by point into the bin beyond each of its
+/// ends (see `umbral.end_gap_factor`), adding the riser points found there.
 pub(super) fn extend_ends(
     c: &Chain,
-    s_lower: f64,
     points: &mut Vec<usize>,
     sec: &[(f64, f64, u32)],
     start: &[usize],
-    bin_of: &impl Fn(f64) -> usize,
     roi: &SideRoi,
     up: &UmbralParams,
 ) -> Followed {
@@ -168,32 +142,31 @@ pub(super) fn extend_ends(
     let (amin, amax) = (a[0], a[a.len() - 1]);
     let first = c.edges[0];
     let last = c.edges[c.edges.len() - 1];
-    let max_gap = up.end_gap_factor * riser_spacing(c, &a);
+    // The riser's mean point spacing: its points spread over its area
+    // (width x height), or along its width alone when it is lower than that.
+    let mut hs: Vec<f64> = c.edges.iter().map(|e| e.delta()).collect();
+    let height = percentile(&mut hs, 50.0).max(0.0);
+    let (w, np) = ((amax - amin).max(0.0), a.len() as f64);
+    let spacing = (w * height / np).sqrt().max(w / np);
+    let max_gap = up.end_gap_factor * spacing;
     out.max_gap = max_gap;
     for (end, (e, dir, from)) in [(first, -1.0f64, amin), (last, 1.0, amax)]
         .into_iter()
         .enumerate()
     {
-        // From the bin of the riser's last point (which can lie inside the
-        // chain's end bin: see `clear_of_ground`'s use in the caller) through
-        // the bin beyond the chain's end.
-        let (b0, b1) = if dir < 0.0 {
-            (
-                e.bin.saturating_sub(1),
-                bin_of(from).max(e.bin.saturating_sub(1)),
-            )
+        let b = if dir < 0.0 {
+            match e.bin.checked_sub(1) {
+                Some(b) => b,
+                None => continue,
+            }
+        } else if e.bin + 1 < nb {
+            e.bin + 1
         } else {
-            let b1 = (e.bin + 1).min(nb - 1);
-            (bin_of(from).min(b1), b1)
+            continue;
         };
-        // Above the ground's noise as well as a share of the step: beyond a
-        // protruding step's end the riser line crosses the open sidewalk,
-        // whose noise put 1-2 % of its points above a quarter of a 15-30 mm
-        // step, enough to carry the following on to the bin's end (low
-        // protruding steps came out 8-22 cm too wide).
-        let rise_ok = |ph: f64| clear_of_ground(ph, e.lower, e.upper, s_lower, up);
+        let rise = e.lower + up.end_min_rise_share * e.delta();
         // Points on the riser line beyond the end, outwards.
-        let mut line: Vec<(f64, bool, usize)> = sec[start[b0]..start[b1 + 1]]
+        let mut line: Vec<(f64, bool, usize)> = sec[start[b]..start[b + 1]]
             .iter()
             .filter(|p| (p.0 - e.d).abs() <= up.riser_halfwidth_m)
             .filter_map(|p| {
@@ -204,7 +177,7 @@ pub(super) fn extend_ends(
                 }
                 if p.1 > e.upper + up.level_tolerance_m {
                     Some((t, false, k))
-                } else if rise_ok(p.1) && p.1 <= e.upper + up.riser_level_margin_m {
+                } else if p.1 > rise && p.1 <= e.upper + up.riser_level_margin_m {
                     Some((t, true, k))
                 } else {
                     None
