@@ -477,6 +477,22 @@ fn protruding_step_is_as_wide_as_between_its_end_faces() {
     assert!((b[0].width_m - 0.86).abs() <= 0.04, "{}", b[0].width_m);
 }
 
+/// Of the points of part `name` that `keep` keeps: how many are labelled a
+/// barrier step, and how many there are.
+fn barrier_share(
+    parts: &[(&str, std::ops::Range<usize>)],
+    labels: &[u8],
+    name: &str,
+    keep: impl Fn(usize) -> bool,
+) -> (usize, usize) {
+    let rg = parts.iter().find(|p| p.0 == name).unwrap().1.clone();
+    let ks: Vec<usize> = rg.filter(|&k| keep(k)).collect();
+    let n = ks
+        .iter()
+        .filter(|&&k| labels[k] == label::BARRIER_STEP)
+        .count();
+    (n, ks.len())
+}
 #[test]
 fn end_faces_are_labelled_and_the_plinth_beside_them_is_not() {
     // A 1 m wide, 0.1 m high step 0.3 m deep against the façade, its end
@@ -551,15 +567,9 @@ fn end_faces_are_labelled_and_the_plinth_beside_them_is_not() {
     // those off the two levels (a riser's bottom and top rows lie on the
     // ground and on the tread: no label can tell them from those).
     let share = |name: &str, inner: bool| {
-        let rg = parts.iter().find(|p| p.0 == name).unwrap().1.clone();
-        let ks: Vec<usize> = rg
-            .filter(|&k| !inner || (st.points.z[k] > 0.01 && st.points.z[k] < h - 0.01))
-            .collect();
-        let n = ks
-            .iter()
-            .filter(|&&k| r.labels[k] == label::BARRIER_STEP)
-            .count();
-        (n, ks.len())
+        barrier_share(&parts, &r.labels, name, |k| {
+            !inner || (st.points.z[k] > 0.01 && st.points.z[k] < h - 0.01)
+        })
     };
     let all: Vec<_> = ["riser", "end face", "plinth", "wall", "tread", "ground"]
         .iter()
@@ -642,18 +652,10 @@ fn level_tread_on_a_grade_hidden_in_its_middle_is_one_step_as_wide_as_its_riser(
         b[0].height_max_m
     );
     let labelled = |name: &str, inner: bool| {
-        let rg = parts.iter().find(|p| p.0 == name).unwrap().1.clone();
-        let ks: Vec<usize> = rg
-            .filter(|&k| {
-                let (x, z) = (st.points.x[k], st.points.z[k]);
-                !inner || (z > g * x + 0.01 && z < top - 0.01)
-            })
-            .collect();
-        let n = ks
-            .iter()
-            .filter(|&&k| r.labels[k] == label::BARRIER_STEP)
-            .count();
-        (n, ks.len())
+        barrier_share(&parts, &r.labels, name, |k| {
+            let (x, z) = (st.points.x[k], st.points.z[k]);
+            !inner || (z > g * x + 0.01 && z < top - 0.01)
+        })
     };
     // The riser is labelled all along, across the hidden middle too ...
     let (n, of) = labelled("riser", true);
