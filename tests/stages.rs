@@ -493,6 +493,7 @@ fn barrier_share(
         .count();
     (n, ks.len())
 }
+
 #[test]
 fn end_faces_are_labelled_and_the_plinth_beside_them_is_not() {
     // A 1 m wide, 0.1 m high step 0.3 m deep against the façade, its end

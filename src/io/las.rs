@@ -23,9 +23,11 @@
 //! The pages of the map behind the read position are given back as reading
 //! advances (`madvise(MADV_DONTNEED)` on Unix, see [`SharedMap::release`]),
 //! so the resident size of the map stays bounded however large the file:
-//! the compressed bytes of LAZ chunks are copied out by the decompressor
-//! before they are decoded, and LAS records are decoded before the next
-//! read, so nothing ahead of the released prefix is still being read.
+//! with a chunk table, LAZ chunks are decoded straight from the map and the
+//! release stops at the first chunk still to be decoded; without one, the
+//! sequential decompressor has read every byte before its position; LAS
+//! records are decoded before the next read. So nothing ahead of the
+//! released prefix is still being read.
 //!
 //! Memory-mapping means that a file truncated by another process while it is
 //! being read can still crash the process (SIGBUS); files being written must
@@ -48,7 +50,8 @@ use std::sync::Arc;
 /// Largest decoded size of one LAZ chunk accepted (real files use chunks of
 /// 50,000 points, a few MiB; COPC nodes are of the same order).
 const MAX_CHUNK_BYTES: u64 = 256 << 20;
-/// Decoded bytes a LAZ read-ahead batch aims at, at most.
+/// Decoded bytes a LAZ read-ahead aims at, at most: the sequential batch, and
+/// the chunks decoding ahead of the reader (beyond the first).
 const MAX_BATCH_BYTES: usize = 64 << 20;
 /// Fewest compressed bytes of a non-empty LAZ chunk (its first point is
 /// stored raw, and the smallest point item has 20 bytes).
@@ -152,7 +155,8 @@ struct LazReader {
     buf: Vec<u8>,
     /// Bytes of `buf` already handed out.
     pos: usize,
-    /// Points decoded per refill (more than one chunk, for parallelism).
+    /// Points decoded per refill by the sequential decompressor (the
+    /// pipelined one hands out one whole chunk per refill; 0 there).
     batch: usize,
     /// Why the chunk table is not used, when it is not (for messages).
     no_table: Option<String>,
@@ -568,8 +572,8 @@ fn read_records(
                         }
                         return Err(broke);
                     }
-                    // The buffer never grows beyond one batch, however
-                    // many points are asked for.
+                    // The buffer never grows beyond one batch (one chunk
+                    // with a chunk table), however many points are asked for.
                     let n = (laz.batch as u64).min(remaining - done as u64) as usize;
                     laz.refill(n, len, first + done as u64, count)?;
                 }
@@ -654,12 +658,6 @@ impl LazReader {
         }
 
         let threads = rayon::current_num_threads().max(1);
-        let batch_for = |typical: u64| -> usize {
-            let typical = typical.max(1) as usize;
-            let cap = (MAX_BATCH_BYTES / header.record_length.max(1)).max(typical);
-            // Two chunks per thread, so that rayon can even out the work.
-            typical.saturating_mul(2 * threads).min(cap)
-        };
 
         match check_chunk_table(
             bytes,
@@ -720,7 +718,6 @@ impl LazReader {
                     map.release(&mut released, usize::try_from(at).unwrap_or(usize::MAX))
                 })
                 .map_err(|what| bad(path, what))?;
-                let typical = table.iter().map(|e| e.point_count).max().unwrap_or(1);
                 let jobs = jobs_of(&table, data_start.saturating_add(8), count);
                 let pipeline = ChunkPipeline::new(
                     map.clone(),
@@ -734,7 +731,7 @@ impl LazReader {
                     decompressor: Decompressor::Pipelined(pipeline),
                     buf: Vec::new(),
                     pos: 0,
-                    batch: batch_for(typical),
+                    batch: 0,
                     no_table: None,
                     broken: None,
                     map: map.clone(),
@@ -866,9 +863,9 @@ impl LazReader {
                 }
             }
         };
-        // Every compressed byte before the source position has been copied
-        // out by the decompressor (the parallel one reads whole chunks into
-        // its own buffer before decoding them): those pages can go.
+        // No decoding still reads the bytes before this: the pipeline's first
+        // chunk not yet taken, or the sequential decompressor's position.
+        // Those pages can go.
         let read_to = match &mut self.decompressor {
             Decompressor::Pipelined(p) => p.read_to(),
             Decompressor::Sequential(dec) => {
