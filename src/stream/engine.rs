@@ -687,9 +687,14 @@ pub fn run_journalled(
     stats.max_points_held = d.router.max_held() as u64;
     stats.labelled_points = labels.len() as u64;
     (stats.spill_rounds, stats.spilled_points) = d.router.spill_counts();
+    let route = d.router.counts().clone();
+    // The stretch buffers are no longer needed: freed while the outputs
+    // are written.
+    let spare: Vec<Buffers> = d.recycled.try_iter().collect();
+    super::router::free_later(Box::new((d.router.take_memory(), spare)));
     Ok(EngineOutput {
         passes,
-        route: d.router.counts().clone(),
+        route,
         results: d.sink.results,
         labels,
         stats,

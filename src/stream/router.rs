@@ -252,6 +252,20 @@ impl<'a> Router<'a> {
         keep_largest(&mut self.record_pool, records, Vec::capacity);
     }
 
+    /// Takes every buffer the router holds (its pools of emptied buffers
+    /// and those of any stretch still open), leaving it empty, so that the
+    /// caller can free them off the critical path ([`free_later`]). The
+    /// router must not route or close stretches afterwards.
+    pub fn take_memory(&mut self) -> Box<dyn Send> {
+        Box::new((
+            std::mem::take(&mut self.buffers),
+            std::mem::take(&mut self.pool),
+            std::mem::take(&mut self.record_pool),
+            std::mem::take(&mut self.owner),
+            std::mem::take(&mut self.copies),
+        ))
+    }
+
     /// An empty column set with room for `n` points, from pool `kind` (0
     /// owned, 1 overlap) when it holds one that fits ([`take_fitting`]).
     fn fresh(&mut self, kind: usize, n: usize) -> StretchPoints {
@@ -582,6 +596,19 @@ impl<'a> Router<'a> {
     pub fn max_held(&self) -> usize {
         self.max_held
     }
+}
+
+/// Frees `memory` on a thread of its own, without waiting for it.
+///
+/// A run's last buffers are hundreds of MB: giving their pages back to the
+/// kernel takes ~0.1 s on the 100 m benchmark street, on one thread, while
+/// the run's last work (compressing `points.laz`) leaves a core idle.
+pub fn free_later(memory: Box<dyn Send>) {
+    // When no thread can be started, `spawn` drops the closure, and the
+    // memory with it, here.
+    let _ = std::thread::Builder::new()
+        .name("umbral-free".into())
+        .spawn(move || drop(memory));
 }
 
 #[cfg(test)]
