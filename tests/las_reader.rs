@@ -245,6 +245,45 @@ fn round_trip_several_laz_chunks() {
     check_round_trip(dir.path(), 3, false, 120_001, true, 50_000);
 }
 
+/// `geometry_only`: the same x, y, z, GPS time and indices as a whole
+/// read, for every point format, LAS and LAZ (layered LAZ skips its other
+/// layers), over several LAZ chunks; the other columns stay empty, and raw
+/// records are refused afterwards (their other fields were not decoded).
+#[test]
+fn geometry_only_reads_the_same_geometry_and_leaves_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    for (format, laz, n) in (0..=10u8)
+        .flat_map(|f| [(f, false, 1_000), (f, true, 1_000)])
+        .chain([(6, true, 120_001), (8, true, 120_001), (3, true, 120_001)])
+    {
+        let ext = if laz { "laz" } else { "las" };
+        let path = dir.path().join(format!("g{format}_{n}.{ext}"));
+        write_cloud(&path, format, laz, n, format % 2 == 0);
+        let what = format!("format {format} {ext}, {n} points");
+        let whole = read_all(&mut LasSource::open(&path).unwrap(), 7_777).unwrap();
+        let mut src = LasSource::open(&path).unwrap();
+        src.geometry_only();
+        let geo = read_all(&mut src, 7_777).unwrap_or_else(|e| panic!("{what}: {e}"));
+        assert_eq!(geo.len(), n, "{what}");
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&geo.x), bits(&whole.x), "{what}");
+        assert_eq!(bits(&geo.y), bits(&whole.y), "{what}");
+        assert_eq!(bits(&geo.z), bits(&whole.z), "{what}");
+        assert_eq!(bits(&geo.gps_time), bits(&whole.gps_time), "{what}");
+        assert_eq!(geo.index, whole.index, "{what}");
+        assert_eq!(whole.intensity.len(), n, "{what}");
+        assert!(
+            geo.intensity.is_empty() && geo.classification.is_empty(),
+            "{what}"
+        );
+        assert!(geo.extra.iter().all(|c| c.values.is_empty()), "{what}");
+        let mut again = LasSource::open(&path).unwrap();
+        again.geometry_only();
+        let err = again.read_raw_chunk(10, &mut Vec::new()).unwrap_err();
+        assert!(err.to_string().contains("geometry_only"), "{what}: {err}");
+    }
+}
+
 // ---------------------------------------------------------------- bad files
 
 fn write_bytes(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {

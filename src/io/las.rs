@@ -226,6 +226,9 @@ pub struct LasSource {
     map: SharedMap,
     /// The parsed header.
     header: LasHeader,
+    /// Only `x`, `y`, `z`, `gps_time` and `index` are decoded
+    /// ([`PointSource::geometry_only`]).
+    geometry_only: bool,
 }
 
 /// One VLR or EVLR of a LAS/LAZ file, copied out of it.
@@ -383,6 +386,7 @@ impl LasSource {
             next: 0,
             backend,
             failure: None,
+            geometry_only: false,
             last_start: 0,
             map,
             header,
@@ -457,6 +461,7 @@ impl LasSource {
     /// Shares its position with [`PointSource::read_chunk`].
     pub fn read_raw_chunk(&mut self, max: usize, out: &mut Vec<u8>) -> Result<usize> {
         out.clear();
+        self.check_whole_records()?;
         self.read_sticky(max, |s, want| {
             let len = s.decoder.record_len;
             read_records(&mut s.backend, len, s.next, s.count, want, |rec, _| {
@@ -502,6 +507,7 @@ impl LasSource {
     ) -> Result<usize> {
         out.clear();
         raw.clear();
+        self.check_whole_records()?;
         self.decoder.prepare(out);
         self.read_sticky(max, |s, want| {
             let decoder = &s.decoder;
@@ -528,6 +534,18 @@ impl LasSource {
                 raw.clear();
             })
         })
+    }
+
+    /// Raw records hold every field: none can be read once only the
+    /// geometry is decoded.
+    fn check_whole_records(&self) -> Result<()> {
+        if self.geometry_only {
+            return Err(Error::Internal(format!(
+                "{}: raw records asked for after geometry_only",
+                self.path().display()
+            )));
+        }
+        Ok(())
     }
 
     /// Bytes per point record of the file.
@@ -580,8 +598,14 @@ impl LasSource {
             self.count,
             want,
             |records, at| {
-                guarded(|| decoder.decode(records, at, out))
-                    .map_err(|p| format!("decoding points from {at} failed unexpectedly ({p})"))
+                guarded(|| {
+                    if self.geometry_only {
+                        decoder.decode_geometry(records, at, out)
+                    } else {
+                        decoder.decode(records, at, out)
+                    }
+                })
+                .map_err(|p| format!("decoding points from {at} failed unexpectedly ({p})"))
             },
         )
     }
@@ -1185,6 +1209,15 @@ impl PointSource for LasSource {
 
     fn skip_bad_chunks(&mut self) {
         LasSource::skip_bad_chunks(self);
+    }
+
+    fn geometry_only(&mut self) {
+        self.geometry_only = true;
+        if let Backend::Laz(laz) = &mut self.backend {
+            if let Decompressor::Pipelined(p) = &mut laz.decompressor {
+                p.decode_geometry_only();
+            }
+        }
     }
 
     fn lost_chunks(&self) -> Vec<LostChunk> {

@@ -57,6 +57,8 @@ pub(crate) struct ChunkPipeline<M> {
     window_bytes: usize,
     /// Buffers handed back by the reader.
     free: Vec<Vec<u8>>,
+    /// The fields decoded.
+    selection: laz::DecompressionSelection,
 }
 
 impl<M> ChunkPipeline<M>
@@ -85,7 +87,20 @@ where
             window_chunks: window_chunks.max(1),
             window_bytes,
             free: Vec::new(),
+            selection: laz::DecompressionSelection::all(),
         }
+    }
+
+    /// From now on only the fields routing needs are decoded: x, y, the
+    /// return and channel fields (always decoded), z and GPS time. In the
+    /// layered chunks of LAS 1.4 point formats 6 to 10 the other layers
+    /// are skipped, and their bytes in the records are left as they are
+    /// (zero, or a recycled buffer's); other formats decode every field.
+    /// Chunks already started are decoded whole.
+    pub fn decode_geometry_only(&mut self) {
+        self.selection = laz::DecompressionSelection::base()
+            .decompress_z()
+            .decompress_gps_time();
     }
 
     fn out_len(&self, job: &ChunkJob) -> usize {
@@ -107,11 +122,12 @@ where
             let mut buf = self.free.pop().unwrap_or_default();
             let (tx, rx) = bounded(1);
             let (map, vlr) = (self.map.clone(), Arc::clone(&self.vlr));
+            let selection = self.selection;
             rayon::spawn(move || {
                 // Every byte is written by the decoder; only a longer
                 // buffer gets new (zeroed) bytes.
                 buf.resize(len, 0);
-                let r = decode_chunk(map.as_ref(), job, &vlr, &mut buf);
+                let r = decode_chunk(map.as_ref(), job, &vlr, selection, &mut buf);
                 // The reader may be gone (an error ended the run).
                 let _ = tx.send((buf, r));
             });
@@ -158,11 +174,13 @@ where
     }
 }
 
-/// Decodes `job.points` points of the chunk `job` of `file` into `out`.
+/// Decodes `job.points` points of the chunk `job` of `file` into `out`
+/// (the fields of `selection`).
 fn decode_chunk(
     file: &[u8],
     job: ChunkJob,
     vlr: &laz::LazVlr,
+    selection: laz::DecompressionSelection,
     out: &mut [u8],
 ) -> Result<(), ChunkFailure> {
     let src = job
@@ -174,7 +192,7 @@ fn decode_chunk(
         point_count: job.points,
         byte_count: job.bytes as u64,
     };
-    match guarded(|| laz::par_decompress(src, out, vlr, &[entry])) {
+    match guarded(|| laz::par_decompress_selective(src, out, vlr, &[entry], selection)) {
         Ok(Ok(())) => Ok(()),
         Ok(Err(e)) => Err(ChunkFailure::Failed(e.to_string())),
         Err(p) => Err(ChunkFailure::Crashed(p)),

@@ -146,6 +146,15 @@ pub trait PointSource: Send {
     /// for formats without such parts.
     fn skip_bad_chunks(&mut self) {}
 
+    /// From now on only `x`, `y`, `z`, `gps_time` and `index` are needed:
+    /// the other columns of [`PointSource::read_chunk`] may be left empty,
+    /// and a source may skip decoding them (a LAS 1.4 LAZ file's other
+    /// layers: intensity, classification, flags, scan angle, user data,
+    /// point source id, colour, NIR, wave packets and extra bytes). Call it
+    /// before the first read. Nothing to do for sources that read every
+    /// column anyway.
+    fn geometry_only(&mut self) {}
+
     /// The parts skipped so far ([`PointSource::skip_bad_chunks`]).
     fn lost_chunks(&self) -> Vec<las::LostChunk> {
         Vec::new()

@@ -154,6 +154,11 @@ fn produce_all(
         } else {
             Input::Columns(open_cloud(p)?)
         };
+        // Routing needs positions, times and indices only (with `carry`
+        // the records carry the rest).
+        if let Input::Columns(s) = &mut src {
+            s.geometry_only();
+        }
         if keep_going {
             match &mut src {
                 Input::Columns(s) => s.skip_bad_chunks(),
