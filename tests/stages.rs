@@ -502,15 +502,14 @@ fn low_protruding_step_is_as_wide_as_its_riser_not_the_sidewalk_beside_it() {
     // as often as the riser's foot does; the riser's extent is that of its
     // points clear of the ground's noise (30 mm: dense enough to measure an
     // end), or the end faces' (60 mm).
-    // The 30 mm step is not yet measured to the target of +-0.03 m: the
-    // partly covered end bins' edges lie centimetres off its riser, so
-    // some sidewalk in front of it counts as open ground behind it and it
-    // comes out ~5 cm narrow (1.147 m; before the open-ground end it was
-    // 1.357 m, the sidewalk beside it counted): docs/accuracy.md, Round 7,
-    // "where it still falls short". Its bound says what is measured now.
-    for (h, tol) in [(0.03, 0.06), (0.06, 0.03)] {
+    // The open ground is looked for behind the riser plane where the chain
+    // measured it (an end bin only partly covered by the step can place its
+    // edge centimetres in front of the riser, and the sidewalk in front of
+    // it then lay "behind": the 30 mm step came out 1.147 m before Round 8).
+    for (h, tol) in [(0.03, 0.03), (0.06, 0.03)] {
         let (b, beside) = protruding_low_step(h);
         assert_eq!(b.len(), 1, "{h}: {b:?}");
+        println!("{h}: width {:.3} m, {beside} beside", b[0].width_m);
         assert!((b[0].width_m - 1.2).abs() <= tol, "{h}: {}", b[0].width_m);
         assert!(beside <= 5, "{h}: {beside} sidewalk points beside the ends");
     }

@@ -393,7 +393,7 @@ pub fn detect(
         // (The sidewalk is seen up to a protruding step's end face: its
         // last points there lie at the face within the noise, as the
         // riser's corner points do; `riser_max_sigma` riser scales.)
-        let open = open_ground(c, &sc, &sec, &start, roi, inner, up);
+        let open = open_ground(c, dmed, &sc, &sec, &start, roi, inner, up);
         let tight = up.riser_max_sigma * s_riser;
         let (o0, o1) = (
             open[0].map_or(f64::NEG_INFINITY, |o| o - tight),

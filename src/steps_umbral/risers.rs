@@ -112,18 +112,24 @@ impl Chain {
 /// a chain (the start, then the end along the façade), if it is: behind a
 /// protruding step's riser stands its body, so no point of the sidewalk
 /// can be seen in the upper window there (more than `riser_max_sigma` riser
-/// scales and at most `gap_m + window_m` behind the riser plane); beside
-/// the step's end the sidewalk runs on behind it. Such a point lies within
-/// `riser_max_sigma` of the lower level's scale from it and nearer to it
-/// than to the upper level (both in their own noise scales). The end is
+/// scales and at most `gap_m + window_m` behind the riser plane: the end
+/// edge's, or the chain's median edge position `d_riser` where that lies
+/// nearer the façade); beside the step's end the sidewalk runs on behind
+/// it. Such a point lies within `riser_max_sigma` of the lower level's
+/// scale from it, nearer to it than to the upper level (both in their own
+/// noise scales), and outside the upper level's own noise band (more than
+/// `riser_max_sigma` of its scale from it: in heavy range noise the two
+/// bands overlap, and a point in both may be the tread). The end is
 /// the second such point from the chain's interior outwards (one stray
 /// point does not end a step), searched in the chain's end bins and the
 /// bins beyond them (where [`extend_ends`] follows the riser) outside
 /// `inner` (the end of the chain's first bin and the start of its last:
 /// between them the chain's edges measured the step). A flush step has the
 /// building behind it, an occluded end no points: then `None`.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn open_ground(
     c: &Chain,
+    d_riser: f64,
     sc: &Scales,
     sec: &[(f64, f64, u32)],
     start: &[usize],
@@ -141,7 +147,11 @@ pub(super) fn open_ground(
         } else {
             (e.bin, (e.bin + 1).min(nb - 1))
         };
-        let plane = e.d + sc.offset;
+        // The riser plane: the end edge's, or the chain's median where that
+        // lies nearer the façade (an end bin only partly covered by the
+        // step can place its edge centimetres in front of the riser, and
+        // the sidewalk in front of the riser would then lie "behind" it).
+        let plane = e.d.min(d_riser) + sc.offset;
         let mut ts: Vec<f64> = sec[start[b0]..start[b1 + 1]]
             .iter()
             .filter(|p| {
@@ -154,6 +164,7 @@ pub(super) fn open_ground(
                     && behind <= up.gap_m + up.window_m
                     && zl <= up.riser_max_sigma
                     && zl < zu
+                    && zu > up.riser_max_sigma
             })
             .map(|p| roi.a[p.2 as usize])
             .filter(|&a| if end == 0 { a < inner.0 } else { a > inner.1 })
