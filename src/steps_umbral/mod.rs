@@ -392,9 +392,13 @@ pub fn detect(
         );
         // (The sidewalk is seen up to a protruding step's end face: its
         // last points there lie at the face within the noise, as the
-        // riser's corner points do; `riser_max_sigma` riser scales.)
+        // riser's corner points do; `riser_max_sigma` noise scales: the
+        // riser plane's, or, on a riser too low for its own scale to be
+        // measured, the sidewalk's, whose points the open ground is: the
+        // band's default riser scale is no noise measure, and on 15-30 mm
+        // steps it let the riser line run 2.5 cm past each end.)
         let open = open_ground(c, dmed, &sc, &sec, &start, roi, inner, up);
-        let tight = up.riser_max_sigma * s_riser;
+        let tight = up.riser_max_sigma * if sc.riser_measured { s_riser } else { s_lower };
         let (o0, o1) = (
             open[0].map_or(f64::NEG_INFINITY, |o| o - tight),
             open[1].map_or(f64::INFINITY, |o| o + tight),

@@ -12,6 +12,10 @@ pub(super) struct Scales {
     pub(super) riser: f64,
     /// Median across-façade offset of the riser's points from the edges.
     pub(super) offset: f64,
+    /// Whether `riser` was measured on the riser's own points (false: the
+    /// riser is too low to have points clear of both levels' noise, and
+    /// `riser` is the band's own scale, not a noise measure).
+    pub(super) riser_measured: bool,
 }
 
 /// Measures a chain's noise scales: each level's from its fits' residual
@@ -36,7 +40,8 @@ pub(super) fn chain_scales(
             .filter(|q| q.2 > q.4 + 2.0 * lower && q.2 < q.5 - 2.0 * upper)
             .map(|q| q.1 - q.3),
     );
-    let (riser, offset) = if tmp.len() >= up.min_window_points {
+    let riser_measured = tmp.len() >= up.min_window_points;
+    let (riser, offset) = if riser_measured {
         let med = percentile(&mut tmp, 50.0);
         for v in tmp.iter_mut() {
             *v = (*v - med).abs();
@@ -53,6 +58,7 @@ pub(super) fn chain_scales(
         upper,
         riser,
         offset,
+        riser_measured,
     }
 }
 
