@@ -59,9 +59,8 @@
 //!    the sidewalk runs on behind the riser line, whose points near the
 //!    ground pass the riser test; "behind" the nearer to the façade of the
 //!    end edge's and the chain's median riser plane, since a partly covered
-//!    end bin can place its edge centimetres in front of the riser; a point
-//!    within the upper level's own noise band may be tread and is no open
-//!    ground; riser points lie at most the noise beyond it, in the riser
+//!    end bin can place its edge centimetres in front of the riser; riser
+//!    points lie at most the noise beyond it, in the riser
 //!    plane's scale or, on a riser too low to measure it, the sidewalk's;
 //!    no new parameter, the windows' and the noise scales' own); riser
 //!    points:

@@ -122,10 +122,8 @@ impl Chain {
 /// edge's, or the chain's median edge position `d_riser` where that lies
 /// nearer the façade); beside the step's end the sidewalk runs on behind
 /// it. Such a point lies within `riser_max_sigma` of the lower level's
-/// scale from it, nearer to it than to the upper level (both in their own
-/// noise scales), and outside the upper level's own noise band (more than
-/// `riser_max_sigma` of its scale from it: in heavy range noise the two
-/// bands overlap, and a point in both may be the tread). The end is
+/// scale from it and nearer to it than to the upper level (both in their
+/// own noise scales). The end is
 /// the second such point from the chain's interior outwards (one stray
 /// point does not end a step), searched in the chain's end bins and the
 /// bins beyond them (where [`extend_ends`] follows the riser) outside
@@ -170,7 +168,6 @@ pub(super) fn open_ground(
                     && behind <= up.gap_m + up.window_m
                     && zl <= up.riser_max_sigma
                     && zl < zu
-                    && zu > up.riser_max_sigma
             })
             .map(|p| roi.a[p.2 as usize])
             .filter(|&a| if end == 0 { a < inner.0 } else { a > inner.1 })
