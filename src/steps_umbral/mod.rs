@@ -57,8 +57,13 @@
 //!    beyond the open ground behind the riser line (sidewalk points in the
 //!    upper window, where a protruding step's body stands: beside its end
 //!    the sidewalk runs on behind the riser line, whose points near the
-//!    ground pass the riser test; no new parameter, the windows' and the
-//!    noise scales' own); riser points:
+//!    ground pass the riser test; "behind" the nearer to the façade of the
+//!    end edge's and the chain's median riser plane, since a partly covered
+//!    end bin can place its edge centimetres in front of the riser; riser
+//!    points lie at most the noise beyond it, in the riser
+//!    plane's scale or, on a riser too low to measure it, the sidewalk's;
+//!    no new parameter, the windows' and the noise scales' own); riser
+//!    points:
 //!    of the band within `riser_halfwidth_m` of the edge and between the two
 //!    levels (widened by `riser_level_margin_m` only on the side where the
 //!    other level does not continue), those nearer, in units of each
@@ -392,9 +397,13 @@ pub fn detect(
         );
         // (The sidewalk is seen up to a protruding step's end face: its
         // last points there lie at the face within the noise, as the
-        // riser's corner points do; `riser_max_sigma` riser scales.)
-        let open = open_ground(c, &sc, &sec, &start, roi, inner, up);
-        let tight = up.riser_max_sigma * s_riser;
+        // riser's corner points do; `riser_max_sigma` noise scales: the
+        // riser plane's, or, on a riser too low for its own scale to be
+        // measured, the sidewalk's, whose points the open ground is: the
+        // band's default riser scale is no noise measure, and on 15-30 mm
+        // steps it let the riser line run 2.5 cm past each end.)
+        let open = open_ground(c, dmed, &sc, &sec, &start, roi, inner, up);
+        let tight = up.riser_max_sigma * if sc.riser_measured { s_riser } else { s_lower };
         let (o0, o1) = (
             open[0].map_or(f64::NEG_INFINITY, |o| o - tight),
             open[1].map_or(f64::INFINITY, |o| o + tight),

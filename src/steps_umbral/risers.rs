@@ -12,6 +12,10 @@ pub(super) struct Scales {
     pub(super) riser: f64,
     /// Median across-façade offset of the riser's points from the edges.
     pub(super) offset: f64,
+    /// Whether `riser` was measured on the riser's own points (false: the
+    /// riser is too low to have points clear of both levels' noise, and
+    /// `riser` is the band's own scale, not a noise measure).
+    pub(super) riser_measured: bool,
 }
 
 /// Measures a chain's noise scales: each level's from its fits' residual
@@ -36,7 +40,8 @@ pub(super) fn chain_scales(
             .filter(|q| q.2 > q.4 + 2.0 * lower && q.2 < q.5 - 2.0 * upper)
             .map(|q| q.1 - q.3),
     );
-    let (riser, offset) = if tmp.len() >= up.min_window_points {
+    let riser_measured = tmp.len() >= up.min_window_points;
+    let (riser, offset) = if riser_measured {
         let med = percentile(&mut tmp, 50.0);
         for v in tmp.iter_mut() {
             *v = (*v - med).abs();
@@ -53,6 +58,7 @@ pub(super) fn chain_scales(
         upper,
         riser,
         offset,
+        riser_measured,
     }
 }
 
@@ -112,18 +118,22 @@ impl Chain {
 /// a chain (the start, then the end along the façade), if it is: behind a
 /// protruding step's riser stands its body, so no point of the sidewalk
 /// can be seen in the upper window there (more than `riser_max_sigma` riser
-/// scales and at most `gap_m + window_m` behind the riser plane); beside
-/// the step's end the sidewalk runs on behind it. Such a point lies within
-/// `riser_max_sigma` of the lower level's scale from it and nearer to it
-/// than to the upper level (both in their own noise scales). The end is
+/// scales and at most `gap_m + window_m` behind the riser plane: the end
+/// edge's, or the chain's median edge position `d_riser` where that lies
+/// nearer the façade); beside the step's end the sidewalk runs on behind
+/// it. Such a point lies within `riser_max_sigma` of the lower level's
+/// scale from it and nearer to it than to the upper level (both in their
+/// own noise scales). The end is
 /// the second such point from the chain's interior outwards (one stray
 /// point does not end a step), searched in the chain's end bins and the
 /// bins beyond them (where [`extend_ends`] follows the riser) outside
 /// `inner` (the end of the chain's first bin and the start of its last:
 /// between them the chain's edges measured the step). A flush step has the
 /// building behind it, an occluded end no points: then `None`.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn open_ground(
     c: &Chain,
+    d_riser: f64,
     sc: &Scales,
     sec: &[(f64, f64, u32)],
     start: &[usize],
@@ -141,7 +151,11 @@ pub(super) fn open_ground(
         } else {
             (e.bin, (e.bin + 1).min(nb - 1))
         };
-        let plane = e.d + sc.offset;
+        // The riser plane: the end edge's, or the chain's median where that
+        // lies nearer the façade (an end bin only partly covered by the
+        // step can place its edge centimetres in front of the riser, and
+        // the sidewalk in front of the riser would then lie "behind" it).
+        let plane = e.d.min(d_riser) + sc.offset;
         let mut ts: Vec<f64> = sec[start[b0]..start[b1 + 1]]
             .iter()
             .filter(|p| {
