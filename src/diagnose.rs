@@ -69,7 +69,8 @@ pub enum PointsChoice {
     /// Step points: labels 4 (level change), 5 (barrier step), 7 (narrow
     /// step), 8 (step below the detectable height).
     Steps,
-    /// No point file.
+    /// No point file; the quickest run (only x, y, z and GPS time are
+    /// decoded from the inputs).
     None,
 }
 
