@@ -43,6 +43,20 @@ fn clear(p: &mut StretchPoints) {
     p.id.clear();
 }
 
+/// Appends points `sel` of the chunk `cols` (of file number `file`) to `p`,
+/// in the order of `sel`.
+fn gather(p: &mut StretchPoints, file: usize, cols: &PointColumns, sel: &[u32]) {
+    p.x.extend(sel.iter().map(|&i| cols.x[i as usize]));
+    p.y.extend(sel.iter().map(|&i| cols.y[i as usize]));
+    p.z.extend(sel.iter().map(|&i| cols.z[i as usize]));
+    let t = &cols.gps_time;
+    p.gps_time.extend(
+        sel.iter()
+            .map(|&i| t.get(i as usize).copied().unwrap_or(f64::NAN)),
+    );
+    p.id.extend(sel.iter().map(|&i| point_id(file, cols.index[i as usize])));
+}
+
 /// Column sets (and record buffers) of each kind kept for reuse by new
 /// stretches: a stretch closes about as often as one opens, so two are
 /// enough to avoid nearly every fresh allocation of large columns (each a
@@ -199,6 +213,10 @@ pub struct Router<'a> {
     owner: Vec<u32>,
     /// Overlap copies of the chunk being routed: (point, stretch).
     copies: Vec<(u32, u32)>,
+    /// The stretches a chunk's points go to (scratch of `route_raw`).
+    targets: Vec<u32>,
+    /// The chunk's points going to one stretch (scratch of `route_raw`).
+    sel: Vec<u32>,
     /// Points nearer the path than this are not kept ([`Router::with_lane`];
     /// 0: every point is).
     lane: f64,
@@ -238,6 +256,8 @@ impl<'a> Router<'a> {
             record_pool: Vec::new(),
             owner: Vec::new(),
             copies: Vec::new(),
+            targets: Vec::new(),
+            sel: Vec::new(),
             lane: 0.0,
         }
     }
@@ -392,11 +412,12 @@ impl<'a> Router<'a> {
     ///
     /// In three passes: every point is located first (the stretch that
     /// owns it, and the overlaps it is copied into); then the owned points
-    /// go to their stretches in runs of consecutive points with the same
-    /// owner (one copy of each column and of the records per run: the
-    /// points of a scan line mostly share their stretch); then the overlap
-    /// copies, point by point. Each buffer receives its points in the
-    /// chunk's order, as one pass point by point would give them.
+    /// are gathered stretch by stretch (a chunk spans a few; consecutive
+    /// points rarely share their owner, the heads' scan lines interleaving
+    /// and the lane's points going nowhere: on the benchmark street, runs
+    /// of the same owner are 1.25 points long); then the overlap copies,
+    /// likewise. Each buffer receives its points in the chunk's order, as
+    /// one pass point by point would give them.
     pub fn route_raw(&mut self, file: usize, cols: &PointColumns, raw: &[u8]) {
         let len = self.record_len;
         let n = cols.len();
@@ -443,53 +464,54 @@ impl<'a> Router<'a> {
                 }
             }
         }
-        let mut i = 0;
-        while i < n {
-            let s = owner[i];
-            let mut e = i + 1;
-            while e < n && owner[e] == s {
-                e += 1;
+        // The stretches the chunk's points go to, in order of first
+        // appearance (a chunk spans a few). The
+        // owners of consecutive points alternate (the scanner's heads
+        // interleave, and the lane's points go nowhere), so the points are
+        // gathered per stretch rather than copied in runs.
+        let mut targets = std::mem::take(&mut self.targets);
+        let mut sel = std::mem::take(&mut self.sel);
+        targets.clear();
+        let mut last = NOWHERE;
+        for &s in &owner {
+            if s != NOWHERE && s != last {
+                last = s;
+                if !targets.contains(&s) {
+                    targets.push(s);
+                }
             }
-            if s != NOWHERE {
-                self.take_run(file, cols, raw, s as usize, i..e);
-            }
-            i = e;
         }
-        for &(i, j) in &copies {
-            let (i, j) = (i as usize, j as usize);
-            if self.closed[j] {
-                self.counts.late_overlap += 1;
-                continue;
-            }
-            self.held += 1;
-            self.counts.overlap_copies += 1;
-            if self.skip[j] {
-                let _ = self.buffers(j);
-                self.virt[j] += 1;
-                continue;
-            }
-            let t = cols.gps_time.get(i).copied().unwrap_or(f64::NAN);
-            let id = point_id(file, cols.index[i]);
-            self.buffers(j)
-                .overlap
-                .push(cols.x[i], cols.y[i], cols.z[i], t, id);
+        for &t in &targets {
+            sel.clear();
+            sel.extend((0..n as u32).filter(|&i| owner[i as usize] == t));
+            self.take_owned(file, cols, raw, t as usize, &sel);
         }
+        targets.clear();
+        let mut last = NOWHERE;
+        for &(_, j) in &copies {
+            if j != last {
+                last = j;
+                if !targets.contains(&j) {
+                    targets.push(j);
+                }
+            }
+        }
+        for &t in &targets {
+            sel.clear();
+            sel.extend(copies.iter().filter(|&&(_, j)| j == t).map(|&(i, _)| i));
+            self.take_overlap(file, cols, t as usize, &sel);
+        }
+        self.targets = targets;
+        self.sel = sel;
         self.owner = owner;
         self.copies = copies;
         self.max_held = self.max_held.max(self.held);
     }
 
-    /// Points `r` of the chunk, all owned by stretch `s`, into its buffers
-    /// (or counted as late, or as skipped).
-    fn take_run(
-        &mut self,
-        file: usize,
-        cols: &PointColumns,
-        raw: &[u8],
-        s: usize,
-        r: std::ops::Range<usize>,
-    ) {
-        let k = r.len();
+    /// Points `sel` of the chunk (in chunk order), all owned by stretch
+    /// `s`, into its buffers (or counted as late, or as skipped).
+    fn take_owned(&mut self, file: usize, cols: &PointColumns, raw: &[u8], s: usize, sel: &[u32]) {
+        let k = sel.len();
         if self.closed[s] {
             self.counts.late += k as u64;
             return;
@@ -503,22 +525,32 @@ impl<'a> Router<'a> {
         }
         let len = self.record_len;
         let b = self.buffers(s);
-        let o = &mut b.owned;
-        o.x.extend_from_slice(&cols.x[r.clone()]);
-        o.y.extend_from_slice(&cols.y[r.clone()]);
-        o.z.extend_from_slice(&cols.z[r.clone()]);
-        match cols.gps_time.get(r.clone()) {
-            Some(t) => o.gps_time.extend_from_slice(t),
-            None => o.gps_time.extend(
-                r.clone()
-                    .map(|i| cols.gps_time.get(i).copied().unwrap_or(f64::NAN)),
-            ),
-        }
-        o.id.extend(cols.index[r.clone()].iter().map(|&ix| point_id(file, ix)));
+        gather(&mut b.owned, file, cols, sel);
         if len > 0 {
-            b.records
-                .extend_from_slice(&raw[r.start * len..r.end * len]);
+            b.records.reserve(k * len);
+            for &i in sel {
+                let i = i as usize;
+                b.records.extend_from_slice(&raw[i * len..(i + 1) * len]);
+            }
         }
+    }
+
+    /// Points `sel` of the chunk (in chunk order) into the overlap buffer of
+    /// stretch `j` as context (or counted as late, or as skipped).
+    fn take_overlap(&mut self, file: usize, cols: &PointColumns, j: usize, sel: &[u32]) {
+        let k = sel.len();
+        if self.closed[j] {
+            self.counts.late_overlap += k as u64;
+            return;
+        }
+        self.held += k;
+        self.counts.overlap_copies += k as u64;
+        if self.skip[j] {
+            let _ = self.buffers(j);
+            self.virt[j] += k;
+            return;
+        }
+        gather(&mut self.buffers(j).overlap, file, cols, sel);
     }
 
     /// True when stretch `i` has been closed.
