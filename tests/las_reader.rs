@@ -71,6 +71,10 @@ fn make_point(f: &Format, i: usize, extra: bool) -> Point {
         }),
         waveform: f.has_waveform.then(Default::default),
         nir: f.has_nir.then_some(9),
+        // Runs of points on each of the four scanner channels of the
+        // extended formats: layered LAZ keeps a context per channel, built
+        // when the channel is first met in a chunk.
+        scanner_channel: if f.is_extended { (i / 7 % 4) as u8 } else { 0 },
         extra_bytes: if extra { extra_bytes_of(i) } else { Vec::new() },
         ..Default::default()
     }
