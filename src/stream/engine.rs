@@ -166,9 +166,13 @@ fn canonical_range(p: &mut StretchPoints, r: std::ops::Range<usize>) -> Option<V
             .then(p.z[a].total_cmp(&p.z[b]))
             .then(p.id[a].cmp(&p.id[b]))
     };
+    // Time alone settles almost every pair of a time-ordered stream: a
+    // strictly earlier time (`<` is false for NaN and for -0 against +0,
+    // which the full comparison then orders) is `Less` in the full order.
+    let t = &p.gps_time;
     if r.clone()
         .skip(1)
-        .all(|i| cmp(p, i - 1, i) != Ordering::Greater)
+        .all(|i| t[i - 1] < t[i] || cmp(p, i - 1, i) != Ordering::Greater)
     {
         return None;
     }
