@@ -239,7 +239,9 @@ impl StretchIndex {
     }
 
     /// Like [`locate_near`](Self::locate_near), but says why a point is
-    /// outside.
+    /// outside. Inlined into the router's loop, where the location's
+    /// `along`, `up` and `side` are not used and need not be computed.
+    #[inline]
     pub fn try_locate_near(
         &self,
         hint: usize,
