@@ -741,5 +741,15 @@ mod tests {
         assert_eq!(q.id, vec![21, 20, 22, 25, 24, 23]);
         assert_eq!(p.id, vec![11, 12, 10, 13]);
         assert_eq!(p.x, vec![0.0, 0.5, 1.0, 9.0]);
+        // Times that `<` does not order (NaN, +0 before -0) are ordered by
+        // the full comparison: total order, NaN last, -0 before +0.
+        let mut z = StretchPoints::default();
+        z.push(0.0, 0.0, 0.0, 0.0, 30);
+        z.push(0.0, 0.0, 0.0, -0.0, 31);
+        z.push(0.0, 0.0, 0.0, f64::NAN, 32);
+        z.push(0.0, 0.0, 0.0, 1.0, 33);
+        assert_eq!(canonical_range(&mut z, 0..4), Some(vec![1, 0, 3, 2]));
+        assert_eq!(z.id, vec![31, 30, 33, 32]);
+        assert_eq!(canonical_range(&mut z, 0..4), None);
     }
 }
