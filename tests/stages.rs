@@ -526,6 +526,80 @@ fn fifteen_mm_step_fully_seen_is_found_at_its_true_width() {
     assert!(b[0].width_m <= 1.2 + 0.15, "{}", b[0].width_m);
 }
 
+/// A door opening x0..x1 in the façade at y = 6, its door 0.12 m behind the
+/// façade line, with a step `h` high flush with the façade in the opening
+/// (its riser on the façade line, its tread running back to the door), as
+/// the simulator builds a non-protruding door step; a level sidewalk.
+fn flush_door_step(x0: f64, x1: f64, h: f64) -> Scene {
+    let mut sc = Scene::new(0.0);
+    let (w, back, top) = (x1 - x0, 0.12, 2.2);
+    sc.ground(2.0, 6.0, 0.0, &|_, _| false);
+    sc.rect(
+        [-1.0, 6.0, 0.0],
+        [x0 + 1.0, 0.0, 0.0],
+        [0.0, 0.0, 3.5],
+        &|_, _, _| false,
+    );
+    // The façade ends at x = 5.8 (the stretch's last façade points).
+    sc.rect(
+        [x1, 6.0, 0.0],
+        [5.8 - x1, 0.0, 0.0],
+        [0.0, 0.0, 3.5],
+        &|_, _, _| false,
+    );
+    sc.rect(
+        [x0, 6.0, h + top],
+        [w, 0.0, 0.0],
+        [0.0, 0.0, 3.5 - h - top],
+        &|_, _, _| false,
+    );
+    sc.rect([x0, 6.0, 0.0], [w, 0.0, 0.0], [0.0, 0.0, h], &|_, _, _| {
+        false
+    });
+    sc.rect([x0, 6.0, h], [w, 0.0, 0.0], [0.0, back, 0.0], &|_, _, _| {
+        false
+    });
+    sc.rect(
+        [x0, 6.0 + back, h],
+        [w, 0.0, 0.0],
+        [0.0, 0.0, top],
+        &|_, _, _| false,
+    );
+    for x in [x0, x1] {
+        sc.rect(
+            [x, 6.0, 0.0],
+            [0.0, back, 0.0],
+            [0.0, 0.0, h + top],
+            &|_, _, _| false,
+        );
+    }
+    sc
+}
+
+#[test]
+fn low_flush_door_step_is_as_wide_as_its_door_where_the_facade_model_follows_the_door() {
+    // A 30 mm x 0.82 m flush step: in the middle of the stretch, and near
+    // its end (the façade's points end at x = 5.8), where the façade model's
+    // median window is cut short: over the opening's last bin (x 5.0-5.5)
+    // it follows the door, 0.12 m behind the façade line, and over the
+    // bin before it the wall, so the riser's distance from the model jumps
+    // by 0.12 m within the step, and the chain broke in two narrow steps
+    // (seed 719's entrance 2, measured under 0.8 m on four streets).
+    let (cfg, prof) = cfg();
+    for x0 in [2.07, 4.6] {
+        let st = flush_door_step(x0, x0 + 0.82, 0.03).stretch();
+        let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+        let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
+        assert_eq!(b.len(), 1, "{x0}: {:?}", r.steps);
+        println!("{x0}: width {:.3} m", b[0].width_m);
+        assert!(
+            (b[0].width_m - 0.82).abs() <= 0.03,
+            "{x0}: {}",
+            b[0].width_m
+        );
+    }
+}
+
 /// Of the points of part `name` that `keep` keeps: how many are labelled a
 /// barrier step, and how many there are.
 fn barrier_share(

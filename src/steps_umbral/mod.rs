@@ -35,7 +35,9 @@
 //!    walkable top), and when the offset keeps growing as the windows are
 //!    moved apart (a ramp, not a step).
 //! 4. **Chains along the façade.** Edges of successive bins are linked when
-//!    their position across the façade (`link_across_m`) and their upper
+//!    their position across the street (`link_across_m`; the façade model's
+//!    distance less the edge's: the model is piecewise constant and can
+//!    follow a door recess over part of a step) and their upper
 //!    level (`link_level_m`, from the last edge or along the trend of the
 //!    last few: a variable step's top slopes; or, between adjacent bins
 //!    over the same lower level, within `link_slope_max` × `bin_m` more, so
@@ -45,7 +47,12 @@
 //!    a grade, whose height above the sidewalk changes by the grade along
 //!    the façade, 3-5 cm across a pedestrian standing on it) agree,
 //!    tolerating `max_gap_m` without an edge (a pedestrian, a bollard in
-//!    front). A chain is a riser.
+//!    front). A chain is a riser, a line along the façade: in a chain of
+//!    three or more edges each edge is placed at the running median (over
+//!    it and two neighbours on each side) of their positions across the
+//!    street, since a low riser's offset peaks on a plateau a few
+//!    centimetres wide and one bin's edge, above all a partly covered end
+//!    bin's, can lie outside the riser band there.
 //! 5. **Measures.** Height: the largest running median of `height_run_bins`
 //!    offsets (max; the smallest, for the verdict's upper bound, with the
 //!    lower median of a two-edge chain) and the median offset; width: the along-façade extent of
@@ -101,7 +108,9 @@ use crate::model::{label, Step, Stretch};
 use crate::roi::{percentile, LocalFrame, SideRoi};
 use crate::steps::{base_labels, touches_border, SideDetection};
 use edges::{densest_centre, section_edges, Wide};
-use risers::{chain_scales, end_shortfall, extend_ends, is_riser, open_ground, Chain};
+use risers::{
+    chain_scales, end_shortfall, extend_ends, is_riser, open_ground, running_median, Chain,
+};
 
 /// Whether edge `e` continues edge `l` of the adjacent bin as the riser of
 /// a tread whose top slopes along the façade (`umbral.link_slope_max`): the
@@ -235,6 +244,13 @@ pub fn detect(
     // Chains along the façade.
     let gap_bins = (up.max_gap_m / up.bin_m).round() as usize;
     let ground_of_bin = |b: usize| model.ground_at(a0 + (b as f64 + 0.5) * up.bin_m);
+    // An edge's position across the street (the façade model's distance
+    // less the edge's distance in front of it): the façade model is
+    // piecewise constant and follows a door recess where the door fills
+    // most of its median window (at a stretch's end, where that window is
+    // cut short), so a riser's `d` jumps by the recess there while the
+    // riser itself runs straight on.
+    let across = |e: &edges::Edge| model.facade_at(a0 + (e.bin as f64 + 0.5) * up.bin_m) - e.d;
     let mut chains: Vec<Chain> = Vec::new();
     let mut e_i = 0;
     while e_i < edges.len() {
@@ -253,15 +269,15 @@ pub fn detect(
                     !taken.contains(ci)
                         && l.bin < b
                         && b - l.bin <= gap_bins + 1
-                        && (l.d - e.d).abs() <= up.link_across_m
+                        && (across(l) - across(e)).abs() <= up.link_across_m
                         && ((l.upper - e.upper).abs() <= up.link_level_m
                             || (c.upper_at(b) - e.upper).abs() <= up.link_level_m
                             || sloping_top(l, e, up)
                             || level_tread(l, e, &ground_of_bin, up))
                 })
                 .min_by(|x, y| {
-                    let dx = (x.1.edges.last().map_or(0.0, |l| l.d) - e.d).abs();
-                    let dy = (y.1.edges.last().map_or(0.0, |l| l.d) - e.d).abs();
+                    let dx = (x.1.edges.last().map_or(0.0, across) - across(e)).abs();
+                    let dy = (y.1.edges.last().map_or(0.0, across) - across(e)).abs();
                     dx.total_cmp(&dy)
                 })
                 .map(|(ci, _)| ci);
@@ -279,6 +295,23 @@ pub fn detect(
         e_i = e_j;
     }
     chains.retain(|c| c.edges.len() >= up.min_bins);
+    // A riser is a line along the façade, but one bin's edge lies where
+    // the offset of its two windows peaks, and on a low riser that peak is
+    // a plateau a few centimetres wide (the windows leave `gap_m` out
+    // around the edge, and the tread or the sidewalk fill them alike over
+    // it): a chain's end bin, only partly covered by the step, put its edge
+    // 4 cm in front of a 30 mm flush riser, outside the riser band
+    // (`riser_halfwidth_m`), and the step lost that bin's riser points. So
+    // each edge of a chain of three or more lies at the median position
+    // across the street of it and its two neighbours on each side (two on
+    // the one side at a chain's end); the position is the façade model's
+    // distance less the edge's, as for the linking above.
+    for c in chains.iter_mut().filter(|c| c.edges.len() >= 3) {
+        let xs: Vec<f64> = c.edges.iter().map(|e| across(e)).collect();
+        for (e, x) in c.edges.iter_mut().zip(running_median(&xs)) {
+            e.d = model.facade_at(a0 + (e.bin as f64 + 0.5) * up.bin_m) - x;
+        }
+    }
 
     // Measures and riser points of each chain.
     struct Riser {

@@ -300,9 +300,45 @@ pub(super) fn end_shortfall(a: &[f64], max_gap: f64) -> f64 {
     }
 }
 
+/// The running median of `xs` over each value and up to two neighbours on
+/// each side (the window cut short at the ends): a chain's edge positions
+/// across the street, one per bin, as a line along the façade.
+pub(super) fn running_median(xs: &[f64]) -> Vec<f64> {
+    let mut w = Vec::with_capacity(5);
+    (0..xs.len())
+        .map(|i| {
+            w.clear();
+            w.extend_from_slice(&xs[i.saturating_sub(2)..(i + 3).min(xs.len())]);
+            percentile(&mut w, 50.0)
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
-    use super::end_shortfall;
+    use super::{end_shortfall, running_median};
+
+    #[test]
+    fn running_median_puts_a_stray_end_edge_on_the_riser_line() {
+        // A riser line at 6.685 m, its first edge 4 cm in front of it (a
+        // partly covered end bin) and one inner edge 3 cm behind: both come
+        // back onto the line, which a real drift (a step not parallel to the
+        // façade model, 1 cm per bin) follows.
+        let xs = [6.645, 6.685, 6.684, 6.715, 6.686, 6.685];
+        for (i, m) in running_median(&xs).into_iter().enumerate() {
+            assert!((m - 6.685).abs() <= 0.0015, "{i}: {m}");
+        }
+        let drift: Vec<f64> = (0..8).map(|k| 6.6 + 0.01 * k as f64).collect();
+        let m = running_median(&drift);
+        for (k, v) in m.iter().enumerate().skip(2).take(4) {
+            assert!((v - drift[k]).abs() < 1e-12, "{k}: {v}");
+        }
+        assert!(m
+            .iter()
+            .zip(&drift)
+            .all(|(a, b)| (a - b).abs() <= 0.0100001));
+        assert!(running_median(&[]).is_empty());
+    }
 
     #[test]
     fn shortfall_is_half_the_length_biased_gap() {
