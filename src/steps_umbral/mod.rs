@@ -307,7 +307,7 @@ pub fn detect(
     // the one side at a chain's end); the position is the façade model's
     // distance less the edge's, as for the linking above.
     for c in chains.iter_mut().filter(|c| c.edges.len() >= 3) {
-        let xs: Vec<f64> = c.edges.iter().map(|e| across(e)).collect();
+        let xs: Vec<f64> = c.edges.iter().map(&across).collect();
         for (e, x) in c.edges.iter_mut().zip(running_median(&xs)) {
             e.d = model.facade_at(a0 + (e.bin as f64 + 0.5) * up.bin_m) - x;
         }
