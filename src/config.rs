@@ -672,6 +672,10 @@ pub struct UmbralParams {
     /// A bin of a step's chain is *strong* evidence when its offset is at
     /// least this many of its own standard errors (`Step::evidence`).
     pub evidence_z: f64,
+    /// Whether a riser candidate is told from the two levels by the beam's
+    /// line through it (range noise moves a point along its beam only),
+    /// where the scanner's place is known; otherwise by the nearest surface.
+    pub beam_riser_test: bool,
 }
 
 impl PipelineConfig {

@@ -979,3 +979,138 @@ fn a_facade_near_the_lane_gives_the_same_entrance_without_the_lane() {
         assert_eq!(full.sides, part.sides, "{m:?}: sides");
     }
 }
+
+/// A protruding step `h` high, 1.2 m wide (x 2.0-3.2), 0.3 m deep in front
+/// of the façade at y = 6, scanned from the scanner's path (x, 0, 2.4) with
+/// the range noise of an MLS scanner: each point is moved along its beam
+/// only, by `sigma` (1 σ; the sum of three uniform draws). The riser's
+/// points lie strictly between the two levels, so every point's surface is
+/// known. Returns the stretch and each part's points.
+fn beam_noise_step(h: f64, sigma: f64) -> (Stretch, Vec<(&'static str, std::ops::Range<usize>)>) {
+    let mut sc = Scene::new(0.0);
+    let (x0, x1, depth) = (2.0, 3.2, 0.3);
+    let y = 6.0 - depth;
+    let s = 0.015;
+    let mut parts: Vec<(&'static str, std::ops::Range<usize>)> = Vec::new();
+    let mut raw: Vec<[f64; 3]> = Vec::new();
+    let mut mark = |raw: &Vec<[f64; 3]>, name: &'static str, from: &mut usize| {
+        parts.push((name, *from..raw.len()));
+        *from = raw.len();
+    };
+    let mut at = 0;
+    let grid =
+        |raw: &mut Vec<[f64; 3]>, o: [f64; 3], e1: [f64; 3], e2: [f64; 3], n1: usize, n2: usize| {
+            for i in 0..=n1 {
+                for j in 0..=n2 {
+                    let (u, v) = (i as f64 / n1.max(1) as f64, j as f64 / n2.max(1) as f64);
+                    raw.push([
+                        o[0] + u * e1[0] + v * e2[0],
+                        o[1] + u * e1[1] + v * e2[1],
+                        o[2] + u * e1[2] + v * e2[2],
+                    ]);
+                }
+            }
+        };
+    // Sidewalk, not under the step.
+    let (nx, ny) = ((7.0 / s) as usize, (4.0 / s) as usize);
+    for i in 0..=nx {
+        for j in 0..=ny {
+            let (px, py) = (-1.0 + i as f64 * s, 2.0 + j as f64 * s);
+            if !(px > x0 && px < x1 && py > y) {
+                raw.push([px, py, 0.0]);
+            }
+        }
+    }
+    mark(&raw, "ground", &mut at);
+    grid(
+        &mut raw,
+        [-1.0, 6.0, 0.0],
+        [7.0, 0.0, 0.0],
+        [0.0, 0.0, 3.5],
+        nx,
+        (3.5 / s) as usize,
+    );
+    mark(&raw, "wall", &mut at);
+    // The riser's rows strictly between the levels, 5 mm apart.
+    let rows = (h / 0.005).ceil() as usize;
+    let nxr = ((x1 - x0) / s) as usize;
+    for i in 0..=nxr {
+        for j in 0..rows {
+            raw.push([
+                x0 + (x1 - x0) * i as f64 / nxr as f64,
+                y,
+                h * (j as f64 + 0.5) / rows as f64,
+            ]);
+        }
+    }
+    mark(&raw, "riser", &mut at);
+    for px in [x0, x1] {
+        for k in 0..=((depth - 0.05) / s) as usize {
+            for j in 0..rows {
+                raw.push([px, y + k as f64 * s, h * (j as f64 + 0.5) / rows as f64]);
+            }
+        }
+    }
+    mark(&raw, "end face", &mut at);
+    grid(
+        &mut raw,
+        [x0, y, h],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, depth, 0.0],
+        nxr,
+        (depth / s) as usize,
+    );
+    mark(&raw, "tread", &mut at);
+    for p in raw {
+        let b = [0.0, p[1], p[2] - 2.4];
+        let n = (b[1] * b[1] + b[2] * b[2]).sqrt();
+        let e = sigma * (sc.noise.next(1.0) + sc.noise.next(1.0) + sc.noise.next(1.0));
+        sc.pts
+            .push([p[0], p[1] + e * b[1] / n, p[2] + e * b[2] / n]);
+    }
+    (sc.stretch(), parts)
+}
+
+#[test]
+fn riser_corners_go_to_the_surface_the_beam_met() {
+    // Range noise moves a point along its beam: a riser point near the
+    // foot or the top lands as often among the sidewalk's or the tread's
+    // points as on the riser plane, and one displacement moves it both
+    // across and up. The beam's line through the point meets the step's
+    // profile once, so the point's surface is known whatever the noise
+    // (given the fitted levels and plane): the riser's points between the
+    // two levels are labelled 5, the sidewalk in front of the riser and the
+    // tread behind it are not. The nearest-surface test in each surface's
+    // own noise scale loses a third of a 30 mm riser's points at 8 mm noise.
+    let (mut cfg, prof) = cfg();
+    for (h, min_riser) in [(0.03, 0.95), (0.1, 0.95)] {
+        let (st, parts) = beam_noise_step(h, 0.008);
+        let mid = |k: usize| (2.05..=3.15).contains(&st.points.x[k]);
+        let near = |k: usize| mid(k) && (st.points.y[k] - 5.7).abs() <= 0.03;
+        let mut run = |beam: bool| {
+            cfg.umbral.beam_riser_test = beam;
+            let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+            let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).cloned().collect();
+            let riser = barrier_share(&parts, &r.labels, "riser", mid);
+            let ground = barrier_share(&parts, &r.labels, "ground", near);
+            let tread = barrier_share(&parts, &r.labels, "tread", near);
+            println!("{h} beam {beam}: riser {riser:?} ground {ground:?} tread {tread:?}");
+            (b, riser, ground, tread)
+        };
+        let old = run(false);
+        let (b, riser, ground, tread) = run(true);
+        assert_eq!(b.len(), 1, "{h}: {b:?}");
+        assert!((b[0].width_m - 1.2).abs() <= 0.03, "{h}: {}", b[0].width_m);
+        assert!(
+            riser.0 as f64 >= min_riser * riser.1 as f64,
+            "{h}: riser {riser:?}, without the beam test {:?}",
+            old.1
+        );
+        // The wrongly labelled points of the levels near the riser: fewer
+        // than a tenth of the riser's.
+        assert!(
+            (ground.0 + tread.0) as f64 <= 0.1 * riser.1 as f64,
+            "{h}: ground {ground:?} tread {tread:?}"
+        );
+    }
+}

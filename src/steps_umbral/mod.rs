@@ -345,6 +345,29 @@ pub fn detect(
         open: [f64; 2],
         evidence: crate::model::StepEvidence,
     }
+    // The slope of the scanner's beam through ROI point `k` in the
+    // cross-section (`umbral.beam_riser_test`): the scanner is on the
+    // trajectory, at the frame's origin and along its chord (which climbs
+    // with the street's grade), so the beam rises by the scanner's height
+    // above the point over their distance across the street (`x`; `d` is
+    // the façade's `x` less the point's). Only where it descends towards
+    // the point (one above the scanner keeps the nearest-surface test).
+    let grade = {
+        let v = stretch.frame.v;
+        let run = v[0].hypot(v[1]);
+        if run > 1e-9 {
+            v[2] / run
+        } else {
+            0.0
+        }
+    };
+    let beam = |k: usize| -> Option<f64> {
+        if !up.beam_riser_test || roi.x[k] <= 0.0 {
+            return None;
+        }
+        let t = (grade * roi.a[k] - roi.h[k]) / roi.x[k];
+        (t.is_finite() && t > 0.0).then_some(t)
+    };
     let mut risers: Vec<Riser> = Vec::new();
     for c in &chains {
         let deltas: Vec<f64> = c.edges.iter().map(|e| e.delta()).collect();
@@ -411,7 +434,7 @@ pub fn detect(
         let sc = chain_scales(c, &cands, up);
         let mut points: Vec<usize> = cands
             .iter()
-            .filter(|q| is_riser(q.1, q.2, q.3, q.4, q.5, &sc, up))
+            .filter(|q| is_riser(q.1, q.2, q.3, q.4, q.5, &sc, up, beam(q.0)))
             .map(|q| q.0)
             .collect();
         if points.is_empty() {

@@ -63,10 +63,22 @@ pub(super) fn chain_scales(
 }
 
 /// Whether the point `(pd, ph)` near an edge at `d0` between the levels
-/// `lo` and `hi` is nearer, in noise scales, to the riser (the vertical
-/// segment at `d0` from `lo` to `hi`) than to the upper level (behind the
-/// edge) and to the lower level (in front of it), and within
-/// `riser_max_sigma` of the riser plane.
+/// `lo` and `hi` lies within `riser_max_sigma` of the riser plane and came
+/// from the riser, not from the upper level (behind the edge) or the lower
+/// level (in front of it).
+///
+/// With `beam`, the slope of the scanner's beam through the point in the
+/// cross-section (its rise per metre of `d` towards the street, > 0):
+/// range noise moves a point along its beam only, so the point's surface
+/// is where the beam's line through it meets the step's profile (the tread
+/// for `d` behind the riser plane, the riser, the sidewalk in front). The
+/// profile falls towards the street and the line rises, so they meet once:
+/// at the riser plane the line lies between the levels exactly when the
+/// beam met the riser (above the upper level: the tread; below the lower:
+/// the sidewalk), however far the noise moved the point. Without it: the
+/// point is nearer, in noise scales, to the riser (the vertical segment at
+/// the plane from `lo` to `hi`) than to either level.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn is_riser(
     pd: f64,
     ph: f64,
@@ -75,10 +87,15 @@ pub(super) fn is_riser(
     hi: f64,
     sc: &Scales,
     up: &UmbralParams,
+    beam: Option<f64>,
 ) -> bool {
     let dx = (pd - d0 - sc.offset) / sc.riser;
     if dx.abs() > up.riser_max_sigma {
         return false;
+    }
+    if let Some(t) = beam {
+        let at_plane = ph + (d0 + sc.offset - pd) * t;
+        return at_plane >= lo && at_plane <= hi;
     }
     let over = if ph > hi {
         (ph - hi) / sc.upper
