@@ -708,9 +708,22 @@ fn end_faces_are_labelled_and_the_plinth_beside_them_is_not() {
         assert!(n <= 5, "{name}: {all:?}");
     }
     // The tread's front row and side columns lie on the riser's and the
-    // faces' top corners.
+    // faces' top corners: the same lines as the riser's and the faces' top
+    // rows, which `inner` leaves out of theirs. A point there belongs to
+    // both surfaces, and under this scene's noise (not along a beam: ±3 mm
+    // on each coordinate) the beam test splits it by the line through it,
+    // so half the front row goes to the riser. Off the corners (more than
+    // 1 cm behind the riser's plane and inside the faces) the tread is not
+    // the riser's.
+    let (n, of) = barrier_share(&parts, &r.labels, "tread", |k| {
+        st.points.y[k] > y + 0.01 && st.points.x[k] > x0 + 0.01 && st.points.x[k] < x1 - 0.01
+    });
+    assert!(
+        n as f64 <= 0.02 * of as f64,
+        "tread off the corners: {n} of {of}, {all:?}"
+    );
     let (n, of) = share("tread", false);
-    assert!(n as f64 <= 0.02 * of as f64, "tread: {all:?}");
+    assert!(n as f64 <= 0.04 * of as f64, "tread: {all:?}");
     // The width runs face to face.
     assert!((b[0].width_m - 1.0).abs() <= 0.03, "{}", b[0].width_m);
 }
