@@ -708,22 +708,9 @@ fn end_faces_are_labelled_and_the_plinth_beside_them_is_not() {
         assert!(n <= 5, "{name}: {all:?}");
     }
     // The tread's front row and side columns lie on the riser's and the
-    // faces' top corners: the same lines as the riser's and the faces' top
-    // rows, which `inner` leaves out of theirs. A point there belongs to
-    // both surfaces, and under this scene's noise (not along a beam: ±3 mm
-    // on each coordinate) the beam test splits it by the line through it,
-    // so half the front row goes to the riser. Off the corners (more than
-    // 1 cm behind the riser's plane and inside the faces) the tread is not
-    // the riser's.
-    let (n, of) = barrier_share(&parts, &r.labels, "tread", |k| {
-        st.points.y[k] > y + 0.01 && st.points.x[k] > x0 + 0.01 && st.points.x[k] < x1 - 0.01
-    });
-    assert!(
-        n as f64 <= 0.02 * of as f64,
-        "tread off the corners: {n} of {of}, {all:?}"
-    );
+    // faces' top corners.
     let (n, of) = share("tread", false);
-    assert!(n as f64 <= 0.04 * of as f64, "tread: {all:?}");
+    assert!(n as f64 <= 0.02 * of as f64, "tread: {all:?}");
     // The width runs face to face.
     assert!((b[0].width_m - 1.0).abs() <= 0.03, "{}", b[0].width_m);
 }
@@ -1097,7 +1084,10 @@ fn riser_corners_go_to_the_surface_the_beam_met() {
     // own noise scale loses a third of a 30 mm riser's points at 8 mm noise.
     let (mut cfg, prof) = cfg();
     for (h, min_riser) in [(0.03, 0.95), (0.1, 0.95)] {
-        let (st, parts) = beam_noise_step(h, 0.008);
+        let (mut st, parts) = beam_noise_step(h, 0.008);
+        // A timed trajectory: the scanner's own path (an untimed street
+        // axis keeps the nearest-surface test).
+        (st.frame.t_enter, st.frame.t_exit) = (Some(0.0), Some(1.0));
         let mid = |k: usize| (2.05..=3.15).contains(&st.points.x[k]);
         let near = |k: usize| mid(k) && (st.points.y[k] - 5.7).abs() <= 0.03;
         let mut run = |beam: bool| {
@@ -1125,5 +1115,14 @@ fn riser_corners_go_to_the_surface_the_beam_met() {
             (ground.0 + tread.0) as f64 <= 0.1 * riser.1 as f64,
             "{h}: ground {ground:?} tread {tread:?}"
         );
+        // Without time the trajectory is no scanner's path: the nearest-
+        // surface test, whatever the setting.
+        let untimed = {
+            let mut st = st.clone();
+            (st.frame.t_enter, st.frame.t_exit) = (None, None);
+            let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+            barrier_share(&parts, &r.labels, "riser", mid)
+        };
+        assert_eq!(untimed, old.1, "{h}: untimed");
     }
 }

@@ -351,7 +351,10 @@ pub fn detect(
     // with the street's grade), so the beam rises by the scanner's height
     // above the point over their distance across the street (`x`; `d` is
     // the façade's `x` less the point's). Only where it descends towards
-    // the point (one above the scanner keeps the nearest-surface test).
+    // the point (one above the scanner keeps the nearest-surface test),
+    // and only where the trajectory is the scanner's timed path: a street
+    // axis without time (`umbral axis`, `--traj-no-time`) is a plan line at
+    // a nominal height, which says where no beam came from.
     let grade = {
         let v = stretch.frame.v;
         let run = v[0].hypot(v[1]);
@@ -362,7 +365,7 @@ pub fn detect(
         }
     };
     let beam = |k: usize| -> Option<f64> {
-        if !up.beam_riser_test || roi.x[k] <= 0.0 {
+        if !up.beam_riser_test || stretch.frame.t_enter.is_none() || roi.x[k] <= 0.0 {
             return None;
         }
         let t = (grade * roi.a[k] - roi.h[k]) / roi.x[k];
