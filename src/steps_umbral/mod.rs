@@ -73,9 +73,14 @@
 //!    points:
 //!    of the band within `riser_halfwidth_m` of the edge and between the two
 //!    levels (widened by `riser_level_margin_m` only on the side where the
-//!    other level does not continue), those nearer, in units of each
-//!    surface's measured noise, to the riser plane than to either level and
-//!    within `riser_max_sigma` of the plane; plus the end faces of
+//!    other level does not continue), those within `riser_max_sigma` of
+//!    the plane that came from the riser: where the trajectory is the
+//!    scanner's timed path, those whose line along their beam (range noise
+//!    moves a point along it only) crosses the riser plane between the two
+//!    levels (`beam_riser_test`: the profile falls towards the street, the
+//!    beam rises towards it, so they meet once); otherwise those nearer,
+//!    in units of each surface's measured noise, to the riser plane than
+//!    to either level; plus the end faces of
 //!    protruding steps (found where their candidates, between the ground's
 //!    and the tread's noise, gather most densely within the riser plane's
 //!    noise along the façade, within `end_face_search_m` of the riser's end;
