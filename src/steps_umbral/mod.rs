@@ -73,9 +73,14 @@
 //!    points:
 //!    of the band within `riser_halfwidth_m` of the edge and between the two
 //!    levels (widened by `riser_level_margin_m` only on the side where the
-//!    other level does not continue), those nearer, in units of each
-//!    surface's measured noise, to the riser plane than to either level and
-//!    within `riser_max_sigma` of the plane; plus the end faces of
+//!    other level does not continue), those within `riser_max_sigma` of
+//!    the plane that came from the riser: where the trajectory is the
+//!    scanner's timed path, those whose line along their beam (range noise
+//!    moves a point along it only) crosses the riser plane between the two
+//!    levels (`beam_riser_test`: the profile falls towards the street, the
+//!    beam rises towards it, so they meet once); otherwise those nearer,
+//!    in units of each surface's measured noise, to the riser plane than
+//!    to either level; plus the end faces of
 //!    protruding steps (found where their candidates, between the ground's
 //!    and the tread's noise, gather most densely within the riser plane's
 //!    noise along the façade, within `end_face_search_m` of the riser's end;
@@ -345,6 +350,32 @@ pub fn detect(
         open: [f64; 2],
         evidence: crate::model::StepEvidence,
     }
+    // The slope of the scanner's beam through ROI point `k` in the
+    // cross-section (`umbral.beam_riser_test`): the scanner is on the
+    // trajectory, at the frame's origin and along its chord (which climbs
+    // with the street's grade), so the beam rises by the scanner's height
+    // above the point over their distance across the street (`x`; `d` is
+    // the façade's `x` less the point's). Only where it descends towards
+    // the point (one above the scanner keeps the nearest-surface test),
+    // and only where the trajectory is the scanner's timed path: a street
+    // axis without time (`umbral axis`, `--traj-no-time`) is a plan line at
+    // a nominal height, which says where no beam came from.
+    let grade = {
+        let v = stretch.frame.v;
+        let run = v[0].hypot(v[1]);
+        if run > 1e-9 {
+            v[2] / run
+        } else {
+            0.0
+        }
+    };
+    let beam = |k: usize| -> Option<f64> {
+        if !up.beam_riser_test || stretch.frame.t_enter.is_none() || roi.x[k] <= 0.0 {
+            return None;
+        }
+        let t = (grade * roi.a[k] - roi.h[k]) / roi.x[k];
+        (t.is_finite() && t > 0.0).then_some(t)
+    };
     let mut risers: Vec<Riser> = Vec::new();
     for c in &chains {
         let deltas: Vec<f64> = c.edges.iter().map(|e| e.delta()).collect();
@@ -411,7 +442,7 @@ pub fn detect(
         let sc = chain_scales(c, &cands, up);
         let mut points: Vec<usize> = cands
             .iter()
-            .filter(|q| is_riser(q.1, q.2, q.3, q.4, q.5, &sc, up))
+            .filter(|q| is_riser(q.1, q.2, q.3, q.4, q.5, &sc, up, beam(q.0)))
             .map(|q| q.0)
             .collect();
         if points.is_empty() {
