@@ -157,6 +157,51 @@ fn step_scene_holds_the_step_and_umbral_measures_it() {
 }
 
 #[test]
+fn low_steps_of_a_dense_scan_are_found_at_their_width() {
+    // At the step scene's default density (~18,000 points per m² on the
+    // foot) the 8 mm range noise puts a few per cent of a 15-20 mm step's
+    // tread points nearer the sidewalk's level: the open ground behind the
+    // riser line must be where the levels change, not where the first few
+    // such points lie (they ended these 1 m steps at 0.65-0.69 m, narrow,
+    // no barrier).
+    for (h, seed) in [(0.015, 1), (0.02, 2)] {
+        let dir = tempfile::tempdir().unwrap();
+        let street = dir.path().join("street");
+        sim::run(&step_config(h, 1.0, seed), &street, false).unwrap();
+        let diag = dir.path().join("diag");
+        let out = Command::new(env!("CARGO_BIN_EXE_umbral"))
+            .arg("--quiet")
+            .arg("diagnose")
+            .arg(street.join("cloud.laz"))
+            .arg("--trajectory")
+            .arg(street.join("trajectory.csv"))
+            .arg("--out")
+            .arg(&diag)
+            .args(["--points", "none"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let csv = std::fs::read_to_string(diag.join("steps.csv")).unwrap();
+        let mut lines = csv.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = |name: &str| head.iter().position(|c| *c == name).unwrap();
+        let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+        assert_eq!(rows.len(), 1, "{h}: {csv}");
+        let r = &rows[0];
+        assert_eq!(r[col("barrier")], "true", "{h}: {csv}");
+        let w: f64 = r[col("width_m")].parse().unwrap();
+        let hm: f64 = r[col("height_median_m")].parse().unwrap();
+        eprintln!("{h}: width {w:.3} m, height {hm:.4} m");
+        assert!((w - 1.0).abs() <= 0.05, "{h}: width {w}: {csv}");
+        assert!((hm - h).abs() <= 0.004, "{h}: height {hm}: {csv}");
+    }
+}
+
+#[test]
 fn foot_density_follows_the_density_setting() {
     let dir = tempfile::tempdir().unwrap();
     let lo = sim::run(&step_config(0.03, 0.1, 3), &dir.path().join("lo"), false).unwrap();

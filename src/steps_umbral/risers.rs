@@ -121,15 +121,23 @@ impl Chain {
 /// scales and at most `gap_m + window_m` behind the riser plane: the end
 /// edge's, or the chain's median edge position `d_riser` where that lies
 /// nearer the façade); beside the step's end the sidewalk runs on behind
-/// it. Such a point lies within `riser_max_sigma` of the lower level's
-/// scale from it and nearer to it than to the upper level (both in their
-/// own noise scales). The end is
-/// the second such point from the chain's interior outwards (one stray
-/// point does not end a step), searched in the chain's end bins and the
-/// bins beyond them (where [`extend_ends`] follows the riser) outside
-/// `inner` (the end of the chain's first bin and the start of its last:
-/// between them the chain's edges measured the step). A flush step has the
-/// building behind it, an occluded end no points: then `None`.
+/// it. The points there within `riser_max_sigma` of either level's noise
+/// scale are the lower level's (nearer to it, in their own scales) or the
+/// upper's, and the end is where they change from upper to lower: the
+/// split of the points, ordered from the chain's interior outwards, that
+/// leaves the most upper-level points before it and lower-level points
+/// after it; the open ground begins at the first lower-level point after
+/// the split, if at least two lie there (one stray point does not end a
+/// step). A split, not the first few lower-level points: on a low step
+/// (15-20 mm, a few noise scales high) a few per cent of the tread's points
+/// lie nearer the sidewalk's level by their noise alone, and at a dense
+/// scan (tens of thousands of points per m²) their count, not the riser,
+/// ended the step 15 cm inside its ends (a 1 m step measured 0.65-0.69 m,
+/// label 7). The search runs in the chain's end bins and the bins beyond
+/// them (where [`extend_ends`] follows the riser) outside `inner` (the end
+/// of the chain's first bin and the start of its last: between them the
+/// chain's edges measured the step). A flush step has the building behind
+/// it, an occluded end no points: then `None`.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn open_ground(
     c: &Chain,
@@ -145,6 +153,7 @@ pub(super) fn open_ground(
     let first = c.edges[0];
     let last = c.edges[c.edges.len() - 1];
     let mut out = [None; 2];
+    let k = up.riser_max_sigma;
     for (end, e) in [first, last].into_iter().enumerate() {
         let (b0, b1) = if end == 0 {
             (e.bin.saturating_sub(1), e.bin)
@@ -156,27 +165,39 @@ pub(super) fn open_ground(
         // step can place its edge centimetres in front of the riser, and
         // the sidewalk in front of the riser would then lie "behind" it).
         let plane = e.d.min(d_riser) + sc.offset;
-        let mut ts: Vec<f64> = sec[start[b0]..start[b1 + 1]]
+        // (distance outwards from the chain's interior, a, lower level?)
+        let mut ts: Vec<(f64, f64, bool)> = sec[start[b0]..start[b1 + 1]]
             .iter()
-            .filter(|p| {
+            .filter_map(|p| {
                 let behind = plane - p.0;
-                let (zl, zu) = (
-                    (p.1 - e.lower).abs() / sc.lower,
-                    (e.upper - p.1).abs() / sc.upper,
-                );
-                behind > up.riser_max_sigma * sc.riser
-                    && behind <= up.gap_m + up.window_m
-                    && zl <= up.riser_max_sigma
-                    && zl < zu
+                if behind <= k * sc.riser || behind > up.gap_m + up.window_m {
+                    return None;
+                }
+                let zl = (p.1 - e.lower).abs() / sc.lower;
+                let zu = (e.upper - p.1).abs() / sc.upper;
+                let lower = zl <= k && zl < zu;
+                if !lower && zu > k {
+                    return None;
+                }
+                let a = roi.a[p.2 as usize];
+                let inside = if end == 0 { a < inner.0 } else { a > inner.1 };
+                inside.then_some((if end == 0 { -a } else { a }, a, lower))
             })
-            .map(|p| roi.a[p.2 as usize])
-            .filter(|&a| if end == 0 { a < inner.0 } else { a > inner.1 })
             .collect();
-        if ts.len() < 2 {
-            continue;
+        ts.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1)));
+        // The split: the prefix with the largest surplus of upper-level
+        // points (the first such, nearest the interior).
+        let (mut run, mut best, mut split) = (0i64, 0i64, 0usize);
+        for (i, t) in ts.iter().enumerate() {
+            run += if t.2 { -1 } else { 1 };
+            if run > best {
+                best = run;
+                split = i + 1;
+            }
         }
-        ts.sort_unstable_by(f64::total_cmp);
-        out[end] = Some(if end == 0 { ts[ts.len() - 2] } else { ts[1] });
+        if let Some(t) = ts[split..].iter().filter(|t| t.2).nth(1) {
+            out[end] = Some(t.1);
+        }
     }
     out
 }
