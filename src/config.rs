@@ -672,6 +672,10 @@ pub struct UmbralParams {
     /// A bin of a step's chain is *strong* evidence when its offset is at
     /// least this many of its own standard errors (`Step::evidence`).
     pub evidence_z: f64,
+    /// Chains of at least this many edges end where the points behind the
+    /// riser line change from the tread's level to the sidewalk's (a
+    /// split); shorter ones at the second sidewalk-level point.
+    pub open_split_min_bins: usize,
 }
 
 impl PipelineConfig {

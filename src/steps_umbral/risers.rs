@@ -186,13 +186,16 @@ pub(super) fn open_ground(
             .collect();
         ts.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1)));
         // The split: the prefix with the largest surplus of upper-level
-        // points (the first such, nearest the interior).
+        // points (the first such, nearest the interior); none on a chain
+        // too short to have an interior (`open_split_min_bins`).
         let (mut run, mut best, mut split) = (0i64, 0i64, 0usize);
-        for (i, t) in ts.iter().enumerate() {
-            run += if t.2 { -1 } else { 1 };
-            if run > best {
-                best = run;
-                split = i + 1;
+        if c.edges.len() >= up.open_split_min_bins {
+            for (i, t) in ts.iter().enumerate() {
+                run += if t.2 { -1 } else { 1 };
+                if run > best {
+                    best = run;
+                    split = i + 1;
+                }
             }
         }
         if let Some(t) = ts[split..].iter().filter(|t| t.2).nth(1) {
