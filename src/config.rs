@@ -676,6 +676,10 @@ pub struct UmbralParams {
     /// line through it (range noise moves a point along its beam only),
     /// where the scanner's place is known; otherwise by the nearest surface.
     pub beam_riser_test: bool,
+    /// Chains of at least this many edges end where the points behind the
+    /// riser line change from the tread's level to the sidewalk's (a
+    /// split); shorter ones at the second sidewalk-level point.
+    pub open_split_min_bins: usize,
 }
 
 impl PipelineConfig {
