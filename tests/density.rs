@@ -41,6 +41,28 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// `umbral diagnose` of the street simulated into `street`, into `diag`
+/// (with `extra` arguments): the text of its steps.csv.
+fn diagnose_steps(street: &Path, diag: &Path, extra: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_umbral"))
+        .arg("--quiet")
+        .arg("diagnose")
+        .arg(street.join("cloud.laz"))
+        .arg("--trajectory")
+        .arg(street.join("trajectory.csv"))
+        .arg("--out")
+        .arg(diag)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::read_to_string(diag.join("steps.csv")).unwrap()
+}
+
 #[test]
 fn step_scene_holds_the_step_and_umbral_measures_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -80,22 +102,7 @@ fn step_scene_holds_the_step_and_umbral_measures_it() {
 
     // umbral (default method, paper profile) finds it and measures it.
     let diag = dir.path().join("diag");
-    let out = Command::new(env!("CARGO_BIN_EXE_umbral"))
-        .arg("--quiet")
-        .arg("diagnose")
-        .arg(street.join("cloud.laz"))
-        .arg("--trajectory")
-        .arg(street.join("trajectory.csv"))
-        .arg("--out")
-        .arg(&diag)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let csv = std::fs::read_to_string(diag.join("steps.csv")).unwrap();
+    let csv = diagnose_steps(&street, &diag, &[]);
     let mut lines = csv.lines();
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
@@ -168,24 +175,7 @@ fn low_steps_of_a_dense_scan_are_found_at_their_width() {
         let dir = tempfile::tempdir().unwrap();
         let street = dir.path().join("street");
         sim::run(&step_config(h, 1.0, seed), &street, false).unwrap();
-        let diag = dir.path().join("diag");
-        let out = Command::new(env!("CARGO_BIN_EXE_umbral"))
-            .arg("--quiet")
-            .arg("diagnose")
-            .arg(street.join("cloud.laz"))
-            .arg("--trajectory")
-            .arg(street.join("trajectory.csv"))
-            .arg("--out")
-            .arg(&diag)
-            .args(["--points", "none"])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let csv = std::fs::read_to_string(diag.join("steps.csv")).unwrap();
+        let csv = diagnose_steps(&street, &dir.path().join("diag"), &["--points", "none"]);
         let mut lines = csv.lines();
         let head: Vec<&str> = lines.next().unwrap().split(',').collect();
         let col = |name: &str| head.iter().position(|c| *c == name).unwrap();
