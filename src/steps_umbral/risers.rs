@@ -143,9 +143,11 @@ impl Chain {
 /// upper's, and the end is where they change from upper to lower: the
 /// split of the points, ordered from the chain's interior outwards, that
 /// leaves the most upper-level points before it and lower-level points
-/// after it; the open ground begins at the first lower-level point after
-/// the split, if at least two lie there (one stray point does not end a
-/// step). A split, not the first few lower-level points: on a low step
+/// after it; the open ground begins at the second lower-level point after
+/// the split (one stray point does not end a step; with no upper-level
+/// point among them, the second lower-level point from the interior). On
+/// a chain of fewer than `open_split_min_bins` edges there is no split:
+/// the end is that second lower-level point. A split, not the first few lower-level points: on a low step
 /// (15-20 mm, a few noise scales high) a few per cent of the tread's points
 /// lie nearer the sidewalk's level by their noise alone, and at a dense
 /// scan (tens of thousands of points per m²) their count, not the riser,
