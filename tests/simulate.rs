@@ -353,6 +353,68 @@ fn curved_street_follows_the_arc() {
 }
 
 #[test]
+fn curved_street_openings_are_as_wide_as_their_truth() {
+    // On a curved street boxes are split into chords that overlap at their
+    // joints; the overlap must not push a wall past its edge into a door
+    // opening, or the opening (and a flush step in it) is narrower than the
+    // truth's width. Without range noise the wall's points beside each
+    // entrance lie outside its width, to the coordinates' quantisation.
+    let mut cfg = quiet(base(60.0, 0.15));
+    cfg.street.kind = StreetKind::Curved;
+    cfg.scanner.range_noise = 0.0;
+    let dir = tempfile::tempdir().unwrap();
+    sim::run(&cfg, dir.path(), false).unwrap();
+    let r = cfg.street.radius;
+    let psi = (90.0 - cfg.crs.bearing_deg).to_radians();
+    let centre = [
+        cfg.crs.origin[0] - r * psi.sin(),
+        cfg.crs.origin[1] + r * psi.cos(),
+    ];
+    let polar = |x: f64, y: f64| {
+        (
+            (x - centre[0]).hypot(y - centre[1]),
+            (y - centre[1]).atan2(x - centre[0]),
+        )
+    };
+    let tr = truth(dir.path());
+    let c = read_cloud(&dir.path().join("cloud.laz"));
+    let mut checked = 0;
+    let mut near = 0;
+    for e in tr["entrances"].as_array().unwrap() {
+        let (ex, ey, ez) = (
+            e["x"].as_f64().unwrap(),
+            e["y"].as_f64().unwrap(),
+            e["z"].as_f64().unwrap(),
+        );
+        let half = 0.5 * e["width"].as_f64().unwrap();
+        let (rf, th) = polar(ex, ey);
+        let mut inside = 0;
+        for i in 0..c.x.len() {
+            let (rho, phi) = polar(c.x[i], c.y[i]);
+            let dz = c.z[i] - ez;
+            if c.class[i] != 4 || (rho - rf).abs() > 0.02 || !(0.3..1.8).contains(&dz) {
+                continue;
+            }
+            let arc = (phi - th).abs() * rf;
+            if arc < half + 0.05 {
+                near += 1;
+                if arc < half - 0.002 {
+                    inside += 1;
+                }
+            }
+        }
+        assert_eq!(
+            inside, 0,
+            "entrance {}: wall points inside its width",
+            e["id"]
+        );
+        checked += 1;
+    }
+    assert!(checked >= 4, "{checked} entrances");
+    assert!(near > 100, "{near} wall points beside the entrances");
+}
+
+#[test]
 fn sloped_street_follows_the_grade() {
     let mut cfg = quiet(base(50.0, 0.08));
     cfg.street.kind = StreetKind::Sloped;

@@ -47,24 +47,47 @@ impl Faces {
     }
 }
 
+/// How far split pieces of one box overlap at each joint, m.
+const JOINT_OVERLAP_M: f64 = 0.01;
+
+/// One chord of a box split along a curved street (see `SceneGen::pieces`).
+struct Piece {
+    a: f64,
+    b: f64,
+    /// Lengthening at the start and at the end, m.
+    ext: [f64; 2],
+}
+
 impl SceneGen {
-    /// Splits a station range into chords no longer than `self.seg`.
-    fn pieces(&self, s0: f64, s1: f64) -> Vec<(f64, f64, bool)> {
+    /// Splits a station range into chords no longer than `self.seg`: per
+    /// piece its stations and how far, in metres, it is lengthened at its
+    /// start and at its end to close the joints between split pieces (only
+    /// there: the range's own ends stay where they are, so an opening, a
+    /// step's end or a wall's edge is where the scene puts it).
+    fn pieces(&self, s0: f64, s1: f64) -> Vec<Piece> {
         let n = ((s1 - s0) / self.seg).ceil().max(1.0) as usize;
         (0..n)
-            .map(|i| {
-                let a = s0 + (s1 - s0) * i as f64 / n as f64;
-                let b = s0 + (s1 - s0) * (i + 1) as f64 / n as f64;
-                (a, b, n > 1)
+            .map(|i| Piece {
+                a: s0 + (s1 - s0) * i as f64 / n as f64,
+                b: s0 + (s1 - s0) * (i + 1) as f64 / n as f64,
+                ext: [
+                    if i > 0 { JOINT_OVERLAP_M } else { 0.0 },
+                    if i + 1 < n { JOINT_OVERLAP_M } else { 0.0 },
+                ],
             })
             .collect()
     }
 
-    /// Half length along the street of a chord, enough to close the joints
-    /// of split pieces.
-    fn half_len(&self, a: f64, b: f64, w0: f64, w1: f64, split: bool) -> f64 {
+    /// Half length along the street of a piece's chord (on the longer of
+    /// the arcs at the lateral offsets `w0` and `w1`), lengthened at its
+    /// joints, and how far its centre moves along the chord from the middle
+    /// station for that (half the difference of the two lengthenings).
+    fn half_len(&self, p: &Piece, w0: f64, w1: f64) -> (f64, f64) {
         let st = self.street.stretch(w0).max(self.street.stretch(w1));
-        (b - a) / 2.0 * st + if split { 0.01 } else { 0.0 }
+        (
+            (p.b - p.a) / 2.0 * st + 0.5 * (p.ext[0] + p.ext[1]),
+            0.5 * (p.ext[1] - p.ext[0]),
+        )
     }
 
     /// Vertical box (axes: horizontal tangent, left normal, up) between
@@ -87,20 +110,25 @@ impl SceneGen {
     ) {
         let sp = self.sp(side);
         let (wa, wb) = (sp.w(u0), sp.w(u1));
-        for (a, b, split) in self.pieces(s0, s1) {
-            let sm = 0.5 * (a + b);
+        for pc in self.pieces(s0, s1) {
+            let sm = 0.5 * (pc.a + pc.b);
             let f = self.street.frame(sm);
             let wm = 0.5 * (wa + wb);
-            let c = add(f.p, add(scale(f.n, wm), [0.0, 0.0, 0.5 * (h0 + h1)]));
+            // The front face (at `u0`, towards the street: a wall, a
+            // riser) runs exactly over s0..s1 on its own arc.
+            let (half, shift) = self.half_len(&pc, wa, wa);
+            let c = add(
+                f.p,
+                add(
+                    scale(f.n, wm),
+                    add(scale(f.t, shift), [0.0, 0.0, 0.5 * (h0 + h1)]),
+                ),
+            );
             out.push(Prim {
                 shape: Shape::Obb {
                     c,
                     axes: [f.t, f.n, [0.0, 0.0, 1.0]],
-                    half: [
-                        self.half_len(a, b, wa, wb, split),
-                        0.5 * (wb - wa).abs(),
-                        0.5 * (h1 - h0),
-                    ],
+                    half: [half, 0.5 * (wb - wa).abs(), 0.5 * (h1 - h0)],
                 },
                 tag: Tag {
                     class: faces.to_array(side),
@@ -132,16 +160,23 @@ impl SceneGen {
         let sp = self.sp(side);
         let (wa, wb) = (sp.w(u0), sp.w(u1));
         let dhdw = (hb - ha) / (wb - wa);
-        for (a, b, split) in self.pieces(s0, s1) {
-            let sm = 0.5 * (a + b);
+        for pc in self.pieces(s0, s1) {
+            let sm = 0.5 * (pc.a + pc.b);
             let f = self.street.frame(sm);
             let a1 = norm(add(f.n, scale(f.up3, dhdw)));
             let a2 = cross(f.t3, a1);
             let wm = 0.5 * (wa + wb);
-            let top = add(f.p, add(scale(f.n, wm), [0.0, 0.0, 0.5 * (ha + hb)]));
+            let (half, shift) = self.half_len(&pc, wa, wb);
+            let slope = (1.0 + self.street.grade.powi(2)).sqrt();
+            let top = add(
+                f.p,
+                add(
+                    scale(f.n, wm),
+                    add(scale(f.t3, shift * slope), [0.0, 0.0, 0.5 * (ha + hb)]),
+                ),
+            );
             let c = sub(top, scale(a2, 0.5 * thick));
-            let along =
-                self.half_len(a, b, wa, wb, split) * (1.0 + self.street.grade.powi(2)).sqrt();
+            let along = half * slope;
             out.push(Prim {
                 shape: Shape::Obb {
                     c,
@@ -187,7 +222,8 @@ impl SceneGen {
         let (wa, wb) = (sp.w(u0), sp.w(u1));
         let g = self.street.grade;
         let smid = 0.5 * (s0 + s1);
-        for (a, b, split) in self.pieces(s0, s1) {
+        for pc in self.pieces(s0, s1) {
+            let (a, b) = (pc.a, pc.b);
             let sm = 0.5 * (a + b);
             let f = self.street.frame(sm);
             let lerp = |s: f64| ha + (hb - ha) * (s - s0) / (s1 - s0);
@@ -200,12 +236,19 @@ impl SceneGen {
                 ta += g * (smid - sm);
                 tb += g * (smid - sm);
             }
-            let len = self.half_len(a, b, wa, wb, split) * 2.0;
+            let (half, shift) = self.half_len(&pc, wa, wb);
+            let len = half * 2.0;
             let a0 = norm(add(f.t, [0.0, 0.0, (tb - ta) / len]));
             let a2 = cross(a0, f.n);
             let thick = 0.5 * (ta - tb).abs() + depth;
             let wm = 0.5 * (wa + wb);
-            let top = add(f.p, add(scale(f.n, wm), [0.0, 0.0, 0.5 * (ta + tb)]));
+            let top = add(
+                f.p,
+                add(
+                    scale(f.n, wm),
+                    add(scale(a0, shift), [0.0, 0.0, 0.5 * (ta + tb)]),
+                ),
+            );
             let c = sub(top, scale(a2, 0.5 * thick));
             out.push(Prim {
                 shape: Shape::Obb {
