@@ -529,9 +529,12 @@ fn fifteen_mm_step_fully_seen_is_found_at_its_true_width() {
 /// A door opening x0..x1 in the façade at y = 6, its door 0.12 m behind the
 /// façade line, with a step `h` high flush with the façade in the opening
 /// (its riser on the façade line, its tread running back to the door), as
-/// the simulator builds a non-protruding door step; a level sidewalk.
-fn flush_door_step(x0: f64, x1: f64, h: f64) -> Scene {
+/// the simulator builds a non-protruding door step; a level sidewalk; its
+/// points `spacing` apart with `noise` (m) on each coordinate.
+fn flush_door_step(x0: f64, x1: f64, h: f64, spacing: f64, noise: f64) -> Scene {
     let mut sc = Scene::new(0.0);
+    sc.spacing = spacing;
+    sc.noise_m = noise;
     let (w, back, top) = (x1 - x0, 0.12, 2.2);
     sc.ground(2.0, 6.0, 0.0, &|_, _| false);
     sc.rect(
@@ -587,13 +590,38 @@ fn low_flush_door_step_is_as_wide_as_its_door_where_the_facade_model_follows_the
     // (seed 719's entrance 2, measured under 0.8 m on four streets).
     let (cfg, prof) = cfg();
     for x0 in [2.07, 4.6] {
-        let st = flush_door_step(x0, x0 + 0.82, 0.03).stretch();
+        let st = flush_door_step(x0, x0 + 0.82, 0.03, 0.015, 0.003).stretch();
         let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
         let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
         assert_eq!(b.len(), 1, "{x0}: {:?}", r.steps);
         println!("{x0}: width {:.3} m", b[0].width_m);
         assert!(
             (b[0].width_m - 0.82).abs() <= 0.03,
+            "{x0}: {}",
+            b[0].width_m
+        );
+    }
+}
+
+#[test]
+fn flush_door_step_ends_at_its_jambs_not_short_of_them() {
+    // A 45 mm x 0.82 m flush door step, just over the 0.8 m passage, its
+    // points 2 cm apart with 5 mm of noise on each coordinate (a door's
+    // reveal seen obliquely carries its range noise partly along the
+    // façade): the riser following stops at the first jamb point above the
+    // tread, which the noise puts up to 5 mm inside the opening, and the
+    // riser's last point lies up to a spacing short of it. With the end
+    // midway between the two this step came out under 0.8 m wherever it
+    // stood on the grid (label 7, no barrier); at the jamb point, 0.810 m.
+    let (cfg, prof) = cfg();
+    for x0 in [2.07, 2.074, 2.078, 2.082] {
+        let st = flush_door_step(x0, x0 + 0.82, 0.045, 0.02, 0.005).stretch();
+        let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+        let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
+        assert_eq!(b.len(), 1, "{x0}: {:?}", r.steps);
+        println!("{x0}: width {:.4} m", b[0].width_m);
+        assert!(
+            b[0].width_m >= 0.805 && b[0].width_m <= 0.83,
             "{x0}: {}",
             b[0].width_m
         );

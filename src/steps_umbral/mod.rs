@@ -92,7 +92,9 @@
 //!    no riser point beyond it by more than the riser plane's noise). An end without a face
 //!    lies beyond the riser's last point: by half the length-biased gap
 //!    between its points along the façade (the sampling's expected
-//!    shortfall), or midway to the wall point that stopped the following;
+//!    shortfall), or at the wall point that stopped the following (the
+//!    jamb's points lie at the end or, by their noise, a few millimetres
+//!    inside it; the riser's last point a sampling gap short of it);
 //!    only for risers sampled finely enough (`shortfall_min_points`,
 //!    `shortfall_max_share`), otherwise the width is the points' extent;
 //!    never beyond the open ground.
@@ -636,8 +638,13 @@ pub fn detect(
     // Elsewhere the riser's last points are not its ends: sampling leaves
     // the true end beyond them. Where the following stopped at a wall
     // point (a flush riser running into the coplanar wall beside the
-    // door), the end lies between the last riser point and that wall
-    // point: midway on average. Where it stopped for want of riser points,
+    // door), the end is that wall point: the wall and the door's reveal
+    // stand at or beyond the end, and a reveal seen obliquely puts a few of
+    // its points millimetres inside it by their range noise (the first of
+    // them stops the following, and the riser's points beyond it are not
+    // taken), while the riser's last point lies a sampling gap short
+    // (midway between the two, flush door steps came out 1-2.5 cm narrow,
+    // docs/accuracy.md, Round 11). Where it stopped for want of riser points,
     // the end lies on average `shortfall` beyond the last one. Taking the
     // extent of the points alone made free ends too short (a 0.82 m door
     // step measured under 0.8 m and failed the paper's 0.8 m).
@@ -646,14 +653,14 @@ pub fn detect(
         // Nor beyond the open ground behind the riser line.
         if !r.faced[0] && hard(r.ends[0]) {
             r.amin = match r.wall_at[0] {
-                Some(w) if w < r.amin => 0.5 * (r.amin + w),
+                Some(w) if w < r.amin => w,
                 _ => r.amin - r.shortfall,
             }
             .max(r.open[0]);
         }
         if !r.faced[1] && hard(r.ends[1]) {
             r.amax = match r.wall_at[1] {
-                Some(w) if w > r.amax => 0.5 * (r.amax + w),
+                Some(w) if w > r.amax => w,
                 _ => r.amax + r.shortfall,
             }
             .min(r.open[1]);

@@ -233,8 +233,8 @@ pub(super) struct Followed {
     /// Per end (the start, then the end of the chain along the façade):
     /// where the first point of a wall rising above the upper level stood
     /// on the riser line, when such a point stopped the following (the
-    /// riser then ends between the last riser point and it: a flush step's
-    /// riser runs on into the coplanar wall beside the door).
+    /// riser then ends there: a flush step's riser runs on into the
+    /// coplanar wall beside the door, whose jamb marks its end).
     pub(super) wall_at: [Option<f64>; 2],
 }
 
