@@ -114,9 +114,7 @@ impl SceneGen {
             let sm = 0.5 * (pc.a + pc.b);
             let f = self.street.frame(sm);
             let wm = 0.5 * (wa + wb);
-            // The front face (at `u0`, towards the street: a wall, a
-            // riser) runs exactly over s0..s1 on its own arc.
-            let (half, shift) = self.half_len(&pc, wa, wa);
+            let (half, shift) = self.half_len(&pc, wa, wb);
             let c = add(
                 f.p,
                 add(
