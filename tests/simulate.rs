@@ -97,6 +97,17 @@ fn quiet(mut c: SimConfig) -> SimConfig {
     c
 }
 
+/// Plan position of a curved street's centre of curvature (the street
+/// turns left from the origin along the bearing).
+fn curve_centre(cfg: &SimConfig) -> [f64; 2] {
+    let r = cfg.street.radius;
+    let psi = (90.0 - cfg.crs.bearing_deg).to_radians();
+    [
+        cfg.crs.origin[0] - r * psi.sin(),
+        cfg.crs.origin[1] + r * psi.cos(),
+    ]
+}
+
 fn percentile(v: &mut [f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     v[((v.len() - 1) as f64 * q).round() as usize]
@@ -310,11 +321,7 @@ fn curved_street_follows_the_arc() {
     let dir = tempfile::tempdir().unwrap();
     sim::run(&cfg, dir.path(), false).unwrap();
     let r = cfg.street.radius;
-    let psi = (90.0 - cfg.crs.bearing_deg).to_radians();
-    let centre = [
-        cfg.crs.origin[0] - r * psi.sin(),
-        cfg.crs.origin[1] + r * psi.cos(),
-    ];
+    let centre = curve_centre(&cfg);
     let rho = |x: f64, y: f64| (x - centre[0]).hypot(y - centre[1]);
     let traj = trajectory(dir.path());
     for p in &traj {
@@ -367,12 +374,7 @@ fn curved_street_openings_are_as_wide_as_their_truth() {
     cfg.scanner.range_noise = 0.0;
     let dir = tempfile::tempdir().unwrap();
     sim::run(&cfg, dir.path(), false).unwrap();
-    let r = cfg.street.radius;
-    let psi = (90.0 - cfg.crs.bearing_deg).to_radians();
-    let centre = [
-        cfg.crs.origin[0] - r * psi.sin(),
-        cfg.crs.origin[1] + r * psi.cos(),
-    ];
+    let centre = curve_centre(&cfg);
     let polar = |x: f64, y: f64| {
         (
             (x - centre[0]).hypot(y - centre[1]),

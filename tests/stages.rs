@@ -588,19 +588,21 @@ fn low_flush_door_step_is_as_wide_as_its_door_where_the_facade_model_follows_the
     // bin before it the wall, so the riser's distance from the model jumps
     // by 0.12 m within the step, and the chain broke in two narrow steps
     // (seed 719's entrance 2, measured under 0.8 m on four streets).
-    let (cfg, prof) = cfg();
     for x0 in [2.07, 4.6] {
-        let st = flush_door_step(x0, x0 + 0.82, 0.03, 0.015, 0.003).stretch();
-        let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
-        let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
-        assert_eq!(b.len(), 1, "{x0}: {:?}", r.steps);
-        println!("{x0}: width {:.3} m", b[0].width_m);
-        assert!(
-            (b[0].width_m - 0.82).abs() <= 0.03,
-            "{x0}: {}",
-            b[0].width_m
-        );
+        let w = flush_barrier_width(flush_door_step(x0, x0 + 0.82, 0.03, 0.015, 0.003), x0);
+        assert!((w - 0.82).abs() <= 0.03, "{x0}: {w}");
     }
+}
+
+/// The width of the one barrier step umbral's detector finds in `sc` (a
+/// flush door step placed at `x0`, named in the messages).
+fn flush_barrier_width(sc: Scene, x0: f64) -> f64 {
+    let (cfg, prof) = cfg();
+    let r = detect_stretch(&sc.stretch(), &cfg, &prof, Method::Umbral);
+    let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
+    assert_eq!(b.len(), 1, "{x0}: {:?}", r.steps);
+    println!("{x0}: width {:.4} m", b[0].width_m);
+    b[0].width_m
 }
 
 #[test]
@@ -611,20 +613,12 @@ fn flush_door_step_ends_at_its_jambs_not_short_of_them() {
     // façade): the riser following stops at the first jamb point above the
     // tread, which the noise puts up to 5 mm inside the opening, and the
     // riser's last point lies up to a spacing short of it. With the end
-    // midway between the two this step came out under 0.8 m wherever it
-    // stood on the grid (label 7, no barrier); at the jamb point, 0.810 m.
-    let (cfg, prof) = cfg();
+    // midway between the two this step came out under 0.8 m at x0 = 2.07
+    // (label 7, no barrier: the test fails); at the jamb point it is
+    // 0.810 m at all four positions.
     for x0 in [2.07, 2.074, 2.078, 2.082] {
-        let st = flush_door_step(x0, x0 + 0.82, 0.045, 0.02, 0.005).stretch();
-        let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
-        let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
-        assert_eq!(b.len(), 1, "{x0}: {:?}", r.steps);
-        println!("{x0}: width {:.4} m", b[0].width_m);
-        assert!(
-            b[0].width_m >= 0.805 && b[0].width_m <= 0.83,
-            "{x0}: {}",
-            b[0].width_m
-        );
+        let w = flush_barrier_width(flush_door_step(x0, x0 + 0.82, 0.045, 0.02, 0.005), x0);
+        assert!((0.805..=0.83).contains(&w), "{x0}: {w}");
     }
 }
 
