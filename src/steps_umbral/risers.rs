@@ -147,16 +147,17 @@ impl Chain {
 /// the split (one stray point does not end a step; with no upper-level
 /// point among them, the second lower-level point from the interior). On
 /// a chain of fewer than `open_split_min_bins` edges there is no split:
-/// the end is that second lower-level point. A split, not the first few lower-level points: on a low step
-/// (15-20 mm, a few noise scales high) a few per cent of the tread's points
-/// lie nearer the sidewalk's level by their noise alone, and at a dense
-/// scan (tens of thousands of points per m²) their count, not the riser,
-/// ended the step 15 cm inside its ends (a 1 m step measured 0.65-0.69 m,
-/// label 7). The search runs in the chain's end bins and the bins beyond
-/// them (where [`extend_ends`] follows the riser) outside `inner` (the end
-/// of the chain's first bin and the start of its last: between them the
-/// chain's edges measured the step). A flush step has the building behind
-/// it, an occluded end no points: then `None`.
+/// the end is that second lower-level point. A split, not the first few
+/// lower-level points: on a low step (15-20 mm, a few noise scales high) a
+/// few per cent of the tread's points lie nearer the sidewalk's level by
+/// their noise alone, and at a dense scan (tens of thousands of points per
+/// m²) their count, not the riser, ended the step 15 cm inside its ends (a
+/// 1 m step measured 0.65-0.69 m, label 7). The search runs in the chain's
+/// end bins and the bins beyond them (where [`extend_ends`] follows the
+/// riser) outside `inner` (the end of the chain's first bin and the start
+/// of its last: between them the chain's edges measured the step). A flush
+/// step has the building behind it, an occluded end no points: then
+/// `None`.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn open_ground(
     c: &Chain,
@@ -203,7 +204,7 @@ pub(super) fn open_ground(
                 inside.then_some((if end == 0 { -a } else { a }, a, lower))
             })
             .collect();
-        ts.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1)));
+        ts.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
         // The split: the prefix with the largest surplus of upper-level
         // points (the first such, nearest the interior); none on a chain
         // too short to have an interior (`open_split_min_bins`).
