@@ -1148,3 +1148,101 @@ fn riser_corners_go_to_the_surface_the_beam_met() {
         assert_eq!(untimed, old.1, "{h}: untimed");
     }
 }
+
+#[test]
+fn stair_whose_lowest_riser_is_hidden_is_found_from_the_sliver_of_its_first_tread() {
+    // Three 0.15 m risers 0.3 m apart in front of a door 0.45 m up, 1 m
+    // wide. A car parked in front hides the sidewalk before the stair (out
+    // to beyond the ROI's front band), the first riser and the front 22 cm
+    // of the first tread: of that tread the scan holds only the 8 cm strip
+    // before the second riser, the last points of the cross-section. The
+    // second riser's lower window then reaches past them. When a candidate
+    // edge needed both windows whole, no edge was tried there: the lowest
+    // riser in sight sat 0.30 m above the ground and the stair went
+    // unreported (seed 1213's entrance 3: 1,237 riser points, none
+    // labelled); here a chain mixing two risers came out 0.30 m high.
+    let (cfg, prof) = cfg();
+    let mut sc = Scene::new(0.0);
+    sc.spacing = 0.02;
+    sc.noise_m = 0.004;
+    let (x0, x1, h, t) = (2.0, 3.0, 0.15, 0.3);
+    let ys = [6.0 - 3.0 * t, 6.0 - 2.0 * t, 6.0 - t];
+    let seen_from = ys[1] - 0.08;
+    let mut parts: Vec<(&str, std::ops::Range<usize>)> = Vec::new();
+    sc.ground(2.0, 6.0, 0.0, &|x, y| {
+        (x > x0 - 0.3 && x < x1 + 0.3 && y > 4.0 && y < ys[0]) || (x > x0 && x < x1 && y >= ys[0])
+    });
+    // The wall, with the door opening above the landing.
+    sc.rect(
+        [-1.0, 6.0, 0.0],
+        [7.0, 0.0, 0.0],
+        [0.0, 0.0, 3.5],
+        &|x, _, z| x > x0 && x < x1 && z < 3.0 * h + 2.1,
+    );
+    sc.rect(
+        [x0, 6.1, 3.0 * h],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, 0.0, 2.1],
+        &|_, _, _| false,
+    );
+    sc.rect(
+        [x0, 6.0, 3.0 * h],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, 0.1, 0.0],
+        &|_, _, _| false,
+    );
+    for j in 0..3 {
+        let (y, z) = (ys[j], j as f64 * h);
+        let at = sc.pts.len();
+        if j > 0 {
+            sc.rect(
+                [x0, y, z],
+                [x1 - x0, 0.0, 0.0],
+                [0.0, 0.0, h],
+                &|_, _, _| false,
+            );
+        }
+        parts.push(("riser", at..sc.pts.len()));
+        // The tread on top of this riser, to the next riser (the landing to
+        // the wall); the first one only behind `seen_from`.
+        sc.rect(
+            [x0, y, z + h],
+            [x1 - x0, 0.0, 0.0],
+            [0.0, t, 0.0],
+            &|_, yy, _| yy < seen_from,
+        );
+        // End faces (the first level's in the car's shadow).
+        if j > 0 {
+            for x in [x0, x1] {
+                sc.rect([x, y, z], [0.0, 6.0 - y, 0.0], [0.0, 0.0, h], &|_, _, _| {
+                    false
+                });
+            }
+        }
+    }
+    let st = sc.stretch();
+    let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+    let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
+    assert!(!b.is_empty(), "{:?}", r.steps);
+    for s in &b {
+        assert!((s.width_m - 1.0).abs() <= 0.05, "{}", s.width_m);
+        assert!((s.height_max_m - h).abs() <= 0.01, "{}", s.height_max_m);
+    }
+    // Both risers in sight are labelled, off their corners.
+    let mut n = 0;
+    let mut of = 0;
+    for p in parts.iter().filter(|p| p.0 == "riser") {
+        for k in p.1.clone() {
+            let (x, z) = (st.points.x[k], st.points.z[k]);
+            let zr = z % h;
+            if x > x0 + 0.05 && x < x1 - 0.05 && zr > 0.02 && zr < h - 0.02 {
+                of += 1;
+                n += usize::from(r.labels[k] == label::BARRIER_STEP);
+            }
+        }
+    }
+    assert!(
+        of > 100 && n as f64 >= 0.95 * of as f64,
+        "risers {n} of {of}"
+    );
+}

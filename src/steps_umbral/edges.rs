@@ -215,7 +215,14 @@ pub(super) fn section_edges(
         return;
     }
     let reach = up.gap_m + up.window_m;
-    let (dlo, dhi) = (pts[0].0 + reach, pts[pts.len() - 1].0 - reach);
+    // Candidate edges run to where a window holds `min_surface_extent_m`
+    // of the section, not only where it lies whole inside: a surface
+    // whose far part is hidden (a stair's first tread behind a parked car,
+    // seen only over the few centimetres before the next riser, where the
+    // ROI's cross-section ends) is still a surface, and the riser on it
+    // the stair's lowest in sight.
+    let part = up.gap_m + up.min_surface_extent_m;
+    let (dlo, dhi) = (pts[0].0 + part, pts[pts.len() - 1].0 - part);
     if dhi <= dlo {
         return;
     }

@@ -16,7 +16,9 @@
 //! 2. **Level offset across a candidate edge.** Every `scan_step_m` across the
 //!    façade, the surface behind (towards the building) and in front of the
 //!    candidate edge is measured in a window `window_m` deep, leaving
-//!    `gap_m` out around the edge (the riser and its noise): the level is
+//!    `gap_m` out around the edge (the riser and its noise; a window may
+//!    run past the section's last point by all but `min_surface_extent_m`:
+//!    a tread hidden but for a strip is still a surface): the level is
 //!    seeded by the window's densest height slice (a tread or the sidewalk;
 //!    a door behind a shallow sill puts many points in the window, spread
 //!    over their height) and is the mean of the points within
