@@ -1191,8 +1191,8 @@ fn stair_whose_lowest_riser_is_hidden_is_found_from_the_sliver_of_its_first_trea
         [0.0, 0.1, 0.0],
         &|_, _, _| false,
     );
-    for j in 0..3 {
-        let (y, z) = (ys[j], j as f64 * h);
+    for (j, &y) in ys.iter().enumerate() {
+        let z = j as f64 * h;
         let at = sc.pts.len();
         if j > 0 {
             sc.rect(
