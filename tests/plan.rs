@@ -534,9 +534,16 @@ fn step_on_a_border(found: &[[f64; 3]]) -> (f64, f64, [f64; 3]) {
             ..SegmentParams::default()
         };
         let seg = segment(&samples, &params).unwrap();
+        let fs = seg.stretches();
+        let total = fs[fs.len() - 1].station_end - fs[0].station_start;
         for s in &steps {
-            // Not the last stretch: the border must be between two shards.
-            for f in &seg.stretches()[..seg.stretches().len() - 1] {
+            // The border must be between two shards: `--shard-length L`
+            // cuts at L only when more than L / 2 of the street follows
+            // (`plan::split_by_length`), so within the first 60 %.
+            for f in fs
+                .iter()
+                .filter(|f| f.station_end - fs[0].station_start < 0.6 * total)
+            {
                 let d = f.to_local([s[0], s[1], f.origin[2]])[0] - f.length_m();
                 if best.is_none_or(|b| d.abs() < b.0) {
                     best = Some((d.abs(), l, f.station_end, **s));

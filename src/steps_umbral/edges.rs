@@ -202,10 +202,13 @@ pub(super) fn densest_centre(v: &mut [f64], half: f64) -> Option<(f64, usize)> {
     Some((v[bi + 1 - best + (best - 1) / 2], best))
 }
 
-/// Edges of one cross-section (points sorted by d).
+/// Edges of one cross-section (points sorted by d; `band`: the least and
+/// the greatest `d` of the side's ROI).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn section_edges(
     bin: usize,
     pts: &[(f64, f64, u32)],
+    band: (f64, f64),
     wide: &mut Wide<'_>,
     up: &UmbralParams,
     hs: &mut Vec<f64>,
@@ -216,20 +219,33 @@ pub(super) fn section_edges(
     }
     let reach = up.gap_m + up.window_m;
     // Candidate edges run to where a window holds `min_surface_extent_m`
-    // of the section, not only where it lies whole inside: a surface
-    // whose far part is hidden (a stair's first tread behind a parked car,
-    // seen only over the few centimetres before the next riser, where the
-    // ROI's cross-section ends) is still a surface, and the riser on it
-    // the stair's lowest in sight.
+    // of the section, not only where it lies whole inside, when the scan
+    // ends there: a surface whose far part is hidden (a stair's first
+    // tread behind a parked car, seen only over the few centimetres before
+    // the next riser) is still a surface, and the riser on it the stair's
+    // lowest in sight. Not at the ROI band's limits (`band`, the side's
+    // extreme `d`): there the surface runs on unseen by choice, and a
+    // window cut short there also loses the ramp test below (its windows
+    // moved apart lie beyond the band), so a driveway's slope at the
+    // band's front read as a 15 mm step.
     let part = up.gap_m + up.min_surface_extent_m;
-    let (dlo, dhi) = (pts[0].0 + part, pts[pts.len() - 1].0 - part);
+    let (dlo, dhi) = (
+        (pts[0].0 + part).max(band.0 + reach),
+        (pts[pts.len() - 1].0 - part).min(band.1 - reach),
+    );
     if dhi <= dlo {
         return;
     }
-    let ns = ((dhi - dlo) / up.scan_step_m) as usize + 1;
+    // The candidates keep one grid across the façade, `scan_step_m` apart
+    // from `gap_m + window_m` inside the first point, however far the
+    // range reaches beyond it (a shifted grid moves every edge by a
+    // fraction of a step).
+    let base = pts[0].0 + reach;
+    let k0 = ((dlo - base) / up.scan_step_m).ceil() as i64;
+    let k1 = ((dhi - base) / up.scan_step_m).floor() as i64;
     let mut cand: Vec<Edge> = Vec::new();
-    for s in 0..ns {
-        let d = dlo + s as f64 * up.scan_step_m;
+    for s in k0..=k1 {
+        let d = base + s as f64 * up.scan_step_m;
         let (Some(u), Some(l)) = (
             surface_or_wide(pts, wide, d - reach, d - up.gap_m, up, hs),
             surface_or_wide(pts, wide, d + up.gap_m, d + reach, up, hs),

@@ -16,9 +16,10 @@
 //! 2. **Level offset across a candidate edge.** Every `scan_step_m` across the
 //!    façade, the surface behind (towards the building) and in front of the
 //!    candidate edge is measured in a window `window_m` deep, leaving
-//!    `gap_m` out around the edge (the riser and its noise; a window may
-//!    run past the section's last point by all but `min_surface_extent_m`:
-//!    a tread hidden but for a strip is still a surface): the level is
+//!    `gap_m` out around the edge (the riser and its noise; where the scan
+//!    ends inside the ROI band, a window may run past the section's last
+//!    point by all but `min_surface_extent_m`: a tread hidden but for a
+//!    strip is still a surface): the level is
 //!    seeded by the window's densest height slice (a tread or the sidewalk;
 //!    a door behind a shallow sill puts many points in the window, spread
 //!    over their height) and is the mean of the points within
@@ -235,6 +236,12 @@ pub fn detect(
     let mut edges = Vec::new();
     // Each bin's section with its two neighbours, for windows too sparse
     // to fit in the bin alone (see `edges::section_edges`).
+    let band = roi
+        .d
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &d| {
+            (lo.min(d), hi.max(d))
+        });
     let mut wide_buf: Vec<(f64, f64, u32)> = Vec::new();
     for b in 0..nb {
         let mut wide = Wide::new(
@@ -244,6 +251,7 @@ pub fn detect(
         section_edges(
             b,
             &sec[start[b]..start[b + 1]],
+            band,
             &mut wide,
             up,
             &mut hs,
