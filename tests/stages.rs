@@ -1193,16 +1193,16 @@ fn stair_whose_lowest_riser_is_hidden_is_found_from_the_sliver_of_its_first_trea
     );
     for (j, &y) in ys.iter().enumerate() {
         let z = j as f64 * h;
-        let at = sc.pts.len();
         if j > 0 {
+            let at = sc.pts.len();
             sc.rect(
                 [x0, y, z],
                 [x1 - x0, 0.0, 0.0],
                 [0.0, 0.0, h],
                 &|_, _, _| false,
             );
+            parts.push((["", "riser 2", "riser 3"][j], at..sc.pts.len()));
         }
-        parts.push(("riser", at..sc.pts.len()));
         // The tread on top of this riser, to the next riser (the landing to
         // the wall); the first one only behind `seen_from`.
         sc.rect(
@@ -1229,17 +1229,14 @@ fn stair_whose_lowest_riser_is_hidden_is_found_from_the_sliver_of_its_first_trea
         assert!((s.height_max_m - h).abs() <= 0.01, "{}", s.height_max_m);
     }
     // Both risers in sight are labelled, off their corners.
-    let mut n = 0;
-    let mut of = 0;
-    for p in parts.iter().filter(|p| p.0 == "riser") {
-        for k in p.1.clone() {
-            let (x, z) = (st.points.x[k], st.points.z[k]);
-            let zr = z % h;
-            if x > x0 + 0.05 && x < x1 - 0.05 && zr > 0.02 && zr < h - 0.02 {
-                of += 1;
-                n += usize::from(r.labels[k] == label::BARRIER_STEP);
-            }
-        }
+    let (mut n, mut of) = (0, 0);
+    for name in ["riser 2", "riser 3"] {
+        let (m, all) = barrier_share(&parts, &r.labels, name, |k| {
+            let (x, zr) = (st.points.x[k], st.points.z[k] % h);
+            x > x0 + 0.05 && x < x1 - 0.05 && zr > 0.02 && zr < h - 0.02
+        });
+        n += m;
+        of += all;
     }
     assert!(
         of > 100 && n as f64 >= 0.95 * of as f64,
