@@ -362,13 +362,13 @@ fn curved_street_follows_the_arc() {
 #[test]
 fn curved_street_openings_are_as_wide_as_their_truth() {
     // On a curved street boxes are split into chords that overlap at their
-    // joints; the overlap (1 cm) must not push a wall past its edge into a
-    // door opening, or the opening (and a flush step in it) is narrower than
-    // the truth's width. Without range noise the wall's points beside each
-    // entrance lie outside its width, to the coordinates' quantisation, on
-    // the inner side of the curve (the left: there a chord's front, on the
-    // longer arc, sets its length; on the outer side its back does, and the
-    // front runs a few millimetres past its arc's ends, not checked here).
+    // joints; neither that overlap (1 cm) nor the curve may push a wall
+    // past its edge into a door opening, or the opening (and a flush step
+    // in it) is narrower than the truth's width. On the outer side of the
+    // curve (the right) a chord as long as its back face's arc would run
+    // past the front's by ~1 cm per metre of chord. Without range noise the
+    // wall's points beside each entrance lie outside its width, to the
+    // coordinates' quantisation, on both sides.
     let mut cfg = quiet(base(60.0, 0.15));
     cfg.street.kind = StreetKind::Curved;
     cfg.scanner.range_noise = 0.0;
@@ -383,50 +383,50 @@ fn curved_street_openings_are_as_wide_as_their_truth() {
     };
     let tr = truth(dir.path());
     let c = read_cloud(&dir.path().join("cloud.laz"));
-    let mut checked = 0;
-    let mut near = 0;
-    for e in tr["entrances"].as_array().unwrap() {
-        if e["side"] != "left" {
-            continue;
-        }
-        let (ex, ey, ez) = (
-            e["x"].as_f64().unwrap(),
-            e["y"].as_f64().unwrap(),
-            e["z"].as_f64().unwrap(),
-        );
-        let half = 0.5 * e["width"].as_f64().unwrap();
-        let (rf, th) = polar(ex, ey);
-        let mut inside = 0;
-        for i in 0..c.x.len() {
-            let (rho, phi) = polar(c.x[i], c.y[i]);
-            let dz = c.z[i] - ez;
-            if c.class[i] != 4 || (rho - rf).abs() > 0.02 || !(0.3..1.8).contains(&dz) {
+    for side in ["left", "right"] {
+        let mut checked = 0;
+        let mut near = 0;
+        for e in tr["entrances"].as_array().unwrap() {
+            if e["side"] != side {
                 continue;
             }
-            let arc = (phi - th).abs() * rf;
-            if arc < half + 0.05 {
-                near += 1;
-                if arc < half - 0.002 {
-                    eprintln!(
-                        "DBG e {} arc {:.4} half {:.4} drho {:.4}",
-                        e["id"],
-                        arc,
-                        half,
-                        rho - rf
-                    );
-                    inside += 1;
+            let (ex, ey, ez) = (
+                e["x"].as_f64().unwrap(),
+                e["y"].as_f64().unwrap(),
+                e["z"].as_f64().unwrap(),
+            );
+            let half = 0.5 * e["width"].as_f64().unwrap();
+            let (rf, th) = polar(ex, ey);
+            let mut inside = Vec::new();
+            for i in 0..c.x.len() {
+                let (rho, phi) = polar(c.x[i], c.y[i]);
+                let dz = c.z[i] - ez;
+                if c.class[i] != 4 || (rho - rf).abs() > 0.02 || !(0.3..1.8).contains(&dz) {
+                    continue;
+                }
+                let arc = (phi - th).abs() * rf;
+                if arc < half + 0.05 {
+                    near += 1;
+                    if arc < half - 0.002 {
+                        inside.push(half - arc);
+                    }
                 }
             }
+            let deepest = inside.iter().cloned().fold(0.0, f64::max);
+            assert!(
+                inside.is_empty(),
+                "{side} entrance {}: {} wall points inside its width, up to {deepest:.4} m",
+                e["id"],
+                inside.len()
+            );
+            checked += 1;
         }
-        assert_eq!(
-            inside, 0,
-            "entrance {}: wall points inside its width",
-            e["id"]
+        assert!(checked >= 4, "{side}: {checked} entrances");
+        assert!(
+            near > 100,
+            "{side}: {near} wall points beside the entrances"
         );
-        checked += 1;
     }
-    assert!(checked >= 4, "{checked} entrances");
-    assert!(near > 100, "{near} wall points beside the entrances");
 }
 
 #[test]

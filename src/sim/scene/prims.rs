@@ -78,15 +78,30 @@ impl SceneGen {
             .collect()
     }
 
-    /// Half length along the street of a piece's chord (on the longer of
-    /// the arcs at the lateral offsets `w0` and `w1`), lengthened at its
-    /// joints, and how far its centre moves along the chord from the middle
-    /// station for that (half the difference of the two lengthenings).
+    /// Half length along the street of a piece's chord, and how far its
+    /// centre moves along the chord from the middle station.
+    ///
+    /// The chord is as long as the arc at the lateral offset of the two,
+    /// `w0` and `w1`, nearer the centre line: the face that looks onto the
+    /// street. So where the range ends (a wall's edge at an opening, a
+    /// step's end), that face ends where the scene puts it, on either side
+    /// of a curve; on a curve's outer side a chord as long as the far
+    /// face's arc would run past it by half its length times depth over
+    /// radius (1 cm per metre of a 1.6 m deep wall on an 80 m radius, into
+    /// the opening beside it). At a joint between split pieces the chord is
+    /// lengthened by `JOINT_OVERLAP_M` plus what the far face's arc runs
+    /// beyond the near face's there, so the joint stays closed through the
+    /// whole depth. The centre moves by half the difference of the two
+    /// ends' lengthenings.
     fn half_len(&self, p: &Piece, w0: f64, w1: f64) -> (f64, f64) {
-        let st = self.street.stretch(w0).max(self.street.stretch(w1));
+        let (s0, s1) = (self.street.stretch(w0), self.street.stretch(w1));
+        let near = if w0.abs() <= w1.abs() { s0 } else { s1 };
+        let half = (p.b - p.a) / 2.0;
+        let beyond = half * (s0.max(s1) - near);
+        let ext = p.ext.map(|e| if e > 0.0 { e + beyond } else { 0.0 });
         (
-            (p.b - p.a) / 2.0 * st + 0.5 * (p.ext[0] + p.ext[1]),
-            0.5 * (p.ext[1] - p.ext[0]),
+            half * near + 0.5 * (ext[0] + ext[1]),
+            0.5 * (ext[1] - ext[0]),
         )
     }
 
