@@ -1243,3 +1243,100 @@ fn stair_whose_lowest_riser_is_hidden_is_found_from_the_sliver_of_its_first_trea
         "risers {n} of {of}"
     );
 }
+
+#[test]
+fn stair_riser_seen_in_part_is_labelled_with_its_stair() {
+    // Three 0.15 m risers 0.3 m apart in front of a door 0.45 m up, 1.2 m
+    // wide. A car parked in front hides the left part of the first riser,
+    // its tread and the sidewalk before it: that riser is seen over 0.45 m only and
+    // measures narrower than the paper's 0.8 m, while the two above it are
+    // seen whole and are barriers. It is a riser of the same stair, so its
+    // points are barrier points too (seeds 1249 and 1213: 199 and 71 riser
+    // points of found stairs were labelled narrow). A lone 0.6 m step stays
+    // narrow (`narrow_step_is_dropped_by_the_width_test`).
+    let (cfg, prof) = cfg();
+    let mut sc = Scene::new(0.0);
+    sc.spacing = 0.02;
+    sc.noise_m = 0.004;
+    let (x0, x1, h, t) = (2.0, 3.2, 0.15, 0.3);
+    let xv = 2.75;
+    let ys = [6.0 - 3.0 * t, 6.0 - 2.0 * t, 6.0 - t];
+    let mut parts: Vec<(&str, std::ops::Range<usize>)> = Vec::new();
+    sc.ground(2.0, 6.0, 0.0, &|x, y| {
+        (x > x0 - 0.5 && x < xv && y < ys[0]) || (x > x0 && x < x1 && y >= ys[0])
+    });
+    sc.rect(
+        [-1.0, 6.0, 0.0],
+        [7.0, 0.0, 0.0],
+        [0.0, 0.0, 3.5],
+        &|x, _, z| x > x0 && x < x1 && z < 3.0 * h + 2.1,
+    );
+    sc.rect(
+        [x0, 6.1, 3.0 * h],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, 0.0, 2.1],
+        &|_, _, _| false,
+    );
+    sc.rect(
+        [x0, 6.0, 3.0 * h],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, 0.1, 0.0],
+        &|_, _, _| false,
+    );
+    for (j, &y) in ys.iter().enumerate() {
+        let z = j as f64 * h;
+        let at = sc.pts.len();
+        sc.rect(
+            [x0, y, z],
+            [x1 - x0, 0.0, 0.0],
+            [0.0, 0.0, h],
+            &|x, _, _| j == 0 && x < xv,
+        );
+        parts.push((["riser 1", "riser 2", "riser 3"][j], at..sc.pts.len()));
+        sc.rect(
+            [x0, y, z + h],
+            [x1 - x0, 0.0, 0.0],
+            [0.0, t, 0.0],
+            &|x, _, _| j == 0 && x < xv,
+        );
+        for x in [x0, x1] {
+            if j == 0 && x == x0 {
+                continue;
+            }
+            sc.rect([x, y, z], [0.0, 6.0 - y, 0.0], [0.0, 0.0, h], &|_, _, _| {
+                false
+            });
+        }
+    }
+    let st = sc.stretch();
+    let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+    let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
+    let seen: Vec<_> = r
+        .steps
+        .iter()
+        .map(|s| (s.barrier, s.width_m, s.height_max_m))
+        .collect();
+    assert!(
+        b.iter().any(|s| (s.width_m - (x1 - x0)).abs() <= 0.05),
+        "{seen:?}"
+    );
+    // The part-seen riser measures about its seen width, and is a barrier.
+    assert!(
+        b.iter()
+            .any(|s| s.height_max_m < 1.5 * h && (s.width_m - (x1 - xv)).abs() <= 0.06),
+        "{seen:?}"
+    );
+    for name in ["riser 1", "riser 2", "riser 3"] {
+        let (n, of) = barrier_share(&parts, &r.labels, name, |k| {
+            let (x, zr) = (st.points.x[k], st.points.z[k] % h);
+            x > x0.max(if name == "riser 1" { xv } else { x0 }) + 0.05
+                && x < x1 - 0.05
+                && zr > 0.02
+                && zr < h - 0.02
+        });
+        assert!(
+            of > 50 && n as f64 >= 0.9 * of as f64,
+            "{name}: {n} of {of} labelled 5"
+        );
+    }
+}

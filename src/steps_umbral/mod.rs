@@ -679,20 +679,28 @@ pub fn detect(
 
     let fr = LocalFrame::of(stretch);
     let pts = &stretch.points;
+    let mut codes: Vec<u8> = risers
+        .iter()
+        .map(|r| {
+            if r.hlow > rules.max_height_m + up.height_tolerance_m || !r.near {
+                label::ROI_VERTICAL
+            } else if r.hmax < rules.min_height_m {
+                label::LEVEL_CHANGE
+            } else if r.amax - r.amin < rules.min_width_m {
+                label::NARROW_STEP
+            } else {
+                label::BARRIER_STEP
+            }
+        })
+        .collect();
+    stair_of_barrier(&risers, &mut codes, up.stair_link_m, |r| {
+        (r.amin, r.amax, r.d, r.lower, r.upper)
+    });
     let mut steps = Vec::new();
     let mut vertical = 0usize;
-    for r in &risers {
+    for (r, &code) in risers.iter().zip(&codes) {
         vertical += r.points.len();
         let width = r.amax - r.amin;
-        let code = if r.hlow > rules.max_height_m + up.height_tolerance_m || !r.near {
-            label::ROI_VERTICAL
-        } else if r.hmax < rules.min_height_m {
-            label::LEVEL_CHANGE
-        } else if width < rules.min_width_m {
-            label::NARROW_STEP
-        } else {
-            label::BARRIER_STEP
-        };
         for &k in &r.points {
             labels[k] = code;
         }
@@ -742,5 +750,50 @@ pub fn detect(
         labels,
         steps,
         vertical_points: vertical,
+    }
+}
+
+/// A narrow riser (label 7) that is one of the risers of a barrier's stair
+/// is a barrier too: along the façade it overlaps a barrier riser, and it
+/// stands in front of and below it (a lower riser of the stair, whose
+/// upper level is no higher than the barrier's lower one) or behind and
+/// above it (a higher riser), within `link` of the levels. A stair's
+/// risers are as wide as each other, but one seen only in part (a parked
+/// car or a pedestrian hides the rest, a riser between them is not found)
+/// measures narrower than the stair; the stair is already a barrier by
+/// its wide riser, and code 5 means a point of an inaccessible step.
+/// Repeated until nothing changes, so the promotion runs down (and up) a
+/// stair riser by riser. `geom` gives a riser's along-façade extent, its
+/// distance in front of the façade and its two levels.
+fn stair_of_barrier<R>(
+    risers: &[R],
+    codes: &mut [u8],
+    link: f64,
+    geom: impl Fn(&R) -> (f64, f64, f64, f64, f64),
+) {
+    loop {
+        let mut changed = false;
+        for j in 0..risers.len() {
+            if codes[j] != label::NARROW_STEP {
+                continue;
+            }
+            let (a0, a1, d, lower, upper) = geom(&risers[j]);
+            let stacked = (0..risers.len()).any(|i| {
+                if codes[i] != label::BARRIER_STEP {
+                    return false;
+                }
+                let (b0, b1, bd, blower, bupper) = geom(&risers[i]);
+                a0 < b1
+                    && b0 < a1
+                    && ((d > bd && upper <= blower + link) || (d < bd && lower >= bupper - link))
+            });
+            if stacked {
+                codes[j] = label::BARRIER_STEP;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
     }
 }
