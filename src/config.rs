@@ -658,6 +658,9 @@ pub struct UmbralParams {
     pub shortfall_min_end_share: f64,
     /// Stair linking tolerance between a riser's lower and the next's upper level.
     pub stair_link_m: f64,
+    /// A narrow riser of a barrier's stair is a barrier when both are at
+    /// least this high (building codes' smallest stair riser).
+    pub stair_min_riser_m: f64,
     /// Narrow chains this close to the owned extent's ends are reported.
     pub border_margin_m: f64,
     /// Search half-width, along the façade, for a step's end face.

@@ -1340,3 +1340,95 @@ fn stair_riser_seen_in_part_is_labelled_with_its_stair() {
         );
     }
 }
+
+#[test]
+fn low_block_in_front_of_a_barrier_step_is_no_riser_of_it() {
+    // A 0.15 m step 1.2 m wide in front of a door, and on the sidewalk
+    // 0.3 m before it a 0.45 m wide, 40 mm high block (a mat, a grating).
+    // The block's face is a narrow riser in front of the barrier whose top
+    // is level with the step's foot, but it is no riser of a stair: a
+    // quarter as high as the step. It stays narrow (code 7), not 5.
+    let (cfg, prof) = cfg();
+    let mut sc = Scene::new(0.0);
+    sc.spacing = 0.012;
+    sc.noise_m = 0.004;
+    let (x0, x1, h, y) = (2.0, 3.2, 0.15, 5.7);
+    let (b0, b1, bh, by) = (2.3, 2.75, 0.04, 5.2);
+    sc.ground(2.0, 6.0, 0.0, &|x, yy| {
+        (x > x0 && x < x1 && yy >= y) || (x > b0 && x < b1 && yy >= by && yy < by + 0.2)
+    });
+    sc.rect(
+        [-1.0, 6.0, 0.0],
+        [7.0, 0.0, 0.0],
+        [0.0, 0.0, 3.5],
+        &|x, _, z| x > x0 && x < x1 && z < h + 2.1,
+    );
+    sc.rect(
+        [x0, 6.1, h],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, 0.0, 2.1],
+        &|_, _, _| false,
+    );
+    sc.rect(
+        [x0, y, 0.0],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, 0.0, h],
+        &|_, _, _| false,
+    );
+    sc.rect(
+        [x0, y, h],
+        [x1 - x0, 0.0, 0.0],
+        [0.0, 6.1 - y, 0.0],
+        &|_, _, _| false,
+    );
+    for x in [x0, x1] {
+        sc.rect(
+            [x, y, 0.0],
+            [0.0, 6.0 - y, 0.0],
+            [0.0, 0.0, h],
+            &|_, _, _| false,
+        );
+    }
+    let at = sc.pts.len();
+    sc.rect(
+        [b0, by, 0.0],
+        [b1 - b0, 0.0, 0.0],
+        [0.0, 0.0, bh],
+        &|_, _, _| false,
+    );
+    let block = at..sc.pts.len();
+    sc.rect(
+        [b0, by, bh],
+        [b1 - b0, 0.0, 0.0],
+        [0.0, 0.2, 0.0],
+        &|_, _, _| false,
+    );
+    for x in [b0, b1] {
+        sc.rect([x, by, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, bh], &|_, _, _| {
+            false
+        });
+    }
+    let st = sc.stretch();
+    let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+    let seen: Vec<_> = r
+        .steps
+        .iter()
+        .map(|s| (s.barrier, s.width_m, s.height_max_m))
+        .collect();
+    assert!(
+        r.steps.iter().any(|s| s.barrier
+            && (s.width_m - (x1 - x0)).abs() <= 0.05
+            && (s.height_max_m - h).abs() <= 0.01),
+        "{seen:?}"
+    );
+    let labels: Vec<u8> = block.clone().map(|k| r.labels[k]).collect();
+    let narrow = labels.iter().filter(|&&l| l == label::NARROW_STEP).count();
+    assert!(
+        !labels.contains(&label::BARRIER_STEP) && 3 * narrow > labels.len(),
+        "block face: {narrow} of {} narrow, labels {:?}",
+        labels.len(),
+        (0..9u8)
+            .map(|c| labels.iter().filter(|&&l| l == c).count())
+            .collect::<Vec<_>>()
+    );
+}

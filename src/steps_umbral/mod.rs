@@ -693,8 +693,8 @@ pub fn detect(
             }
         })
         .collect();
-    stair_of_barrier(&risers, &mut codes, up.stair_link_m, |r| {
-        (r.amin, r.amax, r.d, r.lower, r.upper)
+    stair_of_barrier(&risers, &mut codes, up, |r| {
+        [r.amin, r.amax, r.d, r.lower, r.upper, r.hmed]
     });
     let mut steps = Vec::new();
     let mut vertical = 0usize;
@@ -754,38 +754,43 @@ pub fn detect(
 }
 
 /// A narrow riser (label 7) that is one of the risers of a barrier's stair
-/// is a barrier too: along the façade it overlaps a barrier riser, and it
-/// stands in front of and below it (a lower riser of the stair, whose
-/// upper level is no higher than the barrier's lower one) or behind and
-/// above it (a higher riser), within `link` of the levels. A stair's
-/// risers are as wide as each other, but one seen only in part (a parked
-/// car or a pedestrian hides the rest, a riser between them is not found)
-/// measures narrower than the stair; the stair is already a barrier by
-/// its wide riser, and code 5 means a point of an inaccessible step.
-/// Repeated until nothing changes, so the promotion runs down (and up) a
-/// stair riser by riser. `geom` gives a riser's along-façade extent, its
-/// distance in front of the façade and its two levels.
+/// is a barrier too. It is the barrier riser's neighbour in the stair: it
+/// stands in front of it with its upper level at the barrier's lower one,
+/// or behind it with its lower level at the barrier's upper one (within
+/// `link`); it is as high as the barrier riser (within `link`: a stair's
+/// risers are equal); and at least half of its extent along the façade
+/// lies within the barrier's. A stair's risers are as wide as each other,
+/// but one seen only in part (a parked car or a pedestrian hides the rest)
+/// measures narrower than the stair; the stair is already a barrier by its
+/// wide riser, and code 5 means a point of an inaccessible step. Repeated
+/// until nothing changes, so the promotion runs down (and up) a stair
+/// riser by riser. Only between risers at least `stair_min_riser_m` high
+/// (a stair's, by building codes; a ramp's pseudo-edges along its slope
+/// are lower). `geom` gives a riser's along-façade extent, its distance in
+/// front of the façade, its two levels and its height.
 fn stair_of_barrier<R>(
     risers: &[R],
     codes: &mut [u8],
-    link: f64,
-    geom: impl Fn(&R) -> (f64, f64, f64, f64, f64),
+    up: &UmbralParams,
+    geom: impl Fn(&R) -> [f64; 6],
 ) {
+    let (link, tall) = (up.stair_link_m, up.stair_min_riser_m);
     loop {
         let mut changed = false;
         for j in 0..risers.len() {
             if codes[j] != label::NARROW_STEP {
                 continue;
             }
-            let (a0, a1, d, lower, upper) = geom(&risers[j]);
+            let [a0, a1, d, lower, upper, h] = geom(&risers[j]);
             let stacked = (0..risers.len()).any(|i| {
                 if codes[i] != label::BARRIER_STEP {
                     return false;
                 }
-                let (b0, b1, bd, blower, bupper) = geom(&risers[i]);
-                a0 < b1
-                    && b0 < a1
-                    && ((d > bd && upper <= blower + link) || (d < bd && lower >= bupper - link))
+                let [b0, b1, bd, blower, bupper, bh] = geom(&risers[i]);
+                let within = a1.min(b1) - a0.max(b0);
+                let next = (d > bd && (upper - blower).abs() <= link)
+                    || (d < bd && (lower - bupper).abs() <= link);
+                next && h.min(bh) >= tall && (h - bh).abs() <= link && within >= 0.5 * (a1 - a0)
             });
             if stacked {
                 codes[j] = label::BARRIER_STEP;
