@@ -532,6 +532,17 @@ fn fifteen_mm_step_fully_seen_is_found_at_its_true_width() {
 /// the simulator builds a non-protruding door step; a level sidewalk; its
 /// points `spacing` apart with `noise` (m) on each coordinate.
 fn flush_door_step(x0: f64, x1: f64, h: f64, spacing: f64, noise: f64) -> Scene {
+    flush_door_step_with_riser(x0, x1, h, spacing, noise).0
+}
+
+/// [`flush_door_step`], and the range of its riser's points.
+fn flush_door_step_with_riser(
+    x0: f64,
+    x1: f64,
+    h: f64,
+    spacing: f64,
+    noise: f64,
+) -> (Scene, std::ops::Range<usize>) {
     let mut sc = Scene::new(0.0);
     sc.spacing = spacing;
     sc.noise_m = noise;
@@ -556,9 +567,11 @@ fn flush_door_step(x0: f64, x1: f64, h: f64, spacing: f64, noise: f64) -> Scene 
         [0.0, 0.0, 3.5 - h - top],
         &|_, _, _| false,
     );
+    let at = sc.pts.len();
     sc.rect([x0, 6.0, 0.0], [w, 0.0, 0.0], [0.0, 0.0, h], &|_, _, _| {
         false
     });
+    let riser = at..sc.pts.len();
     sc.rect([x0, 6.0, h], [w, 0.0, 0.0], [0.0, back, 0.0], &|_, _, _| {
         false
     });
@@ -576,7 +589,7 @@ fn flush_door_step(x0: f64, x1: f64, h: f64, spacing: f64, noise: f64) -> Scene 
             &|_, _, _| false,
         );
     }
-    sc
+    (sc, riser)
 }
 
 #[test]
@@ -1431,4 +1444,43 @@ fn low_block_in_front_of_a_barrier_step_is_no_riser_of_it() {
             .map(|c| labels.iter().filter(|&&l| l == c).count())
             .collect::<Vec<_>>()
     );
+}
+
+#[test]
+fn riser_foot_is_labelled_up_to_the_ends_of_a_flush_step() {
+    // A 0.1 m x 1.03 m flush door step, points 2 cm apart, 3 mm of noise,
+    // at four positions along the bins. Beyond the chain's end bins (a bin
+    // only partly covered by the step often fails the surface tests) the
+    // riser is followed point by point, by its points above a quarter of
+    // its height; its foot there used to keep the sidewalk's label: within
+    // 0.25 m of the ends (off the corners and the two levels' rows) 86 of
+    // 96 riser points got code 5 at x0 = 2.03. Now the foot there is told
+    // from the sidewalk as in the chain's bins: 95-96 of 96.
+    let (cfg, prof) = cfg();
+    for x0 in [2.03, 2.08, 2.13, 2.18] {
+        let x1 = x0 + 1.03;
+        let (sc, riser) = flush_door_step_with_riser(x0, x1, 0.1, 0.02, 0.003);
+        let st = sc.stretch();
+        let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
+        let ends: Vec<usize> = riser
+            .filter(|&k| {
+                let (x, z) = (st.points.x[k], st.points.z[k]);
+                (x < x0 + 0.25 || x > x1 - 0.25)
+                    && x > x0 + 0.01
+                    && x < x1 - 0.01
+                    && z > 0.01
+                    && z < 0.09
+            })
+            .collect();
+        let n = ends
+            .iter()
+            .filter(|&&k| r.labels[k] == label::BARRIER_STEP)
+            .count();
+        println!("{x0}: {n} of {} riser points near the ends", ends.len());
+        assert!(
+            ends.len() > 60 && n as f64 >= 0.95 * ends.len() as f64,
+            "{x0}: {n} of {} riser points near the ends labelled 5",
+            ends.len()
+        );
+    }
 }

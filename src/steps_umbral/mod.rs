@@ -501,6 +501,37 @@ pub fn detect(
         } else {
             0.0
         };
+        // The bins beyond the chain's ends, within the riser's extent: the
+        // following took there only the points above `end_min_rise_share`
+        // of the step (enough to say how far the riser runs), so the
+        // riser's foot is told from the sidewalk there as in the chain's
+        // own bins, by the end edge's levels and plane and the chain's
+        // scales.
+        let nb = start.len() - 1;
+        let last = c.edges[c.edges.len() - 1];
+        let beyond = [
+            (c.edges[0], c.edges[0].bin.checked_sub(1)),
+            (last, (last.bin + 1 < nb).then_some(last.bin + 1)),
+        ];
+        let mut foot = Vec::new();
+        for (e, b) in beyond {
+            let Some(b) = b else { continue };
+            for p in &sec[start[b]..start[b + 1]] {
+                let k = p.2 as usize;
+                let (lo_m, hi_m) = if p.0 < e.d { (m, 0.0) } else { (0.0, m) };
+                if roi.a[k] >= amin
+                    && roi.a[k] <= amax
+                    && (p.0 - e.d).abs() <= up.riser_halfwidth_m
+                    && p.1 >= e.lower - lo_m
+                    && p.1 <= e.upper + hi_m
+                    && is_riser(p.0, p.1, e.d, e.lower, e.upper, &sc, up, beam(k))
+                    && !points.contains(&k)
+                {
+                    foot.push(k);
+                }
+            }
+        }
+        points.extend(foot);
         risers.push(Riser {
             points,
             hmax,
