@@ -83,7 +83,10 @@
 //!    levels (`beam_riser_test`: the profile falls towards the street, the
 //!    beam rises towards it, so they meet once); otherwise those nearer,
 //!    in units of each surface's measured noise, to the riser plane than
-//!    to either level; plus the end faces of
+//!    to either level (in the bins beyond the chain's ends, within the
+//!    extent the following found, by the end edge's plane and levels: the
+//!    following itself takes only the points above `end_min_rise_share`
+//!    of the step, which leaves the riser's foot there); plus the end faces of
 //!    protruding steps (found where their candidates, between the ground's
 //!    and the tread's noise, gather most densely within the riser plane's
 //!    noise along the façade, within `end_face_search_m` of the riser's end;
@@ -106,7 +109,9 @@
 //!    such a riser (a stair: `stair_link_m`), with height in
 //!    `[min_height_m, max_height_m + height_tolerance_m]` (some part of it: on a grade a level
 //!    tread makes the riser's height change along its width) and width ≥ `min_width_m` is a barrier
-//!    (label 5); lower than the minimum: a level change (4); narrower: 7;
+//!    (label 5); lower than the minimum: a level change (4); narrower: 7,
+//!    unless it is the next riser of a barrier's stair, both at least
+//!    `stair_min_riser_m` high (a stair riser seen only in part: then 5);
 //!    higher than the maximum (a shop-window base, a wall) or away from the
 //!    ground: not a step (its points keep label 3, vertical).
 
