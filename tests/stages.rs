@@ -1261,12 +1261,13 @@ fn stair_whose_lowest_riser_is_hidden_is_found_from_the_sliver_of_its_first_trea
 fn stair_riser_seen_in_part_is_labelled_with_its_stair() {
     // Three 0.15 m risers 0.3 m apart in front of a door 0.45 m up, 1.2 m
     // wide. A car parked in front hides the left part of the first riser,
-    // its tread and the sidewalk before it: that riser is seen over 0.45 m only and
-    // measures narrower than the paper's 0.8 m, while the two above it are
-    // seen whole and are barriers. It is a riser of the same stair, so its
-    // points are barrier points too (seeds 1249 and 1213: 199 and 71 riser
-    // points of found stairs were labelled narrow). A lone 0.6 m step stays
-    // narrow (`narrow_step_is_dropped_by_the_width_test`).
+    // its tread and the sidewalk before it: that riser is seen over 0.45 m
+    // only and measures narrower than the paper's 0.8 m, while the two
+    // above it are seen whole and are barriers. It is a riser of the same
+    // stair, so its points are barrier points too, though it is not listed
+    // as a step of its own (seeds 1249 and 1213: 199 and 71 riser points of
+    // found stairs were labelled narrow). A lone 0.6 m step stays narrow
+    // (`narrow_step_is_dropped_by_the_width_test`).
     let (cfg, prof) = cfg();
     let mut sc = Scene::new(0.0);
     sc.spacing = 0.02;
@@ -1329,14 +1330,10 @@ fn stair_riser_seen_in_part_is_labelled_with_its_stair() {
         .iter()
         .map(|s| (s.barrier, s.width_m, s.height_max_m))
         .collect();
+    // The stair is listed by its whole risers; the part-seen one is
+    // labelled with it but not listed (its width is not the stair's).
     assert!(
-        b.iter().any(|s| (s.width_m - (x1 - x0)).abs() <= 0.05),
-        "{seen:?}"
-    );
-    // The part-seen riser measures about its seen width, and is a barrier.
-    assert!(
-        b.iter()
-            .any(|s| s.height_max_m < 1.5 * h && (s.width_m - (x1 - xv)).abs() <= 0.06),
+        !b.is_empty() && b.iter().all(|s| (s.width_m - (x1 - x0)).abs() <= 0.05),
         "{seen:?}"
     );
     for name in ["riser 1", "riser 2", "riser 3"] {

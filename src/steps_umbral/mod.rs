@@ -729,19 +729,23 @@ pub fn detect(
             }
         })
         .collect();
+    let own = codes.clone();
     stair_of_barrier(&risers, &mut codes, up, |r| {
         [r.amin, r.amax, r.d, r.lower, r.upper, r.hmed]
     });
     let mut steps = Vec::new();
     let mut vertical = 0usize;
-    for (r, &code) in risers.iter().zip(&codes) {
+    for ((r, &code), &own) in risers.iter().zip(&codes).zip(&own) {
         vertical += r.points.len();
         let width = r.amax - r.amin;
         for &k in &r.points {
             labels[k] = code;
         }
         let barrier = code == label::BARRIER_STEP;
-        let report = barrier
+        // A stair's riser seen in part is labelled with its stair but not
+        // listed as a step of its own: its measured width is not the
+        // stair's, and the stair is listed by its wide riser.
+        let report = (barrier && own == label::BARRIER_STEP)
             || (code == label::NARROW_STEP
                 && touches_border(r.amin, r.amax, roi.owned_a, up.border_margin_m));
         let owns = r
