@@ -102,6 +102,29 @@ impl Scene {
             }
         }
     }
+    /// The façade at y = 6 (x from -1 to 6, 3.5 m high) with a door
+    /// opening over x0..x1 from the floor `floor` up 2.1 m: the door leaf
+    /// 0.1 m behind the wall and the opening's floor between them.
+    fn wall_with_door(&mut self, x0: f64, x1: f64, floor: f64) {
+        self.rect(
+            [-1.0, 6.0, 0.0],
+            [7.0, 0.0, 0.0],
+            [0.0, 0.0, 3.5],
+            &|x, _, z| x > x0 && x < x1 && z < floor + 2.1,
+        );
+        self.rect(
+            [x0, 6.1, floor],
+            [x1 - x0, 0.0, 0.0],
+            [0.0, 0.0, 2.1],
+            &|_, _, _| false,
+        );
+        self.rect(
+            [x0, 6.0, floor],
+            [x1 - x0, 0.0, 0.0],
+            [0.0, 0.1, 0.0],
+            &|_, _, _| false,
+        );
+    }
     /// A box step against the façade at `facade_y`: x in [x0, x1], depth
     /// `depth` in front, from the ground (at z0 + grade·x) up to `h` above it.
     fn step(&mut self, facade_y: f64, x0: f64, x1: f64, depth: f64, z0: f64, h: f64) {
@@ -1186,24 +1209,7 @@ fn stair_whose_lowest_riser_is_hidden_is_found_from_the_sliver_of_its_first_trea
         (x > x0 - 0.3 && x < x1 + 0.3 && y > 4.0 && y < ys[0]) || (x > x0 && x < x1 && y >= ys[0])
     });
     // The wall, with the door opening above the landing.
-    sc.rect(
-        [-1.0, 6.0, 0.0],
-        [7.0, 0.0, 0.0],
-        [0.0, 0.0, 3.5],
-        &|x, _, z| x > x0 && x < x1 && z < 3.0 * h + 2.1,
-    );
-    sc.rect(
-        [x0, 6.1, 3.0 * h],
-        [x1 - x0, 0.0, 0.0],
-        [0.0, 0.0, 2.1],
-        &|_, _, _| false,
-    );
-    sc.rect(
-        [x0, 6.0, 3.0 * h],
-        [x1 - x0, 0.0, 0.0],
-        [0.0, 0.1, 0.0],
-        &|_, _, _| false,
-    );
+    sc.wall_with_door(x0, x1, 3.0 * h);
     for (j, &y) in ys.iter().enumerate() {
         let z = j as f64 * h;
         if j > 0 {
@@ -1279,24 +1285,7 @@ fn stair_riser_seen_in_part_is_labelled_with_its_stair() {
     sc.ground(2.0, 6.0, 0.0, &|x, y| {
         (x > x0 - 0.5 && x < xv && y < ys[0]) || (x > x0 && x < x1 && y >= ys[0])
     });
-    sc.rect(
-        [-1.0, 6.0, 0.0],
-        [7.0, 0.0, 0.0],
-        [0.0, 0.0, 3.5],
-        &|x, _, z| x > x0 && x < x1 && z < 3.0 * h + 2.1,
-    );
-    sc.rect(
-        [x0, 6.1, 3.0 * h],
-        [x1 - x0, 0.0, 0.0],
-        [0.0, 0.0, 2.1],
-        &|_, _, _| false,
-    );
-    sc.rect(
-        [x0, 6.0, 3.0 * h],
-        [x1 - x0, 0.0, 0.0],
-        [0.0, 0.1, 0.0],
-        &|_, _, _| false,
-    );
+    sc.wall_with_door(x0, x1, 3.0 * h);
     for (j, &y) in ys.iter().enumerate() {
         let z = j as f64 * h;
         let at = sc.pts.len();
@@ -1367,18 +1356,7 @@ fn low_block_in_front_of_a_barrier_step_is_no_riser_of_it() {
     sc.ground(2.0, 6.0, 0.0, &|x, yy| {
         (x > x0 && x < x1 && yy >= y) || (x > b0 && x < b1 && yy >= by && yy < by + 0.2)
     });
-    sc.rect(
-        [-1.0, 6.0, 0.0],
-        [7.0, 0.0, 0.0],
-        [0.0, 0.0, 3.5],
-        &|x, _, z| x > x0 && x < x1 && z < h + 2.1,
-    );
-    sc.rect(
-        [x0, 6.1, h],
-        [x1 - x0, 0.0, 0.0],
-        [0.0, 0.0, 2.1],
-        &|_, _, _| false,
-    );
+    sc.wall_with_door(x0, x1, h);
     sc.rect(
         [x0, y, 0.0],
         [x1 - x0, 0.0, 0.0],
@@ -1388,7 +1366,7 @@ fn low_block_in_front_of_a_barrier_step_is_no_riser_of_it() {
     sc.rect(
         [x0, y, h],
         [x1 - x0, 0.0, 0.0],
-        [0.0, 6.1 - y, 0.0],
+        [0.0, 6.0 - y, 0.0],
         &|_, _, _| false,
     );
     for x in [x0, x1] {
