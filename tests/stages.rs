@@ -102,6 +102,14 @@ impl Scene {
             }
         }
     }
+    /// A level scene sampled every `spacing` with `noise_m` of noise.
+    fn sampled(spacing: f64, noise_m: f64) -> Scene {
+        Scene {
+            spacing,
+            noise_m,
+            ..Scene::new(0.0)
+        }
+    }
     /// The façade at y = 6 (x from -1 to 6, 3.5 m high) with a door
     /// opening over x0..x1 from the floor `floor` up 2.1 m: the door leaf
     /// 0.1 m behind the wall and the opening's floor between them.
@@ -1198,9 +1206,7 @@ fn stair_whose_lowest_riser_is_hidden_is_found_from_the_sliver_of_its_first_trea
     // unreported (seed 1213's entrance 3: 1,237 riser points, none
     // labelled); here a chain mixing two risers came out 0.30 m high.
     let (cfg, prof) = cfg();
-    let mut sc = Scene::new(0.0);
-    sc.spacing = 0.02;
-    sc.noise_m = 0.004;
+    let mut sc = Scene::sampled(0.02, 0.004);
     let (x0, x1, h, t) = (2.0, 3.0, 0.15, 0.3);
     let ys = [6.0 - 3.0 * t, 6.0 - 2.0 * t, 6.0 - t];
     let seen_from = ys[1] - 0.08;
@@ -1257,9 +1263,23 @@ fn stair_whose_lowest_riser_is_hidden_is_found_from_the_sliver_of_its_first_trea
         n += m;
         of += all;
     }
+    assert_mostly_barrier(n, of, 100, 0.95, "risers");
+}
+
+/// Each step's (barrier, width, maximum height), for assertion messages.
+fn barrier_width_height(steps: &[umbral::model::Step]) -> Vec<(bool, f64, f64)> {
+    steps
+        .iter()
+        .map(|s| (s.barrier, s.width_m, s.height_max_m))
+        .collect()
+}
+
+/// At least `share` of `of` points (and more than `min` of them) are
+/// labelled a barrier step.
+fn assert_mostly_barrier(n: usize, of: usize, min: usize, share: f64, what: &str) {
     assert!(
-        of > 100 && n as f64 >= 0.95 * of as f64,
-        "risers {n} of {of}"
+        of > min && n as f64 >= share * of as f64,
+        "{what}: {n} of {of} labelled 5"
     );
 }
 
@@ -1275,9 +1295,7 @@ fn stair_riser_seen_in_part_is_labelled_with_its_stair() {
     // found stairs were labelled narrow). A lone 0.6 m step stays narrow
     // (`narrow_step_is_dropped_by_the_width_test`).
     let (cfg, prof) = cfg();
-    let mut sc = Scene::new(0.0);
-    sc.spacing = 0.02;
-    sc.noise_m = 0.004;
+    let mut sc = Scene::sampled(0.02, 0.004);
     let (x0, x1, h, t) = (2.0, 3.2, 0.15, 0.3);
     let xv = 2.75;
     let ys = [6.0 - 3.0 * t, 6.0 - 2.0 * t, 6.0 - t];
@@ -1314,11 +1332,7 @@ fn stair_riser_seen_in_part_is_labelled_with_its_stair() {
     let st = sc.stretch();
     let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
     let b: Vec<_> = r.steps.iter().filter(|s| s.barrier).collect();
-    let seen: Vec<_> = r
-        .steps
-        .iter()
-        .map(|s| (s.barrier, s.width_m, s.height_max_m))
-        .collect();
+    let seen = barrier_width_height(&r.steps);
     // The stair is listed by its whole risers; the part-seen one is
     // labelled with it but not listed (its width is not the stair's).
     assert!(
@@ -1333,10 +1347,7 @@ fn stair_riser_seen_in_part_is_labelled_with_its_stair() {
                 && zr > 0.02
                 && zr < h - 0.02
         });
-        assert!(
-            of > 50 && n as f64 >= 0.9 * of as f64,
-            "{name}: {n} of {of} labelled 5"
-        );
+        assert_mostly_barrier(n, of, 50, 0.9, name);
     }
 }
 
@@ -1348,9 +1359,7 @@ fn low_block_in_front_of_a_barrier_step_is_no_riser_of_it() {
     // is level with the step's foot, but it is no riser of a stair: a
     // quarter as high as the step. It stays narrow (code 7), not 5.
     let (cfg, prof) = cfg();
-    let mut sc = Scene::new(0.0);
-    sc.spacing = 0.012;
-    sc.noise_m = 0.004;
+    let mut sc = Scene::sampled(0.012, 0.004);
     let (x0, x1, h, y) = (2.0, 3.2, 0.15, 5.7);
     let (b0, b1, bh, by) = (2.3, 2.75, 0.04, 5.2);
     sc.ground(2.0, 6.0, 0.0, &|x, yy| {
@@ -1398,11 +1407,7 @@ fn low_block_in_front_of_a_barrier_step_is_no_riser_of_it() {
     }
     let st = sc.stretch();
     let r = detect_stretch(&st, &cfg, &prof, Method::Umbral);
-    let seen: Vec<_> = r
-        .steps
-        .iter()
-        .map(|s| (s.barrier, s.width_m, s.height_max_m))
-        .collect();
+    let seen = barrier_width_height(&r.steps);
     assert!(
         r.steps.iter().any(|s| s.barrier
             && (s.width_m - (x1 - x0)).abs() <= 0.05
