@@ -428,6 +428,10 @@ pub fn detect(
         // continue (behind the edge the tread, in front of it the ground go
         // on at their own level).
         let m = up.riser_level_margin_m;
+        let in_band = |p: &(f64, f64, u32), d: f64, lo: f64, hi: f64| {
+            let (lo_m, hi_m) = if p.0 < d { (m, 0.0) } else { (0.0, m) };
+            (p.0 - d).abs() <= up.riser_halfwidth_m && p.1 >= lo - lo_m && p.1 <= hi + hi_m
+        };
         let mut cands: Vec<(usize, f64, f64, f64, f64, f64)> = Vec::new();
         for w in 0..c.edges.len() {
             let e = c.edges[w];
@@ -446,11 +450,7 @@ pub fn detect(
                     lerp(e.upper, nx.upper),
                 );
                 for p in &sec[start[b]..start[b + 1]] {
-                    let (lo_m, hi_m) = if p.0 < d { (m, 0.0) } else { (0.0, m) };
-                    if (p.0 - d).abs() <= up.riser_halfwidth_m
-                        && p.1 >= lo - lo_m
-                        && p.1 <= hi + hi_m
-                    {
+                    if in_band(p, d, lo, hi) {
                         cands.push((p.2 as usize, p.0, p.1, d, lo, hi));
                     }
                 }
@@ -523,12 +523,9 @@ pub fn detect(
             let Some(b) = b else { continue };
             for p in &sec[start[b]..start[b + 1]] {
                 let k = p.2 as usize;
-                let (lo_m, hi_m) = if p.0 < e.d { (m, 0.0) } else { (0.0, m) };
                 if roi.a[k] >= amin
                     && roi.a[k] <= amax
-                    && (p.0 - e.d).abs() <= up.riser_halfwidth_m
-                    && p.1 >= e.lower - lo_m
-                    && p.1 <= e.upper + hi_m
+                    && in_band(p, e.d, e.lower, e.upper)
                     && is_riser(p.0, p.1, e.d, e.lower, e.upper, &sc, up, beam(k))
                     && !points.contains(&k)
                 {
@@ -730,9 +727,11 @@ pub fn detect(
         })
         .collect();
     let own = codes.clone();
-    stair_of_barrier(&risers, &mut codes, up, |r| {
-        [r.amin, r.amax, r.d, r.lower, r.upper, r.hmed]
-    });
+    let geom: Vec<[f64; 6]> = risers
+        .iter()
+        .map(|r| [r.amin, r.amax, r.d, r.lower, r.upper, r.hmed])
+        .collect();
+    stair_of_barrier(&geom, &mut codes, up);
     let mut steps = Vec::new();
     let mut vertical = 0usize;
     for ((r, &code), &own) in risers.iter().zip(&codes).zip(&own) {
@@ -806,27 +805,22 @@ pub fn detect(
 /// until nothing changes, so the promotion runs down (and up) a stair
 /// riser by riser. Only between risers at least `stair_min_riser_m` high
 /// (a stair's, by building codes; a ramp's pseudo-edges along its slope
-/// are lower). `geom` gives a riser's along-façade extent, its distance in
-/// front of the façade, its two levels and its height.
-fn stair_of_barrier<R>(
-    risers: &[R],
-    codes: &mut [u8],
-    up: &UmbralParams,
-    geom: impl Fn(&R) -> [f64; 6],
-) {
+/// are lower). `geom` gives each riser's along-façade extent, its distance
+/// in front of the façade, its two levels and its height.
+fn stair_of_barrier(geom: &[[f64; 6]], codes: &mut [u8], up: &UmbralParams) {
     let (link, tall) = (up.stair_link_m, up.stair_min_riser_m);
     loop {
         let mut changed = false;
-        for j in 0..risers.len() {
+        for j in 0..geom.len() {
             if codes[j] != label::NARROW_STEP {
                 continue;
             }
-            let [a0, a1, d, lower, upper, h] = geom(&risers[j]);
-            let stacked = (0..risers.len()).any(|i| {
-                if codes[i] != label::BARRIER_STEP {
+            let [a0, a1, d, lower, upper, h] = geom[j];
+            let stacked = geom.iter().zip(codes.iter()).any(|(g, &code)| {
+                if code != label::BARRIER_STEP {
                     return false;
                 }
-                let [b0, b1, bd, blower, bupper, bh] = geom(&risers[i]);
+                let [b0, b1, bd, blower, bupper, bh] = *g;
                 let within = a1.min(b1) - a0.max(b0);
                 let next = (d > bd && (upper - blower).abs() <= link)
                     || (d < bd && (lower - bupper).abs() <= link);
