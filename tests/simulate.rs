@@ -492,6 +492,72 @@ fn sloped_street_follows_the_grade() {
 }
 
 #[test]
+fn sloped_street_ramps_meet_their_landing_along_the_whole_door() {
+    // A ramp climbs with the grade, as the sidewalk it starts from does, so
+    // the landing in front of the door must too: a level landing stood up
+    // to grade x half the width above the ramp's top at the downhill end
+    // (30-60 mm on a 6 % street), a step the truth (a ramp, no riser) does
+    // not hold. Without range noise, across each ramp's door (away from its
+    // end faces) the ramp's highest points and the landing's meet within a
+    // few millimetres (the ramp runs on 2 cm under the landing at its slope).
+    let mut cfg = quiet(base(40.0, 0.6));
+    cfg.street.kind = StreetKind::Sloped;
+    cfg.scanner.range_noise = 0.0;
+    let e = &mut cfg.entrances;
+    (e.level, e.step, e.variable_step, e.stairs) = (0.0, 0.0, 0.0, 0.0);
+    (e.step_ramp, e.recessed, e.closed, e.garage) = (0.0, 0.0, 0.0, 0.0);
+    e.ramp = 1.0;
+    let dir = tempfile::tempdir().unwrap();
+    sim::run(&cfg, dir.path(), false).unwrap();
+    let tr = truth(dir.path());
+    let c = read_cloud(&dir.path().join("cloud.laz"));
+    let (mut ramps, mut slices) = (0, 0);
+    for (k, e) in tr["entrances"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(e["kind"], "ramp");
+        let id = e["id"].as_u64().unwrap() as u16;
+        let (s0, _) = local(&cfg, e["x"].as_f64().unwrap(), e["y"].as_f64().unwrap());
+        let inner = 0.5 * e["width"].as_f64().unwrap() - 0.1;
+        let mut ramp_top = vec![f64::NEG_INFINITY; 40];
+        let mut landing: Vec<Vec<f64>> = vec![Vec::new(); 40];
+        for i in 0..c.x.len() {
+            if c.entrance[i] != id || !(c.class[i] == 6 || c.class[i] == 7) {
+                continue;
+            }
+            let ds = local(&cfg, c.x[i], c.y[i]).0 - s0;
+            if ds.abs() >= inner {
+                continue;
+            }
+            let b = ((ds + 2.0) / 0.1) as usize;
+            if c.class[i] == 7 {
+                ramp_top[b] = ramp_top[b].max(c.z[i]);
+            } else {
+                landing[b].push(c.z[i]);
+            }
+        }
+        let mut seen = 0;
+        for b in 0..40 {
+            if landing[b].len() < 3 || !ramp_top[b].is_finite() {
+                continue;
+            }
+            let z = percentile(&mut landing[b], 0.5);
+            let gap = z - ramp_top[b];
+            assert!(
+                gap.abs() < 0.01,
+                "entrance {k}: at {:+.2} m along its door the landing stands {gap:+.3} m above the ramp's top",
+                b as f64 * 0.1 - 2.0 + 0.05
+            );
+            seen += 1;
+        }
+        if seen >= 3 {
+            ramps += 1;
+            slices += seen;
+        }
+    }
+    assert!(ramps >= 3, "only {ramps} ramps seen across their door");
+    assert!(slices >= 20);
+}
+
+#[test]
 fn narrow_street_has_no_kerb_and_scanner_in_the_middle() {
     let mut cfg = base(30.0, 0.05);
     cfg.street.kind = StreetKind::Narrow;

@@ -309,21 +309,34 @@ impl SceneGen {
                     t.protrusion = 0.0;
                     set_first(&mut t, h, h);
                 } else {
+                    // The landing climbs with the grade as the ramp does, so
+                    // that the ramp's top meets it along the whole door: a
+                    // level landing stood up to `half_grade` above the ramp's
+                    // top at the downhill end, a step the truth does not hold.
                     let landing = Faces::all(C::STEP_TREAD);
-                    self.vbox(
+                    self.along_slab(
                         p,
                         side,
                         o0,
                         o1,
                         uf + 0.02,
                         uf + 0.3,
-                        foot - 0.3,
                         top,
+                        top,
+                        rise + 0.3,
+                        true,
                         landing,
                         id,
                         step_refl,
                     );
                 }
+                // The door is level; its foot reaches below the landing at
+                // both ends.
+                let skirt = if kind == EntranceKind::StepRamp {
+                    0.05
+                } else {
+                    0.05 + half_grade.abs()
+                };
                 self.vbox(
                     p,
                     side,
@@ -331,7 +344,7 @@ impl SceneGen {
                     o1,
                     uf + 0.3,
                     uf + 0.35,
-                    door_h - 0.05,
+                    door_h - skirt,
                     door_h + 2.15,
                     door,
                     id,
