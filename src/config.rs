@@ -642,6 +642,9 @@ pub struct UmbralParams {
     /// points are no farther apart along the façade than this many times the
     /// chain's own mean riser point spacing.
     pub end_gap_factor: f64,
+    /// How many bins beyond each end of a chain its riser is followed
+    /// into (a flush step's chain can stop two bins short of a jamb).
+    pub end_follow_bins: usize,
     /// ... and lie at least this share of the step height above its lower
     /// level (the ground in front of the riser is not riser).
     pub end_min_rise_share: f64,

@@ -1464,3 +1464,122 @@ fn riser_foot_is_labelled_up_to_the_ends_of_a_flush_step() {
         );
     }
 }
+
+#[test]
+fn flush_door_step_is_followed_two_bins_to_its_jambs() {
+    // Seed 1001's straight street (Table 3), entrance 5: a 65 mm x 0.90 m
+    // flush door step, seen whole. The wall beside the door is coplanar
+    // with the riser and rises above the tread, the door 12 cm behind the
+    // riser fills the tread's window with its points, and each bin's
+    // surfaces are fitted on it and its two neighbours: the chain's edges
+    // stop two bins short of the left jamb. Followed into only the one bin
+    // beyond each end, the riser measured 0.786 m, under the 0.8 m passage
+    // (label 7, the entrance missed on the straight and the sloped street);
+    // into two, it ends at the jamb.
+    let (cfg, prof) = cfg();
+    let dir = std::env::temp_dir().join("umbral-test-follow-two-bins-1001");
+    sim_eval::simulate(&dir, "straight", 40.0, 1001, 1.0);
+    let street = sim_eval::load(&dir, &cfg);
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let e = truth["entrances"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == 5)
+        .unwrap();
+    let (ex, ey, ew) = (
+        e["x"].as_f64().unwrap(),
+        e["y"].as_f64().unwrap(),
+        e["width"].as_f64().unwrap(),
+    );
+    assert!(e["kind"] == "step" && e["protrusion"] == 0.0 && (ew - 0.9035).abs() < 1e-3);
+    let width = |c: &PipelineConfig| {
+        let mut best = 0.0f64;
+        for st in &street.stretches {
+            for s in detect_stretch(st, c, &prof, Method::Umbral).steps {
+                let mid = [
+                    0.5 * (s.edge[0][0] + s.edge[1][0]),
+                    0.5 * (s.edge[0][1] + s.edge[1][1]),
+                ];
+                if (mid[0] - ex).hypot(mid[1] - ey) < 0.5 && s.barrier {
+                    best = best.max(s.width_m);
+                }
+            }
+        }
+        best
+    };
+    let mut one = cfg.clone();
+    one.umbral.end_follow_bins = 1;
+    let (w1, w2) = (width(&one), width(&cfg));
+    println!("one bin beyond: {w1:.3} m (0: no barrier step), two: {w2:.3} m");
+    assert!((w2 - ew).abs() <= 0.03, "{w2:.3} m for a {ew:.3} m step");
+}
+
+#[test]
+fn edges_on_a_ramp_do_not_chain_into_a_barrier_step() {
+    // Seed 1303's straight street, entrance 3: a 2.5 m long 5.8 % ramp up to
+    // a 65 mm step at the door. In the cross-section that holds the ramp's
+    // lateral face, sidewalk and ramp points share each window and the
+    // levels read a 58 mm "step" 1.6 m in front of the façade; the bins
+    // further along hold the ramp's own 10 mm pseudo-edges (a window's mean
+    // lies half a window from the edge). They chained on their upper
+    // levels alone, 40 mm apart at their foot, and the following along
+    // the ramp's surface made the chain a 0.98 m barrier step 1.3 m from
+    // the door: a false entrance. An edge links to a chain only on the same
+    // lower level (the one foot of one riser). Every barrier step of the
+    // street now lies at a barrier entrance (within the evaluation's reach:
+    // half its width, or its protrusion, plus 0.5 m).
+    let (cfg, prof) = cfg();
+    let dir = std::env::temp_dir().join("umbral-test-ramp-chain-1303");
+    sim_eval::simulate(&dir, "straight", 40.0, 1303, 1.0);
+    let street = sim_eval::load(&dir, &cfg);
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let barriers: Vec<(f64, f64, f64)> = truth["entrances"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["paper_barrier"] == true)
+        .map(|e| {
+            let f = |k: &str| e[k].as_f64().unwrap();
+            (
+                f("x"),
+                f("y"),
+                (0.5 * f("width")).hypot(f("protrusion")) + 0.5,
+            )
+        })
+        .collect();
+    assert!(truth["entrances"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|e| e["id"] == 3 && e["kind"] == "step_ramp"));
+    let mut listed = 0;
+    for st in &street.stretches {
+        for s in detect_stretch(st, &cfg, &prof, Method::Umbral).steps {
+            if !s.barrier {
+                continue;
+            }
+            listed += 1;
+            // Distance from each entrance point to the step's edge.
+            let near = barriers.iter().any(|&(x, y, reach)| {
+                let (p, q) = (s.edge[0], s.edge[1]);
+                let (vx, vy) = (q[0] - p[0], q[1] - p[1]);
+                let l2 = vx * vx + vy * vy;
+                let t = if l2 > 0.0 {
+                    (((x - p[0]) * vx + (y - p[1]) * vy) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (p[0] + t * vx - x).hypot(p[1] + t * vy - y) <= reach
+            });
+            assert!(
+                near,
+                "barrier step {:.3} m high, {:.3} m wide at ({:.2}, {:.2}) is at no barrier entrance",
+                s.height_max_m, s.width_m, s.edge[0][0], s.edge[0][1]
+            );
+        }
+    }
+    assert!(listed >= 5, "{listed} barrier steps listed");
+}

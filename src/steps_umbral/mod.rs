@@ -42,7 +42,9 @@
 //!    distance less the edge's: the model is piecewise constant and can
 //!    follow a door recess over part of a step) and their upper
 //!    level (`link_level_m`, from the last edge or along the trend of the
-//!    last few: a variable step's top slopes; or, between adjacent bins
+//!    last few: a variable step's top slopes; then also over the same lower
+//!    level, above the ground model or at the same absolute height: one
+//!    riser has one foot; or, between adjacent bins
 //!    over the same lower level, within `link_slope_max` × `bin_m` more, so
 //!    that such a chain can start; or, at any distance up to the gap
 //!    below, when the two upper levels lie at the same absolute height
@@ -59,9 +61,11 @@
 //! 5. **Measures.** Height: the largest running median of `height_run_bins`
 //!    offsets (max; the smallest, for the verdict's upper bound, with the
 //!    lower median of a two-edge chain) and the median offset; width: the along-façade extent of
-//!    its riser points, the riser being followed point by point beyond the
-//!    chain's end bins (a bin only partly covered by the step often fails
-//!    the surface tests, more so at low density) while the gaps stay within
+//!    its riser points, the riser being followed point by point into the
+//!    `end_follow_bins` bins beyond the chain's end bins (a bin only partly
+//!    covered by the step often fails the surface tests, more so at low
+//!    density, and beside a flush step's jamb the three-bin fit window of
+//!    the next bin in holds the wall too) while the gaps stay within
 //!    `end_gap_factor` times the riser's measured mean point spacing and
 //!    until a wall rises above the tread on the riser line, and never
 //!    beyond the open ground behind the riser line (sidewalk points in the
@@ -124,7 +128,8 @@ use crate::roi::{percentile, LocalFrame, SideRoi};
 use crate::steps::{base_labels, touches_border, SideDetection};
 use edges::{densest_centre, section_edges, Wide};
 use risers::{
-    chain_scales, end_shortfall, extend_ends, is_riser, open_ground, running_median, Chain,
+    bins_beyond, chain_scales, end_shortfall, extend_ends, is_riser, open_ground, running_median,
+    Chain,
 };
 
 /// Whether edge `e` continues edge `l` of the adjacent bin as the riser of
@@ -155,6 +160,25 @@ fn level_tread(
 ) -> bool {
     (l.lower - e.lower).abs() <= up.link_level_m
         && (l.upper + ground_of_bin(l.bin) - e.upper - ground_of_bin(e.bin)).abs()
+            <= up.link_level_m
+}
+
+/// Whether edges `l` and `e` stand on the same lower level, within
+/// `link_level_m`: as heights above the ground model (a step's foot on the
+/// sidewalk, which the model follows up a grade) or as absolute heights, the
+/// model's added back (a level tread in front of a stair's next riser, on a
+/// sloped street). The foot of one riser is one surface; an edge whose
+/// lower level jumps is another riser, or the lateral face of a ramp or a
+/// step seen across a cross-section, which linked to a ramp's pseudo-edges
+/// and made a false entrance (docs/accuracy.md, "Round 14").
+fn same_foot(
+    l: &edges::Edge,
+    e: &edges::Edge,
+    ground_of_bin: &impl Fn(usize) -> f64,
+    up: &UmbralParams,
+) -> bool {
+    (l.lower - e.lower).abs() <= up.link_level_m
+        || (l.lower + ground_of_bin(l.bin) - e.lower - ground_of_bin(e.bin)).abs()
             <= up.link_level_m
 }
 
@@ -292,8 +316,9 @@ pub fn detect(
                         && l.bin < b
                         && b - l.bin <= gap_bins + 1
                         && (across(l) - across(e)).abs() <= up.link_across_m
-                        && ((l.upper - e.upper).abs() <= up.link_level_m
-                            || (c.upper_at(b) - e.upper).abs() <= up.link_level_m
+                        && ((((l.upper - e.upper).abs() <= up.link_level_m
+                            || (c.upper_at(b) - e.upper).abs() <= up.link_level_m)
+                            && same_foot(l, e, &ground_of_bin, up))
                             || sloping_top(l, e, up)
                             || level_tread(l, e, &ground_of_bin, up))
                 })
@@ -515,13 +540,13 @@ pub fn detect(
         let nb = start.len() - 1;
         let last = c.edges[c.edges.len() - 1];
         let beyond = [
-            (c.edges[0], c.edges[0].bin.checked_sub(1)),
-            (last, (last.bin + 1 < nb).then_some(last.bin + 1)),
+            (c.edges[0], bins_beyond(c.edges[0].bin, true, nb, up)),
+            (last, bins_beyond(last.bin, false, nb, up)),
         ];
         let mut foot = Vec::new();
-        for (e, b) in beyond {
-            let Some(b) = b else { continue };
-            for p in &sec[start[b]..start[b + 1]] {
+        for (e, bins) in beyond {
+            let Some((b0, b1)) = bins else { continue };
+            for p in &sec[start[b0]..start[b1 + 1]] {
                 let k = p.2 as usize;
                 if roi.a[k] >= amin
                     && roi.a[k] <= amax

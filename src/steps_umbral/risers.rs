@@ -239,8 +239,30 @@ pub(super) struct Followed {
     pub(super) wall_at: [Option<f64>; 2],
 }
 
-/// Follows a chain's riser point by point into the bin beyond each of its
-/// ends (see `umbral.end_gap_factor`), adding the riser points found there.
+/// The bins (first, last) beyond a chain's end at `bin` (`before`: the
+/// start of the chain, else its end) that the riser is followed into:
+/// `umbral.end_follow_bins` of them, fewer at the side's ends (none past
+/// the first or last of its `nb` bins).
+pub(super) fn bins_beyond(
+    bin: usize,
+    before: bool,
+    nb: usize,
+    up: &UmbralParams,
+) -> Option<(usize, usize)> {
+    let n = up.end_follow_bins;
+    if n == 0 {
+        return None;
+    }
+    if before {
+        (bin > 0).then(|| (bin.saturating_sub(n), bin - 1))
+    } else {
+        (bin + 1 < nb).then(|| (bin + 1, (bin + n).min(nb - 1)))
+    }
+}
+
+/// Follows a chain's riser point by point into the bins beyond each of its
+/// ends (see `umbral.end_gap_factor`, `umbral.end_follow_bins`), adding the
+/// riser points found there.
 pub(super) fn extend_ends(
     c: &Chain,
     points: &mut Vec<usize>,
@@ -271,19 +293,12 @@ pub(super) fn extend_ends(
         .into_iter()
         .enumerate()
     {
-        let b = if dir < 0.0 {
-            match e.bin.checked_sub(1) {
-                Some(b) => b,
-                None => continue,
-            }
-        } else if e.bin + 1 < nb {
-            e.bin + 1
-        } else {
+        let Some((b0, b1)) = bins_beyond(e.bin, dir < 0.0, nb, up) else {
             continue;
         };
         let rise = e.lower + up.end_min_rise_share * e.delta();
         // Points on the riser line beyond the end, outwards.
-        let mut line: Vec<(f64, bool, usize)> = sec[start[b]..start[b + 1]]
+        let mut line: Vec<(f64, bool, usize)> = sec[start[b0]..start[b1 + 1]]
             .iter()
             .filter(|p| (p.0 - e.d).abs() <= up.riser_halfwidth_m)
             .filter_map(|p| {
