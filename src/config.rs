@@ -645,6 +645,9 @@ pub struct UmbralParams {
     /// How many bins beyond each end of a chain its riser is followed
     /// into (a flush step's chain can stop two bins short of a jamb).
     pub end_follow_bins: usize,
+    /// The following stops at a wall after this many points above the
+    /// tread on the riser line (one can be a stray).
+    pub end_wall_points: usize,
     /// ... and lie at least this share of the step height above its lower
     /// level (the ground in front of the riser is not riser).
     pub end_min_rise_share: f64,

@@ -1465,6 +1465,46 @@ fn riser_foot_is_labelled_up_to_the_ends_of_a_flush_step() {
     }
 }
 
+/// A simulated street (`kind`, `length` m, `seed`, ordinary density) kept
+/// in the temporary directory, its truth, and the stretches read back.
+fn sim_street(kind: &str, length: f64, seed: u64) -> (sim_eval::Street, serde_json::Value) {
+    let (cfg, _) = cfg();
+    let dir = std::env::temp_dir().join(format!("umbral-test-{kind}-{length}-{seed}"));
+    sim_eval::simulate(&dir, kind, length, seed, 1.0);
+    let truth =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    (sim_eval::load(&dir, &cfg), truth)
+}
+
+/// The widest barrier step that umbral's detector (with `cfg`) lists within
+/// 0.5 m of entrance `e` of `street` (0 when none).
+fn barrier_width_at(street: &sim_eval::Street, e: &serde_json::Value, cfg: &PipelineConfig) -> f64 {
+    let (_, prof) = self::cfg();
+    let (ex, ey) = (e["x"].as_f64().unwrap(), e["y"].as_f64().unwrap());
+    let mut best = 0.0f64;
+    for st in &street.stretches {
+        for s in detect_stretch(st, cfg, &prof, Method::Umbral).steps {
+            let mid = [
+                0.5 * (s.edge[0][0] + s.edge[1][0]),
+                0.5 * (s.edge[0][1] + s.edge[1][1]),
+            ];
+            if s.barrier && (mid[0] - ex).hypot(mid[1] - ey) < 0.5 {
+                best = best.max(s.width_m);
+            }
+        }
+    }
+    best
+}
+
+fn entrance(truth: &serde_json::Value, id: u64) -> &serde_json::Value {
+    truth["entrances"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == id)
+        .unwrap()
+}
+
 #[test]
 fn flush_door_step_is_followed_two_bins_to_its_jambs() {
     // Seed 1001's straight street (Table 3), entrance 5: a 65 mm x 0.90 m
@@ -1476,44 +1516,46 @@ fn flush_door_step_is_followed_two_bins_to_its_jambs() {
     // beyond each end, the riser measured 0.786 m, under the 0.8 m passage
     // (label 7, the entrance missed on the straight and the sloped street);
     // into two, it ends at the jamb.
-    let (cfg, prof) = cfg();
-    let dir = std::env::temp_dir().join("umbral-test-follow-two-bins-1001");
-    sim_eval::simulate(&dir, "straight", 40.0, 1001, 1.0);
-    let street = sim_eval::load(&dir, &cfg);
-    let truth: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
-    let e = truth["entrances"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| e["id"] == 5)
-        .unwrap();
-    let (ex, ey, ew) = (
-        e["x"].as_f64().unwrap(),
-        e["y"].as_f64().unwrap(),
-        e["width"].as_f64().unwrap(),
-    );
+    let (cfg, _) = cfg();
+    let (street, truth) = sim_street("straight", 40.0, 1001);
+    let e = entrance(&truth, 5);
+    let ew = e["width"].as_f64().unwrap();
     assert!(e["kind"] == "step" && e["protrusion"] == 0.0 && (ew - 0.9035).abs() < 1e-3);
-    let width = |c: &PipelineConfig| {
-        let mut best = 0.0f64;
-        for st in &street.stretches {
-            for s in detect_stretch(st, c, &prof, Method::Umbral).steps {
-                let mid = [
-                    0.5 * (s.edge[0][0] + s.edge[1][0]),
-                    0.5 * (s.edge[0][1] + s.edge[1][1]),
-                ];
-                if (mid[0] - ex).hypot(mid[1] - ey) < 0.5 && s.barrier {
-                    best = best.max(s.width_m);
-                }
-            }
-        }
-        best
-    };
     let mut one = cfg.clone();
     one.umbral.end_follow_bins = 1;
-    let (w1, w2) = (width(&one), width(&cfg));
+    let (w1, w2) = (
+        barrier_width_at(&street, e, &one),
+        barrier_width_at(&street, e, &cfg),
+    );
     println!("one bin beyond: {w1:.3} m (0: no barrier step), two: {w2:.3} m");
     assert!((w2 - ew).abs() <= 0.03, "{w2:.3} m for a {ew:.3} m step");
+}
+
+#[test]
+fn a_stray_point_above_the_tread_does_not_end_a_flush_step_short_of_its_jamb() {
+    // Seed 1319's straight street, entrance 4: a 0.2 m x 0.813 m flush door
+    // step beside a plinth, seen whole. The riser following stopped at the
+    // first point above the tread on the riser line at each end, a point of
+    // the door's reveal that the range noise had carried 5-9 mm into the
+    // opening: 0.797 m, under the 0.8 m passage, and the entrance missed
+    // (on the sloped street of the same seed too). The wall is two such
+    // points: 0.80-0.83 m.
+    let (cfg, _) = cfg();
+    let (street, truth) = sim_street("straight", 45.0, 1319);
+    let e = entrance(&truth, 4);
+    let ew = e["width"].as_f64().unwrap();
+    assert!(e["kind"] == "step" && e["protrusion"] == 0.0 && (ew - 0.813).abs() < 1e-3);
+    let mut one = cfg.clone();
+    one.umbral.end_wall_points = 1;
+    let (w1, w2) = (
+        barrier_width_at(&street, e, &one),
+        barrier_width_at(&street, e, &cfg),
+    );
+    println!("stopped at one wall point: {w1:.3} m (0: no barrier step), at two: {w2:.3} m");
+    assert!(
+        (0.80..=ew + 0.02).contains(&w2),
+        "{w2:.3} m for a {ew:.3} m step"
+    );
 }
 
 #[test]
@@ -1531,11 +1573,7 @@ fn edges_on_a_ramp_do_not_chain_into_a_barrier_step() {
     // street now lies at a barrier entrance (within the evaluation's reach:
     // half its width, or its protrusion, plus 0.5 m).
     let (cfg, prof) = cfg();
-    let dir = std::env::temp_dir().join("umbral-test-ramp-chain-1303");
-    sim_eval::simulate(&dir, "straight", 40.0, 1303, 1.0);
-    let street = sim_eval::load(&dir, &cfg);
-    let truth: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let (street, truth) = sim_street("straight", 40.0, 1303);
     let barriers: Vec<(f64, f64, f64)> = truth["entrances"]
         .as_array()
         .unwrap()

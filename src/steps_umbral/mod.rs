@@ -170,7 +170,10 @@ fn level_tread(
 /// sloped street). The foot of one riser is one surface; an edge whose
 /// lower level jumps is another riser, or the lateral face of a ramp or a
 /// step seen across a cross-section, which linked to a ramp's pseudo-edges
-/// and made a false entrance (docs/accuracy.md, "Round 14").
+/// and made a false entrance (docs/accuracy.md, "Round 14"). Except between
+/// two edges both at least `stair_min_riser_m` high: a stair's riser whose
+/// tread in front is hidden in part (a parked car) stands there on the
+/// next surface seen below, and is still one riser.
 fn same_foot(
     l: &edges::Edge,
     e: &edges::Edge,
@@ -180,6 +183,7 @@ fn same_foot(
     (l.lower - e.lower).abs() <= up.link_level_m
         || (l.lower + ground_of_bin(l.bin) - e.lower - ground_of_bin(e.bin)).abs()
             <= up.link_level_m
+        || l.delta().min(e.delta()) >= up.stair_min_riser_m
 }
 
 /// What a chain's height rests on: its bins' offsets and their standard

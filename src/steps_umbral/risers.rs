@@ -318,15 +318,25 @@ pub(super) fn extend_ends(
             .collect();
         line.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
         let mut reach = 0.0;
+        let mut walls = 0usize;
         for (t, riser, k) in line {
             if t - reach > max_gap {
                 break;
             }
-            if !riser {
-                out.wall_at[end] = Some(from + dir * t);
-                break;
-            }
             reach = t;
+            if !riser {
+                // One point above the tread may be a stray (the range noise
+                // of a door reveal seen obliquely reaches into the opening);
+                // the wall is `end_wall_points` of them.
+                walls += 1;
+                if walls == 1 || walls >= up.end_wall_points {
+                    out.wall_at[end] = Some(from + dir * t);
+                }
+                if walls >= up.end_wall_points {
+                    break;
+                }
+                continue;
+            }
             points.push(k);
         }
     }
