@@ -1496,6 +1496,31 @@ fn barrier_width_at(street: &sim_eval::Street, e: &serde_json::Value, cfg: &Pipe
     best
 }
 
+/// Entrance `id` of a simulated street (`kind`, `length`, `seed`), a flush
+/// single step `width` m wide (checked against the truth), and the widest
+/// barrier step listed at it with `tweak` applied to the default
+/// configuration and with the default (printed under `what`).
+fn flush_step_widths(
+    (kind, length, seed, id): (&str, f64, u64, u64),
+    width: f64,
+    what: &str,
+    tweak: impl Fn(&mut PipelineConfig),
+) -> (f64, f64) {
+    let (cfg, _) = cfg();
+    let (street, truth) = sim_street(kind, length, seed);
+    let e = entrance(&truth, id);
+    let ew = e["width"].as_f64().unwrap();
+    assert!(e["kind"] == "step" && e["protrusion"] == 0.0 && (ew - width).abs() < 1e-3);
+    let mut other = cfg.clone();
+    tweak(&mut other);
+    let (w1, w2) = (
+        barrier_width_at(&street, e, &other),
+        barrier_width_at(&street, e, &cfg),
+    );
+    println!("{what}: {w1:.3} m (0: no barrier step), default: {w2:.3} m");
+    (ew, w2)
+}
+
 fn entrance(truth: &serde_json::Value, id: u64) -> &serde_json::Value {
     truth["entrances"]
         .as_array()
@@ -1516,18 +1541,9 @@ fn flush_door_step_is_followed_two_bins_to_its_jambs() {
     // beyond each end, the riser measured 0.786 m, under the 0.8 m passage
     // (label 7, the entrance missed on the straight and the sloped street);
     // into two, it ends at the jamb.
-    let (cfg, _) = cfg();
-    let (street, truth) = sim_street("straight", 40.0, 1001);
-    let e = entrance(&truth, 5);
-    let ew = e["width"].as_f64().unwrap();
-    assert!(e["kind"] == "step" && e["protrusion"] == 0.0 && (ew - 0.9035).abs() < 1e-3);
-    let mut one = cfg.clone();
-    one.umbral.end_follow_bins = 1;
-    let (w1, w2) = (
-        barrier_width_at(&street, e, &one),
-        barrier_width_at(&street, e, &cfg),
-    );
-    println!("one bin beyond: {w1:.3} m (0: no barrier step), two: {w2:.3} m");
+    let (ew, w2) = flush_step_widths(("straight", 40.0, 1001, 5), 0.9035, "one bin", |c| {
+        c.umbral.end_follow_bins = 1
+    });
     assert!((w2 - ew).abs() <= 0.03, "{w2:.3} m for a {ew:.3} m step");
 }
 
@@ -1540,18 +1556,9 @@ fn a_stray_point_above_the_tread_does_not_end_a_flush_step_short_of_its_jamb() {
     // opening: 0.797 m, under the 0.8 m passage, and the entrance missed
     // (on the sloped street of the same seed too). The wall is two such
     // points: 0.80-0.83 m.
-    let (cfg, _) = cfg();
-    let (street, truth) = sim_street("straight", 45.0, 1319);
-    let e = entrance(&truth, 4);
-    let ew = e["width"].as_f64().unwrap();
-    assert!(e["kind"] == "step" && e["protrusion"] == 0.0 && (ew - 0.813).abs() < 1e-3);
-    let mut one = cfg.clone();
-    one.umbral.end_wall_points = 1;
-    let (w1, w2) = (
-        barrier_width_at(&street, e, &one),
-        barrier_width_at(&street, e, &cfg),
-    );
-    println!("stopped at one wall point: {w1:.3} m (0: no barrier step), at two: {w2:.3} m");
+    let (ew, w2) = flush_step_widths(("straight", 45.0, 1319, 4), 0.813, "one wall point", |c| {
+        c.umbral.end_wall_points = 1
+    });
     assert!(
         (0.80..=ew + 0.02).contains(&w2),
         "{w2:.3} m for a {ew:.3} m step"

@@ -159,8 +159,21 @@ fn level_tread(
     up: &UmbralParams,
 ) -> bool {
     (l.lower - e.lower).abs() <= up.link_level_m
-        && (l.upper + ground_of_bin(l.bin) - e.upper - ground_of_bin(e.bin)).abs()
-            <= up.link_level_m
+        && same_absolute(l.upper, l.bin, e.upper, e.bin, ground_of_bin, up)
+}
+
+/// Whether heights above the ground model `hl` (at bin `bl`) and `he` (at
+/// bin `be`) lie at the same absolute height, the model's added back,
+/// within `link_level_m`.
+fn same_absolute(
+    hl: f64,
+    bl: usize,
+    he: f64,
+    be: usize,
+    ground_of_bin: &impl Fn(usize) -> f64,
+    up: &UmbralParams,
+) -> bool {
+    (hl + ground_of_bin(bl) - he - ground_of_bin(be)).abs() <= up.link_level_m
 }
 
 /// Whether edges `l` and `e` stand on the same lower level, within
@@ -181,8 +194,7 @@ fn same_foot(
     up: &UmbralParams,
 ) -> bool {
     (l.lower - e.lower).abs() <= up.link_level_m
-        || (l.lower + ground_of_bin(l.bin) - e.lower - ground_of_bin(e.bin)).abs()
-            <= up.link_level_m
+        || same_absolute(l.lower, l.bin, e.lower, e.bin, ground_of_bin, up)
         || l.delta().min(e.delta()) >= up.stair_min_riser_m
 }
 
