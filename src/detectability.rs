@@ -72,6 +72,15 @@ pub struct EvidenceRule {
     /// must come to the step's edge for the ramp to count as the step's.
     #[serde(default)]
     pub ramp_search_m: f64,
+    /// Where the lower surface rises towards the edge more steeply than
+    /// `max_level_slope` (the lower window on the top of a ramp), the step
+    /// still holds when its offset at the edge (its median height less
+    /// `lower_rise_m`, the rise of the ramp between its window's points
+    /// and the edge) reaches the profile's minimum step height: a ramp
+    /// that meets its landing flush has no offset left there, a step on
+    /// top of the ramp keeps its riser.
+    #[serde(default)]
+    pub ramp_top_at_edge: bool,
 }
 
 impl Default for EvidenceRule {
@@ -83,24 +92,36 @@ impl Default for EvidenceRule {
             max_level_slope: 0.0,
             max_upper_slope_without_ramp: 0.0,
             ramp_search_m: 0.0,
+            ramp_top_at_edge: false,
         }
     }
 }
 
 impl EvidenceRule {
-    /// Whether `e` is strong enough evidence for its step's height;
-    /// `ramp`: the entrance stage found a ramp at the step.
-    pub fn holds(&self, e: &crate::model::StepEvidence, ramp: bool) -> bool {
+    /// Whether `e` is strong enough evidence for the height of its step
+    /// (`height_m`, its median); `ramp`: the entrance stage found a ramp at
+    /// the step; `min_height_m`: the profile's smallest step.
+    pub fn holds(
+        &self,
+        e: &crate::model::StepEvidence,
+        ramp: bool,
+        height_m: f64,
+        min_height_m: f64,
+    ) -> bool {
         let upper = if ramp {
             self.max_level_slope
         } else {
             self.max_level_slope.max(self.max_upper_slope_without_ramp)
         };
+        let lower = e.lower_slope.abs() <= self.max_level_slope
+            || (self.ramp_top_at_edge
+                && e.lower_slope < 0.0
+                && height_m - e.lower_rise_m >= min_height_m);
         e.bins > 0
             && e.strong_bins >= self.min_strong_bins
             && f64::from(e.strong_bins) >= self.min_strong_share * f64::from(e.bins)
             && e.upper_slope.abs() <= upper
-            && e.lower_slope.abs() <= self.max_level_slope
+            && lower
     }
 }
 
@@ -302,11 +323,13 @@ fn ramp_at(s: &crate::model::Step, results: &[crate::model::StretchResult], reac
 }
 
 /// [`StepDetectability`] of each step, from the foot density of the
-/// stretch and side that found it (`StretchResult::entrances.sides`).
+/// stretch and side that found it (`StretchResult::entrances.sides`);
+/// `min_height_m`: the profile's smallest step.
 pub fn step_detectability(
     steps: &[crate::model::Step],
     results: &[crate::model::StretchResult],
     det: &Detectability,
+    min_height_m: f64,
 ) -> Vec<StepDetectability> {
     let by: std::collections::BTreeMap<(usize, bool), f64> = results
         .iter()
@@ -331,9 +354,12 @@ pub fn step_detectability(
                 density_pts_m2: density,
                 detectable_m,
                 below_detectable: s.height_max_m < detectable_m,
-                well_supported: det
-                    .evidence
-                    .holds(&s.evidence, ramp_at(s, results, det.evidence.ramp_search_m)),
+                well_supported: det.evidence.holds(
+                    &s.evidence,
+                    ramp_at(s, results, det.evidence.ramp_search_m),
+                    s.height_median_m,
+                    min_height_m,
+                ),
             }
         })
         .collect()
@@ -416,7 +442,7 @@ mod tests {
             step(1, Side::Right, 0.03),
             step(1, Side::Left, 0.03),
         ];
-        let f = step_detectability(&steps, &results, &d);
+        let f = step_detectability(&steps, &results, &d, 0.015);
         let md0 = d.min_detectable_m(100.0);
         assert!(md0 > 0.04 && md0 < 0.06, "{md0}");
         assert_eq!(f[0].detectable_m, md0);
@@ -461,6 +487,7 @@ mod tests {
             strong_bins: 6,
             upper_slope: 0.01,
             lower_slope: -0.015,
+            lower_rise_m: 0.001,
         };
         let step = |evidence| Step {
             stretch: 0,
@@ -497,9 +524,12 @@ mod tests {
                 upper_slope: -0.09,
                 ..strong
             }),
-            // A ramp's top: a level landing above a ramp sloping 9 %.
+            // A ramp's top: a level landing above a ramp sloping 9 %,
+            // whose window's points lie 7 cm in front of the edge on
+            // average: at the edge less than 15 mm is left.
             step(StepEvidence {
                 lower_slope: -0.09,
+                lower_rise_m: 0.0063,
                 ..strong
             }),
             // The paper's detector measures no per-bin offsets.
@@ -531,7 +561,7 @@ mod tests {
             });
         assert!(d.min_detectable_m(400.0) > 0.02, "the case is below it");
         for (r, ramp_foot) in [(&results, true), (&with_ramp, false)] {
-            let f = step_detectability(&steps, r, &d);
+            let f = step_detectability(&steps, r, &d, 0.015);
             assert!(f.iter().all(|x| x.below_detectable), "{f:?}");
             let kept: Vec<bool> = f.iter().map(|x| x.well_supported).collect();
             assert_eq!(kept, [true, false, false, ramp_foot, false, false]);
@@ -548,13 +578,39 @@ mod tests {
                 upper_slope: -slope,
                 ..strong
             };
-            assert_eq!(ev.holds(&e, false), kept, "upper slope {slope}");
-            assert!(!ev.holds(&e, true), "upper slope {slope} at a ramp");
+            assert_eq!(
+                ev.holds(&e, false, 0.015, 0.015),
+                kept,
+                "upper slope {slope}"
+            );
+            assert!(
+                !ev.holds(&e, true, 0.015, 0.015),
+                "upper slope {slope} at a ramp"
+            );
         }
+        // On the ramp's top a 25 mm offset leaves 18.7 mm at the edge: a
+        // step stands on the ramp. Not when the lower surface falls
+        // towards the edge (its mean then stands above the edge's foot),
+        // nor under a profile whose smallest step is 20 mm.
+        assert!(ev.ramp_top_at_edge);
+        let top = StepEvidence {
+            lower_slope: -0.09,
+            lower_rise_m: 0.0063,
+            ..strong
+        };
+        assert!(ev.holds(&top, true, 0.025, 0.015));
+        assert!(!ev.holds(&top, true, 0.025, 0.020));
+        assert!(!ev.holds(&top, true, 0.020, 0.015));
+        let falling = StepEvidence {
+            lower_slope: 0.09,
+            lower_rise_m: 0.0,
+            ..strong
+        };
+        assert!(!ev.holds(&falling, true, 0.025, 0.015));
         // A calibration without an [evidence] table keeps none.
         let old = "density_cell_m = 0.25\nnoise_m = 0.008\n[[point]]\ndensity_pts_m2 = 1041.0\nmin_height_m = 0.015\n";
         let old = Detectability::from_toml(old, Path::new("t.toml")).unwrap();
-        assert!(!step_detectability(&steps, &results, &old)[0].well_supported);
+        assert!(!step_detectability(&steps, &results, &old, 0.015)[0].well_supported);
     }
 
     #[test]

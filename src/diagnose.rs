@@ -778,9 +778,10 @@ fn demote_below_detectable(
     steps: &mut [Step],
     results: &[crate::model::StretchResult],
     det: &crate::detectability::Detectability,
+    min_height_m: f64,
     labels: &mut LabelStore,
 ) -> Vec<Demotion> {
-    let flags = crate::detectability::step_detectability(steps, results, det);
+    let flags = crate::detectability::step_detectability(steps, results, det, min_height_m);
     steps
         .iter_mut()
         .zip(flags)
@@ -956,7 +957,13 @@ fn run_prepared(
 
     let mut merged = merge_stage(&results, &mut labels, &cfg, &profile, method);
     let det = crate::detectability::Detectability::load_default()?;
-    let detect = demote_below_detectable(&mut merged.steps, &results, &det, &mut labels);
+    let detect = demote_below_detectable(
+        &mut merged.steps,
+        &results,
+        &det,
+        profile.step.min_height_m,
+        &mut labels,
+    );
     let vertical: u64 = results
         .iter()
         .flat_map(|r| r.sides.iter())

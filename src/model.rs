@@ -410,6 +410,11 @@ pub struct StepEvidence {
     /// The same for the lower level (the sidewalk in front of the edge; at
     /// the top of a ramp, the ramp).
     pub lower_slope: f64,
+    /// Median over the bins of how much the lower level, carried along its
+    /// own slope from where its window's points lie to the edge, rises on
+    /// the way (m, >= 0): at a ramp's top the lower window lies on the
+    /// ramp, and the offset at the edge is the bin's offset less this.
+    pub lower_rise_m: f64,
 }
 
 impl StepEvidence {
@@ -420,7 +425,7 @@ impl StepEvidence {
     pub fn joined<'a>(parts: impl IntoIterator<Item = &'a StepEvidence>) -> StepEvidence {
         let mut out = StepEvidence::default();
         let mut wsum = 0.0;
-        let mut per_bin: Vec<(f64, u32, f64, f64)> = Vec::new();
+        let mut per_bin: Vec<(f64, u32, f64, f64, f64)> = Vec::new();
         for p in parts {
             if p.bins == 0 {
                 continue;
@@ -433,7 +438,13 @@ impl StepEvidence {
             if p.height_se_m > 0.0 {
                 wsum += 1.0 / (p.height_se_m * p.height_se_m);
             }
-            per_bin.push((p.bin_se_m, p.bins, p.upper_slope, p.lower_slope));
+            per_bin.push((
+                p.bin_se_m,
+                p.bins,
+                p.upper_slope,
+                p.lower_slope,
+                p.lower_rise_m,
+            ));
         }
         if wsum > 0.0 {
             out.height_se_m = 1.0 / wsum.sqrt();
@@ -442,6 +453,8 @@ impl StepEvidence {
         out.upper_slope = weighted_median(&mut slopes, out.bins);
         let mut slopes: Vec<(f64, u32)> = per_bin.iter().map(|p| (p.3, p.1)).collect();
         out.lower_slope = weighted_median(&mut slopes, out.bins);
+        let mut rises: Vec<(f64, u32)> = per_bin.iter().map(|p| (p.4, p.1)).collect();
+        out.lower_rise_m = weighted_median(&mut rises, out.bins);
         let mut ses: Vec<(f64, u32)> = per_bin.iter().map(|p| (p.0, p.1)).collect();
         out.bin_se_m = weighted_median(&mut ses, out.bins);
         out

@@ -392,7 +392,12 @@ fn sparse_small_step(
     s.step(6.0, 2.0, 3.2, 0.3, 0.0, 0.015);
     let r = detect_stretch(&s.stretch(), &cfg, &prof, Method::Umbral);
     let det = umbral::detectability::Detectability::load_default().unwrap();
-    let f = umbral::detectability::step_detectability(&r.steps, std::slice::from_ref(&r), &det);
+    let f = umbral::detectability::step_detectability(
+        &r.steps,
+        std::slice::from_ref(&r),
+        &det,
+        prof.step.min_height_m,
+    );
     r.steps.into_iter().zip(f).collect()
 }
 
@@ -1468,9 +1473,24 @@ fn riser_foot_is_labelled_up_to_the_ends_of_a_flush_step() {
 /// A simulated street (`kind`, `length` m, `seed`, ordinary density) kept
 /// in the temporary directory, its truth, and the stretches read back.
 fn sim_street(kind: &str, length: f64, seed: u64) -> (sim_eval::Street, serde_json::Value) {
+    sim_street_at(kind, length, seed, 1.0)
+}
+
+/// [`sim_street`] at `density` times the ordinary density.
+fn sim_street_at(
+    kind: &str,
+    length: f64,
+    seed: u64,
+    density: f64,
+) -> (sim_eval::Street, serde_json::Value) {
     let (cfg, _) = cfg();
-    let dir = std::env::temp_dir().join(format!("umbral-test-{kind}-{length}-{seed}"));
-    sim_eval::simulate(&dir, kind, length, seed, 1.0);
+    let tag = if density == 1.0 {
+        String::new()
+    } else {
+        format!("-x{density}")
+    };
+    let dir = std::env::temp_dir().join(format!("umbral-test-{kind}-{length}-{seed}{tag}"));
+    sim_eval::simulate(&dir, kind, length, seed, density);
     let truth =
         serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
     (sim_eval::load(&dir, &cfg), truth)
@@ -1627,4 +1647,82 @@ fn edges_on_a_ramp_do_not_chain_into_a_barrier_step() {
         }
     }
     assert!(listed >= 5, "{listed} barrier steps listed");
+}
+
+#[test]
+fn a_step_on_a_ramps_top_stays_a_barrier_and_a_flush_ramp_top_does_not() {
+    // Seed 1321's straight street at a quarter of the ordinary density
+    // (held-out, Round 14), entrance 14: a ramp of 7.4 % rising to a 20 mm
+    // step at the door. The step is measured 25 mm high, below the 47 mm
+    // detectable at that density, and it is well measured (8 strong bins),
+    // but its lower window lies on the ramp, whose slope (-0.08) fails the
+    // evidence rule's level test: demoted to label 8, the entrance missed.
+    // Carried along its slope to the edge, the ramp rises 5 mm from where
+    // its window's points lie: 20 mm are left, over the profile's 15 mm.
+    // The two ramps of the street that meet their landing flush (entrances
+    // 7 and 9) must not become barriers by the same rule.
+    let (cfg, prof) = cfg();
+    let (street, truth) = sim_street_at("straight", 52.0, 1321, 0.25);
+    let e = entrance(&truth, 14);
+    assert!(e["kind"] == "step_ramp" && e["riser_heights"][0] == 0.02);
+    let ramps: Vec<&serde_json::Value> = truth["entrances"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["kind"] == "ramp")
+        .collect();
+    assert_eq!(ramps.len(), 2);
+    let results: Vec<_> = street
+        .stretches
+        .iter()
+        .map(|st| detect_stretch(st, &cfg, &prof, Method::Umbral))
+        .collect();
+    let steps: Vec<umbral::model::Step> = results.iter().flat_map(|r| r.steps.clone()).collect();
+    let near = |s: &umbral::model::Step, e: &serde_json::Value, reach: f64| {
+        let mid = [
+            0.5 * (s.edge[0][0] + s.edge[1][0]),
+            0.5 * (s.edge[0][1] + s.edge[1][1]),
+        ];
+        (mid[0] - e["x"].as_f64().unwrap()).hypot(mid[1] - e["y"].as_f64().unwrap()) < reach
+    };
+    let mut det = umbral::detectability::Detectability::load_default().unwrap();
+    let kept = |det: &umbral::detectability::Detectability| {
+        let f = umbral::detectability::step_detectability(
+            &steps,
+            &results,
+            det,
+            prof.step.min_height_m,
+        );
+        steps
+            .iter()
+            .zip(f)
+            .filter(|(s, f)| s.barrier && (!f.below_detectable || f.well_supported))
+            .map(|(s, f)| (s.clone(), f))
+            .collect::<Vec<_>>()
+    };
+    let at_step: Vec<_> = kept(&det)
+        .into_iter()
+        .filter(|(s, _)| near(s, e, 0.5))
+        .collect();
+    assert!(
+        at_step
+            .iter()
+            .any(|(s, f)| f.below_detectable
+                && s.evidence.lower_slope < -det.evidence.max_level_slope),
+        "no barrier kept on the ramp's top: {at_step:?}"
+    );
+    for (s, _) in kept(&det) {
+        for r in &ramps {
+            assert!(
+                !near(&s, r, 0.5 * r["width"].as_f64().unwrap() + 0.5),
+                "barrier {:.4} m (rise {:.4} m) at the flush ramp {}",
+                s.height_median_m,
+                s.evidence.lower_rise_m,
+                r["id"]
+            );
+        }
+    }
+    // Without the offset at the edge the slope rule demotes the step.
+    det.evidence.ramp_top_at_edge = false;
+    assert!(!kept(&det).iter().any(|(s, _)| near(s, e, 0.5)));
 }

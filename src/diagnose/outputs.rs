@@ -443,6 +443,7 @@ pub(super) fn write_steps(
         CsvColumn::fixed("height_se_m", 4),
         CsvColumn::fixed("upper_slope", 3),
         CsvColumn::fixed("lower_slope", 3),
+        CsvColumn::fixed("lower_rise_m", 4),
         CsvColumn::new("well_supported"),
     ];
     let mut csv = CsvWriter::create(out.join("steps.csv"), &cols)?;
@@ -491,6 +492,7 @@ pub(super) fn write_steps(
                     "height_se_m": r4(ev.height_se_m),
                     "upper_slope": (ev.upper_slope * 1000.0).round() / 1000.0,
                     "lower_slope": (ev.lower_slope * 1000.0).round() / 1000.0,
+                    "lower_rise_m": r4(ev.lower_rise_m),
                 }),
             )
             .with("well_supported", d.well_supported);
@@ -527,6 +529,7 @@ pub(super) fn write_steps(
             Field::Float(ev.height_se_m),
             Field::Float(ev.upper_slope),
             Field::Float(ev.lower_slope),
+            Field::Float(ev.lower_rise_m),
             Field::Bool(d.well_supported),
         ])?;
     }

@@ -22,6 +22,9 @@ pub(super) struct Edge {
     pub(super) slope_upper: f64,
     /// Slope across the façade of the lower level's fit.
     pub(super) slope_lower: f64,
+    /// Mean `d` of the lower level's inliers: where its mean height
+    /// `lower` is measured, in front of the edge.
+    pub(super) d_lower: f64,
     /// Whether either level was fitted on the section of the bin and its
     /// two neighbours (so its fit shares points with the adjacent bins').
     pub(super) wide: bool,
@@ -30,6 +33,14 @@ pub(super) struct Edge {
 impl Edge {
     pub(super) fn delta(&self) -> f64 {
         self.upper - self.lower
+    }
+
+    /// How much the lower level, carried along its own slope from where it
+    /// is measured to the edge, rises on the way (m; 0 when it falls or is
+    /// level): at a ramp's top the lower window lies on the ramp, and its
+    /// mean height stands below the ramp's top by this much.
+    pub(super) fn lower_rise(&self) -> f64 {
+        (-self.slope_lower * (self.d_lower - self.d).max(0.0)).max(0.0)
     }
 
     /// Standard error of this bin's offset: each level's residual RMS
@@ -50,6 +61,8 @@ pub(super) struct Level {
     /// Least-squares slope of the inliers' height across the façade (per
     /// metre of d; 0 when undefined).
     pub(super) slope: f64,
+    /// Mean `d` of the inliers (where the mean height `z` stands).
+    pub(super) d: f64,
     /// Fitted on the wide (3-bin) section.
     pub(super) wide: bool,
 }
@@ -125,6 +138,7 @@ pub(super) fn surface(
         rms: (shh / nf - mean * mean).max(0.0).sqrt(),
         n: u32::try_from(n).unwrap_or(u32::MAX),
         slope,
+        d: sd / nf,
         wide: false,
     })
 }
@@ -264,6 +278,7 @@ pub(super) fn section_edges(
                 n_upper: u.n,
                 slope_upper: u.slope,
                 slope_lower: l.slope,
+                d_lower: l.d,
                 wide: l.wide || u.wide,
             });
         }

@@ -230,6 +230,11 @@ fn chain_evidence(c: &Chain, up: &UmbralParams) -> crate::model::StepEvidence {
             tmp.extend(c.edges.iter().map(|e| e.slope_lower));
             percentile(&mut tmp, 50.0)
         },
+        lower_rise_m: {
+            tmp.clear();
+            tmp.extend(c.edges.iter().map(edges::Edge::lower_rise));
+            percentile(&mut tmp, 50.0)
+        },
     }
 }
 
