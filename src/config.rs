@@ -605,6 +605,12 @@ pub struct UmbralParams {
     pub level_tolerance_m: f64,
     /// Share of inliers a window needs.
     pub min_inlier_share: f64,
+    /// An upper window that fails the level tests (a door or a wall rising
+    /// from a tread fills it) is fitted again on its points at most this
+    /// high above the lower level.
+    pub face_cap_m: f64,
+    /// ... seeded by its lowest slice, inliers within this of it.
+    pub face_level_tolerance_m: f64,
     /// Spread across the façade a window's inliers need.
     pub min_surface_extent_m: f64,
     /// Largest across-façade slope of a window's inliers (a surface).

@@ -1726,3 +1726,39 @@ fn a_step_on_a_ramps_top_stays_a_barrier_and_a_flush_ramp_top_does_not() {
     det.evidence.ramp_top_at_edge = false;
     assert!(!kept(&det).iter().any(|(s, _)| near(s, e, 0.5)));
 }
+
+#[test]
+fn a_pedestrian_standing_on_a_tread_leaves_the_tread_to_be_fitted() {
+    // Held-out seed 1373's curved street (2026-12-22), entrance 14: a
+    // 45 mm step protruding 0.32 m, 0.82 m wide, with a pedestrian standing
+    // on its tread (0.17 m from the façade, at the entrance's centre) and a
+    // car beyond. The pedestrian's points fill the tread's window from the
+    // tread up, so the tread's points are too few a share of it for a
+    // level: no edge in the middle bins, the riser split into pieces under
+    // 0.8 m (label 7, the entrance missed). The window fitted again on its
+    // points under `face_cap_m`, seeded by their lowest slice, finds the
+    // tread.
+    let (cfg, _) = cfg();
+    let (street, truth) = sim_street("curved", 60.0, 1373);
+    let e = entrance(&truth, 14);
+    let ew = e["width"].as_f64().unwrap();
+    assert!(e["kind"] == "step" && e["riser_heights"][0] == 0.045 && ew > 0.8);
+    assert!(truth["distractors"].as_array().unwrap().iter().any(|d| {
+        d["kind"] == "pedestrian"
+            && (d["x"].as_f64().unwrap() - e["x"].as_f64().unwrap())
+                .hypot(d["y"].as_f64().unwrap() - e["y"].as_f64().unwrap())
+                < 0.3
+    }));
+    let mut uncapped = cfg.clone();
+    uncapped.umbral.face_cap_m = 100.0;
+    let (w1, w2) = (
+        barrier_width_at(&street, e, &uncapped),
+        barrier_width_at(&street, e, &cfg),
+    );
+    println!("without the cap: {w1:.3} m (0: no barrier step), default: {w2:.3} m");
+    assert_eq!(w1, 0.0, "the case needs the cap");
+    assert!(
+        w2 >= 0.8 && w2 <= ew + 0.08,
+        "{w2:.3} m for a {ew:.3} m step"
+    );
+}

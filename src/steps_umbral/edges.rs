@@ -76,6 +76,21 @@ pub(super) fn surface(
     up: &UmbralParams,
     hs: &mut Vec<f64>,
 ) -> Option<Level> {
+    surface_seeded(pts, d0, d1, up, hs, None)
+}
+
+/// [`surface`], its level seeded by the densest height slice of the
+/// window or, with `lowest = Some(tol)`, by the lowest slice `2 x tol`
+/// thick that holds `min_window_points`, its inliers within `tol` of it.
+fn surface_seeded(
+    pts: &[(f64, f64, u32)],
+    d0: f64,
+    d1: f64,
+    up: &UmbralParams,
+    hs: &mut Vec<f64>,
+    lowest: Option<f64>,
+) -> Option<Level> {
+    let tol = lowest.unwrap_or(up.level_tolerance_m);
     let i0 = pts.partition_point(|p| p.0 < d0);
     let i1 = pts.partition_point(|p| p.0 < d1);
     let w = &pts[i0..i1];
@@ -88,7 +103,7 @@ pub(super) fn surface(
     // sidewalk), not the median: a door or a riser behind a shallow sill
     // puts many points in the window, but spread over their height.
     hs.sort_unstable_by(f64::total_cmp);
-    let span = 2.0 * up.level_tolerance_m;
+    let span = 2.0 * tol;
     let (mut best, mut bi, mut j) = (0usize, 0usize, 0usize);
     for i in 0..hs.len() {
         while hs[j] < hs[i] - span {
@@ -97,13 +112,16 @@ pub(super) fn surface(
         if i + 1 - j > best {
             best = i + 1 - j;
             bi = i;
+            if lowest.is_some() && best >= up.min_window_points {
+                break;
+            }
         }
     }
     let med = hs[bi + 1 - best + (best - 1) / 2];
     let (mut n, mut sum, mut dmin, mut dmax) = (0usize, 0.0, f64::INFINITY, f64::NEG_INFINITY);
     let (mut sd, mut sdd, mut sdh, mut shh) = (0.0, 0.0, 0.0, 0.0);
     for p in w {
-        if (p.1 - med).abs() <= up.level_tolerance_m {
+        if (p.1 - med).abs() <= tol {
             n += 1;
             sum += p.1;
             shh += p.1 * p.1;
@@ -162,6 +180,39 @@ fn surface_or_wide(
     } else {
         surface(wide.get(), d0, d1, up, hs).map(|l| Level { wide: true, ..l })
     }
+}
+
+/// `surface_or_wide` on the points of the window at most `cap` high (the
+/// window's points above it belong to a face rising from the surface: a
+/// door on a tread), seeded by their lowest slice that holds enough points
+/// (the tread the face stands on, not a slice of the face; a wall's foot
+/// in the window gives the ground there, no step), its inliers within
+/// `face_level_tolerance_m` (the face's own foot, within the usual
+/// tolerance, lifted the level by 1 cm at a wall). `None` when no point of
+/// the window lies above the cap: then the window failed on its own
+/// points, which this would only repeat.
+fn capped_surface(
+    pts: &[(f64, f64, u32)],
+    wide: &mut Wide<'_>,
+    (d0, d1): (f64, f64),
+    cap: f64,
+    up: &UmbralParams,
+    (hs, kept): (&mut Vec<f64>, &mut Vec<(f64, f64, u32)>),
+) -> Option<Level> {
+    let n = pts.partition_point(|p| p.0 < d1) - pts.partition_point(|p| p.0 < d0);
+    let (src, is_wide) = if n >= up.min_window_points {
+        (pts, false)
+    } else {
+        (wide.get(), true)
+    };
+    let w = &src[src.partition_point(|p| p.0 < d0)..src.partition_point(|p| p.0 < d1)];
+    if !w.iter().any(|p| p.1 > cap) {
+        return None;
+    }
+    kept.clear();
+    kept.extend(w.iter().copied().filter(|p| p.1 <= cap));
+    surface_seeded(kept, d0, d1, up, hs, Some(up.face_level_tolerance_m))
+        .map(|l| Level { wide: is_wide, ..l })
 }
 
 /// The section of a bin and its two neighbours sorted by d, built the
@@ -225,7 +276,7 @@ pub(super) fn section_edges(
     band: (f64, f64),
     wide: &mut Wide<'_>,
     up: &UmbralParams,
-    hs: &mut Vec<f64>,
+    (hs, kept): (&mut Vec<f64>, &mut Vec<(f64, f64, u32)>),
     out: &mut Vec<Edge>,
 ) {
     if pts.len() < 2 * up.min_window_points {
@@ -260,10 +311,13 @@ pub(super) fn section_edges(
     let mut cand: Vec<Edge> = Vec::new();
     for s in k0..=k1 {
         let d = base + s as f64 * up.scan_step_m;
-        let (Some(u), Some(l)) = (
-            surface_or_wide(pts, wide, d - reach, d - up.gap_m, up, hs),
-            surface_or_wide(pts, wide, d + up.gap_m, d + reach, up, hs),
-        ) else {
+        let Some(l) = surface_or_wide(pts, wide, d + up.gap_m, d + reach, up, hs) else {
+            continue;
+        };
+        let Some(u) = surface_or_wide(pts, wide, d - reach, d - up.gap_m, up, hs).or_else(|| {
+            let cap = l.z + up.face_cap_m;
+            capped_surface(pts, wide, (d - reach, d - up.gap_m), cap, up, (hs, kept))
+        }) else {
             continue;
         };
         if u.z - l.z >= up.detect_min_m {

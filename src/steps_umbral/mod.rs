@@ -293,6 +293,7 @@ pub fn detect(
             (lo.min(d), hi.max(d))
         });
     let mut wide_buf: Vec<(f64, f64, u32)> = Vec::new();
+    let mut kept: Vec<(f64, f64, u32)> = Vec::new();
     for b in 0..nb {
         let mut wide = Wide::new(
             &sec[start[b.saturating_sub(1)]..start[(b + 2).min(nb)]],
@@ -304,7 +305,7 @@ pub fn detect(
             band,
             &mut wide,
             up,
-            &mut hs,
+            (&mut hs, &mut kept),
             &mut edges,
         );
     }
