@@ -31,7 +31,11 @@
 //!    edge-on do not) and are nearly level (`max_surface_slope`: the foot of
 //!    a wall mixed with the ground in front of it is not). A window that
 //!    holds fewer than `min_window_points` in its own bin (a sparse scan) is
-//!    fitted on the points of the bin and its two neighbours.
+//!    fitted on the points of the bin and its two neighbours. An upper
+//!    window that is no surface is fitted once more on its points at most
+//!    `face_cap_m` above the lower level, seeded by their lowest slice and
+//!    with inliers within `face_level_tolerance_m`: a door standing on the
+//!    tread, or a pedestrian on it, fills the window from the tread up.
 //! 3. **Edges** are the local maxima of the offset ≥ `detect_min_m`. An edge
 //!    is dropped when a vertical face rises again less than `min_tread_m`
 //!    behind it (plinths and baseboards, 5–30 mm proud of the wall, have no
