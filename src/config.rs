@@ -388,6 +388,31 @@ mod tests {
         assert!(PipelineConfig::load(Some(&f)).is_err());
     }
 
+    #[test]
+    fn umbral_tolerances_must_be_positive_and_finite() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("u.toml");
+        for (text, key) in [
+            (
+                "[umbral]\nface_level_tolerance_m = -0.01\n",
+                "umbral.face_level_tolerance_m",
+            ),
+            (
+                "[umbral]\nlevel_tolerance_m = 0.0\n",
+                "umbral.level_tolerance_m",
+            ),
+            ("[umbral]\nface_cap_m = nan\n", "umbral.face_cap_m"),
+            ("[umbral]\nlink_level_m = -1.0\n", "umbral.link_level_m"),
+        ] {
+            std::fs::write(&f, text).unwrap();
+            let e = PipelineConfig::load(Some(&f)).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains("u.toml"), "{text:?}: {e}");
+        }
+        // Zero is a valid value where nothing divides by it.
+        std::fs::write(&f, "[umbral]\nlink_slope_max = 0.0\n").unwrap();
+        assert!(PipelineConfig::load(Some(&f)).is_ok());
+    }
+
     /// Found by fuzzing (fuzz target `config`): toml's message for a bad
     /// number spans two lines, so the error did too.
     #[test]
@@ -697,12 +722,74 @@ pub struct UmbralParams {
     pub open_split_min_bins: usize,
 }
 
+impl UmbralParams {
+    /// Every number finite and not negative, and the bins, the scan step,
+    /// the windows and the level tolerances positive (a zero or negative
+    /// one makes no section, or a height slice that ends below where it
+    /// starts).
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let all = [
+            ("bin_m", self.bin_m),
+            ("scan_step_m", self.scan_step_m),
+            ("window_m", self.window_m),
+            ("gap_m", self.gap_m),
+            ("level_tolerance_m", self.level_tolerance_m),
+            ("min_inlier_share", self.min_inlier_share),
+            ("face_cap_m", self.face_cap_m),
+            ("face_level_tolerance_m", self.face_level_tolerance_m),
+            ("min_surface_extent_m", self.min_surface_extent_m),
+            ("max_surface_slope", self.max_surface_slope),
+            ("min_tread_m", self.min_tread_m),
+            ("detect_min_m", self.detect_min_m),
+            ("link_across_m", self.link_across_m),
+            ("link_level_m", self.link_level_m),
+            ("link_slope_max", self.link_slope_max),
+            ("max_gap_m", self.max_gap_m),
+            ("height_tolerance_m", self.height_tolerance_m),
+            ("riser_halfwidth_m", self.riser_halfwidth_m),
+            ("riser_level_margin_m", self.riser_level_margin_m),
+            ("end_face_m", self.end_face_m),
+            ("end_gap_factor", self.end_gap_factor),
+            ("end_min_rise_share", self.end_min_rise_share),
+            ("shortfall_max_share", self.shortfall_max_share),
+            ("shortfall_min_end_share", self.shortfall_min_end_share),
+            ("stair_link_m", self.stair_link_m),
+            ("stair_min_riser_m", self.stair_min_riser_m),
+            ("border_margin_m", self.border_margin_m),
+            ("end_face_search_m", self.end_face_search_m),
+            ("end_face_min_span_share", self.end_face_min_span_share),
+            ("min_noise_m", self.min_noise_m),
+            ("riser_max_sigma", self.riser_max_sigma),
+            ("evidence_z", self.evidence_z),
+        ];
+        const POSITIVE: [&str; 5] = [
+            "bin_m",
+            "scan_step_m",
+            "window_m",
+            "level_tolerance_m",
+            "face_level_tolerance_m",
+        ];
+        for (k, v) in all {
+            if !v.is_finite() || v < 0.0 || (v == 0.0 && POSITIVE.contains(&k)) {
+                let want = if POSITIVE.contains(&k) { "> 0" } else { ">= 0" };
+                return Err(format!(
+                    "umbral.{k} must be a finite number {want}, got {v}"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl PipelineConfig {
     /// The defaults, or the defaults with `user` laid over them.
     pub fn load(user: Option<&Path>) -> Result<PipelineConfig> {
         let cfg: PipelineConfig = load_layered(user)?;
         let origin = user.unwrap_or_else(|| Path::new("config/default.toml"));
         cfg.segmentation
+            .validate()
+            .map_err(|e| Error::bad_input(origin, format!("invalid configuration: {e}")))?;
+        cfg.umbral
             .validate()
             .map_err(|e| Error::bad_input(origin, format!("invalid configuration: {e}")))?;
         Ok(cfg)

@@ -174,11 +174,25 @@ fn surface_or_wide(
     up: &UmbralParams,
     hs: &mut Vec<f64>,
 ) -> Option<Level> {
+    let (src, is_wide) = window_section(pts, wide, d0, d1, up);
+    surface(src, d0, d1, up, hs).map(|l| Level { wide: is_wide, ..l })
+}
+
+/// The section a window `[d0, d1)` is fitted on: the bin's own `pts`, or
+/// `wide` when the window holds fewer than `min_window_points` there
+/// (`true`).
+fn window_section<'s>(
+    pts: &'s [(f64, f64, u32)],
+    wide: &'s mut Wide<'_>,
+    d0: f64,
+    d1: f64,
+    up: &UmbralParams,
+) -> (&'s [(f64, f64, u32)], bool) {
     let n = pts.partition_point(|p| p.0 < d1) - pts.partition_point(|p| p.0 < d0);
     if n >= up.min_window_points {
-        surface(pts, d0, d1, up, hs)
+        (pts, false)
     } else {
-        surface(wide.get(), d0, d1, up, hs).map(|l| Level { wide: true, ..l })
+        (wide.get(), true)
     }
 }
 
@@ -199,12 +213,7 @@ fn capped_surface(
     up: &UmbralParams,
     (hs, kept): (&mut Vec<f64>, &mut Vec<(f64, f64, u32)>),
 ) -> Option<Level> {
-    let n = pts.partition_point(|p| p.0 < d1) - pts.partition_point(|p| p.0 < d0);
-    let (src, is_wide) = if n >= up.min_window_points {
-        (pts, false)
-    } else {
-        (wide.get(), true)
-    };
+    let (src, is_wide) = window_section(pts, wide, d0, d1, up);
     let w = &src[src.partition_point(|p| p.0 < d0)..src.partition_point(|p| p.0 < d1)];
     if !w.iter().any(|p| p.1 > cap) {
         return None;
