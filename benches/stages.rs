@@ -205,10 +205,29 @@ fn stages(c: &mut Criterion) {
         b.iter(|| umbral::roi::isolate(black_box(st), &f.cfg.roi))
     });
     let rois = umbral::roi::isolate(st, &f.cfg.roi);
+    let local = umbral::roi::LocalCoords::of(st);
+    // The detector with each side's door openings, as `detect_stretch`
+    // runs it (the openings found once, outside the loop).
+    let open: Vec<Vec<(f64, f64)>> = rois
+        .iter()
+        .map(|r| {
+            umbral::entrance::find::door_openings(&local, r, &f.cfg.entrances)
+                .iter()
+                .map(|o| (o.0, o.1))
+                .collect()
+        })
+        .collect();
+    let doors = |k: usize| umbral::steps_umbral::Doors {
+        spans: &open[k],
+        overlap_share: f.cfg.entrances.riser_overlap_share,
+    };
     g.bench_function("umbral_detect", |b| {
         b.iter(|| {
             rois.iter()
-                .map(|r| umbral::steps_umbral::detect(st, r, &f.cfg.umbral, &f.profile.step))
+                .enumerate()
+                .map(|(k, r)| {
+                    umbral::steps_umbral::detect(st, r, &f.cfg.umbral, &f.profile.step, doors(k))
+                })
                 .collect::<Vec<_>>()
         })
     });
@@ -222,10 +241,10 @@ fn stages(c: &mut Criterion) {
     // Door openings, cross-sections, ramps and foot densities of both
     // sides, from the stretch's local coordinates (computed once, as
     // `detect_stretch` does).
-    let local = umbral::roi::LocalCoords::of(st);
     let dets: Vec<_> = rois
         .iter()
-        .map(|r| umbral::steps_umbral::detect(st, r, &f.cfg.umbral, &f.profile.step))
+        .enumerate()
+        .map(|(k, r)| umbral::steps_umbral::detect(st, r, &f.cfg.umbral, &f.profile.step, doors(k)))
         .collect();
     g.bench_function("entrance_candidates", |b| {
         b.iter(|| {
@@ -237,6 +256,7 @@ fn stages(c: &mut Criterion) {
                         st,
                         &local,
                         r,
+                        &umbral::entrance::find::door_openings(&local, r, &f.cfg.entrances),
                         &d.steps,
                         &mut labels,
                         &f.cfg.entrances,

@@ -154,8 +154,9 @@ fn debug3(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile) {
 fn debug4(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile, si: usize) {
     let st = &street.stretches[si];
     let rois = umbral::roi::isolate(st, &cfg.roi);
+    let local = umbral::roi::LocalCoords::of(st);
     for roi in &rois {
-        let det = umbral::steps_umbral::detect(st, roi, &cfg.umbral, &profile.step);
+        let det = umbral::steps_umbral::detect_with_doors(st, &local, roi, cfg, &profile.step);
         let mut hist = std::collections::BTreeMap::<(i64, i64, u8), usize>::new();
         for (k, &l) in det.labels.iter().enumerate() {
             if l == 5 {
@@ -182,8 +183,9 @@ fn debug4(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile, si
 fn debug5(street: &sim_eval::Street, cfg: &PipelineConfig, profile: &Profile, ent: u16) {
     for (si, st) in street.stretches.iter().enumerate() {
         let rois = umbral::roi::isolate(st, &cfg.roi);
+        let local = umbral::roi::LocalCoords::of(st);
         for roi in &rois {
-            let det = umbral::steps_umbral::detect(st, roi, &cfg.umbral, &profile.step);
+            let det = umbral::steps_umbral::detect_with_doors(st, &local, roi, cfg, &profile.step);
             let mut hist = std::collections::BTreeMap::<(i64, i64, u8), usize>::new();
             let mut inroi = 0;
             for (k, &l) in det.labels.iter().enumerate() {
@@ -251,8 +253,9 @@ fn diag(dir: &std::path::Path, street: &sim_eval::Street, cfg: &PipelineConfig, 
     let mut per: BTreeMap<u16, Acc> = BTreeMap::new();
     for (si, st) in street.stretches.iter().enumerate() {
         let rois = umbral::roi::isolate(st, &cfg.roi);
+        let local = umbral::roi::LocalCoords::of(st);
         for roi in &rois {
-            let det = umbral::steps_umbral::detect(st, roi, &cfg.umbral, &profile.step);
+            let det = umbral::steps_umbral::detect_with_doors(st, &local, roi, cfg, &profile.step);
             // Median d of the true riser points of each entrance in this ROI.
             let mut rd: BTreeMap<u16, Vec<f64>> = BTreeMap::new();
             for k in 0..roi.len() {

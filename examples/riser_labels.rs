@@ -52,8 +52,10 @@ fn main() {
                 }
             }
             let rois = umbral::roi::isolate(st, &cfg.roi);
+            let local = umbral::roi::LocalCoords::of(st);
             for roi in &rois {
-                let det = umbral::steps_umbral::detect(st, roi, &cfg.umbral, &profile.step);
+                let det =
+                    umbral::steps_umbral::detect_with_doors(st, &local, roi, &cfg, &profile.step);
                 let side = format!("{:?}", roi.report.side);
                 let owned = |k: usize| (roi.idx[k] as usize) < st.owned;
                 let ent = |k: usize| street.entrance[si][roi.idx[k] as usize];

@@ -54,10 +54,18 @@ pub fn detect_stretch(
     let mut local = LOCAL.with(|l| std::mem::take(&mut *l.borrow_mut()));
     local.fill(stretch);
     for roi in crate::roi::isolate_in(stretch, &local, &cfg.roi) {
+        // The side's door openings: the thresholds of umbral's detector and
+        // the spans of the entrance candidates.
+        let open = crate::entrance::find::door_openings(&local, &roi, &cfg.entrances);
         let mut det = match method {
             Method::Paper => crate::steps::detect(stretch, &roi, &cfg.steps, &profile.step),
             Method::Umbral => {
-                crate::steps_umbral::detect(stretch, &roi, &cfg.umbral, &profile.step)
+                let spans: Vec<(f64, f64)> = open.iter().map(|o| (o.0, o.1)).collect();
+                let doors = crate::steps_umbral::Doors {
+                    spans: &spans,
+                    overlap_share: cfg.entrances.riser_overlap_share,
+                };
+                crate::steps_umbral::detect(stretch, &roi, &cfg.umbral, &profile.step, doors)
             }
         };
         // Entrance candidates (openings, ramps: label 6) at this side's foot.
@@ -65,6 +73,7 @@ pub fn detect_stretch(
             stretch,
             &local,
             &roi,
+            &open,
             &det.steps,
             &mut det.labels,
             &cfg.entrances,

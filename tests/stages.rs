@@ -1762,3 +1762,63 @@ fn a_pedestrian_standing_on_a_tread_leaves_the_tread_to_be_fitted() {
         "{w2:.3} m for a {ew:.3} m step"
     );
 }
+
+#[test]
+fn a_step_narrower_than_its_door_that_leaves_it_no_passage_is_a_barrier() {
+    // Held-out seed 1381's sloped street (2026-12-22), entrance 8: a 15 mm
+    // step protruding 0.3 m in front of a 1.44 m door, on a 6 % grade. Its
+    // tread is level, so its riser runs from 58 mm at the downhill end to
+    // nothing 0.97 m along (beyond, the tread lies under the sidewalk). The
+    // part over the profile's 15 mm is 0.72 m wide: measured under the
+    // 0.8 m of a door, the step was narrow (label 7), the entrance missed.
+    // The door opening is 1.5 m wide: the step leaves less than 0.8 m of it
+    // free, so no wheelchair passes. Entrance 13, a 45 mm step 0.6 m wide in
+    // front of a door as narrow, is no barrier and must stay narrow.
+    let (cfg, prof) = cfg();
+    let (street, truth) = sim_street("sloped", 60.0, 1381);
+    let e8 = entrance(&truth, 8);
+    assert!(e8["kind"] == "step" && e8["riser_heights"][0] == 0.015);
+    assert!(e8["width"].as_f64().unwrap() > 1.4 && e8["riser_max"].as_f64().unwrap() > 0.05);
+    let e13 = entrance(&truth, 13);
+    assert!(e13["width"].as_f64().unwrap() < 0.7 && e13["paper_barrier"] == false);
+    let near = |s: &umbral::model::Step, e: &serde_json::Value| {
+        let mid = [
+            0.5 * (s.edge[0][0] + s.edge[1][0]),
+            0.5 * (s.edge[0][1] + s.edge[1][1]),
+        ];
+        (mid[0] - e["x"].as_f64().unwrap()).hypot(mid[1] - e["y"].as_f64().unwrap()) < 0.5
+    };
+    // Without the door openings: no barrier at entrance 8.
+    let mut bare = Vec::new();
+    for st in &street.stretches {
+        for roi in umbral::roi::isolate(st, &cfg.roi) {
+            let det = umbral::steps_umbral::detect(
+                st,
+                &roi,
+                &cfg.umbral,
+                &prof.step,
+                umbral::steps_umbral::Doors::default(),
+            );
+            bare.extend(det.steps.into_iter().filter(|s| s.barrier));
+        }
+    }
+    assert!(!bare.iter().any(|s| near(s, e8)), "the case needs the door");
+    // With them (as `umbral diagnose` runs): a barrier narrower than 0.8 m,
+    // and the riser's points labelled 5.
+    let w = barrier_width_at(&street, e8, &cfg);
+    println!("entrance 8: barrier {w:.3} m wide");
+    assert!(w > 0.6 && w < 0.8, "{w:.3} m");
+    let (mut five, mut pos) = (0, 0);
+    for (si, st) in street.stretches.iter().enumerate() {
+        let r = detect_stretch(st, &cfg, &prof, Method::Umbral);
+        for i in 0..st.owned {
+            if street.positive[si][i] && street.entrance[si][i] == 8 {
+                pos += 1;
+                five += usize::from(r.labels[i] == label::BARRIER_STEP);
+            }
+        }
+    }
+    println!("entrance 8: {five} of {pos} riser points labelled 5");
+    assert!(pos > 50 && five * 3 >= pos * 2, "{five} of {pos}");
+    assert_eq!(barrier_width_at(&street, e13, &cfg), 0.0);
+}

@@ -102,9 +102,12 @@ fn density(plan: Vec<[f64; 2]>) -> f64 {
     }
 }
 
-/// Door openings of one side: `(a0, a1, recess, wall)` along the stretch
-/// frame, `wall` the plan distance of the wall line beside the opening.
-fn openings(local: &LocalCoords, roi: &SideRoi, p: &EntranceParams) -> Vec<(f64, f64, f64, f64)> {
+/// A door opening: `(a0, a1, recess, wall)` along the stretch frame, `wall`
+/// the plan distance of the wall line beside the opening.
+pub type Opening = (f64, f64, f64, f64);
+
+/// Door openings of one side (module docs), in along-façade order.
+pub fn door_openings(local: &LocalCoords, roi: &SideRoi, p: &EntranceParams) -> Vec<Opening> {
     let Some(model) = &roi.model else {
         return Vec::new();
     };
@@ -238,15 +241,19 @@ pub fn side_candidates(
     if roi.model.is_none() {
         return (Vec::new(), None);
     }
-    side_candidates_in(stretch, &LocalCoords::of(stretch), roi, steps, labels, p)
+    let local = LocalCoords::of(stretch);
+    let open = door_openings(&local, roi, p);
+    side_candidates_in(stretch, &local, roi, &open, steps, labels, p)
 }
 
-/// [`side_candidates`] with the stretch's local coordinates already
-/// computed (`local` must be `LocalCoords::of(stretch)`).
+/// [`side_candidates`] with the stretch's local coordinates and the side's
+/// door openings already computed (`local` must be `LocalCoords::of(stretch)`,
+/// `open` the side's [`door_openings`]).
 pub fn side_candidates_in(
     stretch: &Stretch,
     local: &LocalCoords,
     roi: &SideRoi,
+    open: &[Opening],
     steps: &[Step],
     labels: &mut [u8],
     p: &EntranceParams,
@@ -267,9 +274,9 @@ pub fn side_candidates_in(
     // overlap along the façade, as the risers of one stair do).
     // (a0, a1, recess, wall line) per span.
     type Span = (f64, f64, Option<f64>, Option<f64>);
-    let mut spans: Vec<Span> = openings(local, roi, p)
-        .into_iter()
-        .map(|(a, b, r, w)| (a, b, Some(r), Some(w)))
+    let mut spans: Vec<Span> = open
+        .iter()
+        .map(|&(a, b, r, w)| (a, b, Some(r), Some(w)))
         .collect();
     let n_open = spans.len();
     for s in steps {

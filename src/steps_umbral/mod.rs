@@ -10,7 +10,7 @@
 //!
 //! # Method
 //! 1. **Cross-sections.** The side's ROI points are cut into bins of
-//!    `umbral.bin_m` (0.1 m) along the façade; in each bin a point is
+//!    `umbral.bin_m` (0.2 m) along the façade; in each bin a point is
 //!    `(d, hg)`: distance in front of the local façade and height above the
 //!    local ground model of the ROI (so a grade is followed bin by bin).
 //! 2. **Level offset across a candidate edge.** Every `scan_step_m` across the
@@ -119,7 +119,11 @@
 //!    tread makes the riser's height change along its width) and width ≥ `min_width_m` is a barrier
 //!    (label 5); lower than the minimum: a level change (4); narrower: 7,
 //!    unless it is the next riser of a barrier's stair, both at least
-//!    `stair_min_riser_m` high (a stair riser seen only in part: then 5);
+//!    `stair_min_riser_m` high (a stair riser seen only in part: then 5),
+//!    or it stands in a door opening at least `min_width_m` wide that it
+//!    and the opening's other risers of barrier height leave with no run
+//!    that wide free of them (the door's threshold: a fading riser on a
+//!    grade, a step partly hidden; then 5 and listed; [`door_thresholds`]);
 //!    higher than the maximum (a shop-window base, a wall) or away from the
 //!    ground: not a step (its points keep label 3, vertical).
 
@@ -242,12 +246,43 @@ fn chain_evidence(c: &Chain, up: &UmbralParams) -> crate::model::StepEvidence {
     }
 }
 
+/// The door openings of one side, for the verdict on steps narrower than
+/// a door ([`door_thresholds`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Doors<'a> {
+    /// Openings along the stretch frame, `(a0, a1)`
+    /// ([`crate::entrance::find::door_openings`]).
+    pub spans: &'a [(f64, f64)],
+    /// Share of a riser's extent an opening must hold for the riser to
+    /// stand in it (`entrances.riser_overlap_share`).
+    pub overlap_share: f64,
+}
+
+/// [`detect`] with the side's door openings found as `umbral diagnose`
+/// finds them (`local` must be `LocalCoords::of(stretch)`).
+pub fn detect_with_doors(
+    stretch: &Stretch,
+    local: &crate::roi::LocalCoords,
+    roi: &SideRoi,
+    cfg: &crate::config::PipelineConfig,
+    rules: &StepRules,
+) -> SideDetection {
+    let open = crate::entrance::find::door_openings(local, roi, &cfg.entrances);
+    let spans: Vec<(f64, f64)> = open.iter().map(|o| (o.0, o.1)).collect();
+    let doors = Doors {
+        spans: &spans,
+        overlap_share: cfg.entrances.riser_overlap_share,
+    };
+    detect(stretch, roi, &cfg.umbral, rules, doors)
+}
+
 /// Runs umbral's detector on one side's ROI.
 pub fn detect(
     stretch: &Stretch,
     roi: &SideRoi,
     up: &UmbralParams,
     rules: &StepRules,
+    doors: Doors<'_>,
 ) -> SideDetection {
     let mut labels = base_labels(roi);
     let n = roi.len();
@@ -777,12 +812,28 @@ pub fn detect(
             }
         })
         .collect();
-    let own = codes.clone();
+    let mut own = codes.clone();
     let geom: Vec<[f64; 6]> = risers
         .iter()
         .map(|r| [r.amin, r.amax, r.d, r.lower, r.upper, r.hmed])
         .collect();
     stair_of_barrier(&geom, &mut codes, up);
+    // A step narrower than a door that leaves the door no step-free
+    // passage is the door's threshold: a barrier, and listed as a step.
+    // Only a narrow riser of barrier height all along (its lowest running
+    // median) blocks its whole extent; one high bin beside a low one (a
+    // ramp's side seen across a section) does not.
+    let extents: Vec<(f64, f64)> = risers.iter().map(|r| (r.amin, r.amax)).collect();
+    let mut blocking = codes.clone();
+    for (c, r) in blocking.iter_mut().zip(&risers) {
+        if *c == label::NARROW_STEP && r.hlow < rules.min_height_m {
+            *c = label::LEVEL_CHANGE;
+        }
+    }
+    for i in door_thresholds(&extents, &blocking, doors, rules.min_width_m) {
+        codes[i] = label::BARRIER_STEP;
+        own[i] = label::BARRIER_STEP;
+    }
     let mut steps = Vec::new();
     let mut vertical = 0usize;
     for ((r, &code), &own) in risers.iter().zip(&codes).zip(&own) {
@@ -843,6 +894,69 @@ pub fn detect(
     }
 }
 
+/// The narrow risers (label 7 in `codes`) that stand in a door opening
+/// and leave it no step-free passage: where the door's threshold is
+/// crossed by risers of barrier height (labels 5 and 7; the caller leaves
+/// out, as another label, the narrow ones not of that height all along) so that no run of
+/// it at least `min_width` wide is free of them, the threshold is a
+/// barrier, however narrow each riser is. On a grade a level tread's
+/// riser fades out along the door (its height changes by the grade across
+/// the width, and the part above the smallest barrier height is narrower
+/// than the door); a car or a pedestrian hides part of a step; the rest of
+/// the door is then either a riser lower than a barrier or hidden, and in
+/// neither case a passage that was seen. A riser stands in an opening when
+/// the opening holds `overlap_share` of its extent along the façade;
+/// `extents` are the risers' `(amin, amax)`. Openings narrower than
+/// `min_width` are no door a wheelchair passes, and are left alone: a
+/// step narrower than the minimum passage in front of a narrow door is
+/// not an entrance's barrier (the paper's 800 mm rule).
+fn door_thresholds(
+    extents: &[(f64, f64)],
+    codes: &[u8],
+    doors: Doors<'_>,
+    min_width: f64,
+) -> Vec<usize> {
+    let mut out = Vec::new();
+    for &(o0, o1) in doors.spans {
+        if o1 - o0 < min_width {
+            continue;
+        }
+        let inside: Vec<usize> = (0..extents.len())
+            .filter(|&i| {
+                let (a0, a1) = extents[i];
+                let held = a1.min(o1) - a0.max(o0);
+                matches!(codes[i], label::BARRIER_STEP | label::NARROW_STEP)
+                    && held > 0.0
+                    && held >= doors.overlap_share * (a1 - a0)
+            })
+            .collect();
+        if !inside.iter().any(|&i| codes[i] == label::NARROW_STEP) {
+            continue;
+        }
+        let mut spans: Vec<(f64, f64)> = inside
+            .iter()
+            .map(|&i| (extents[i].0.max(o0), extents[i].1.min(o1)))
+            .collect();
+        spans.sort_by(|x, y| x.0.total_cmp(&y.0));
+        let (mut free, mut at) = (0.0f64, o0);
+        for (a0, a1) in spans {
+            free = free.max(a0 - at);
+            at = at.max(a1);
+        }
+        free = free.max(o1 - at);
+        if free < min_width {
+            out.extend(
+                inside
+                    .into_iter()
+                    .filter(|&i| codes[i] == label::NARROW_STEP),
+            );
+        }
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
 /// A narrow riser (label 7) that is one of the risers of a barrier's stair
 /// is a barrier too. It is the barrier riser's neighbour in the stair: it
 /// stands in front of it with its upper level at the barrier's lower one,
@@ -885,5 +999,56 @@ fn stair_of_barrier(geom: &[[f64; 6]], codes: &mut [u8], up: &UmbralParams) {
         if !changed {
             break;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const N: u8 = label::NARROW_STEP;
+    const B: u8 = label::BARRIER_STEP;
+
+    fn doors(spans: &[(f64, f64)]) -> Doors<'_> {
+        Doors {
+            spans,
+            overlap_share: 0.3,
+        }
+    }
+
+    #[test]
+    fn a_narrow_riser_is_a_doors_threshold_only_when_no_passage_is_left() {
+        // A 1.44 m door whose riser fades out on a grade: 0.76 m of it
+        // reach a barrier's height, 0.68 m are left, under 0.8 m.
+        let d = [(3.0, 4.44)];
+        assert_eq!(
+            door_thresholds(&[(3.02, 3.78)], &[N], doors(&d), 0.8),
+            vec![0]
+        );
+        // The same riser in a 2.9 m shop front leaves 2.1 m step-free.
+        let wide = [(3.0, 5.9)];
+        assert!(door_thresholds(&[(3.02, 3.78)], &[N], doors(&wide), 0.8).is_empty());
+        // Two pieces of one step (a pedestrian between them) leave 0.3 m.
+        assert_eq!(
+            door_thresholds(&[(3.0, 3.6), (3.9, 4.44)], &[N, N], doors(&d), 0.8),
+            vec![0, 1]
+        );
+        // A barrier riser in the door and a narrow piece beside it: the
+        // piece is part of the threshold; the barrier is not returned.
+        assert_eq!(
+            door_thresholds(&[(3.0, 3.9), (4.0, 4.4)], &[B, N], doors(&d), 0.8),
+            vec![1]
+        );
+        // A riser lower than a barrier (label 4) crosses no threshold.
+        let low = label::LEVEL_CHANGE;
+        assert!(door_thresholds(&[(3.0, 3.7)], &[low], doors(&d), 0.8).is_empty());
+        // A 0.6 m step in front of a 0.6 m door: no door a wheelchair
+        // passes, the step stays narrow.
+        let narrow = [(3.0, 3.6)];
+        assert!(door_thresholds(&[(3.0, 3.6)], &[N], doors(&narrow), 0.8).is_empty());
+        // A riser that lies mostly beside the door is not in it.
+        assert!(door_thresholds(&[(2.3, 3.1)], &[N], doors(&d), 0.8).is_empty());
+        // No openings, nothing to promote.
+        assert!(door_thresholds(&[(3.02, 3.78)], &[N], doors(&[]), 0.8).is_empty());
     }
 }

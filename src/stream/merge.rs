@@ -226,7 +226,10 @@ fn join(parts: &[&Step], profile: &Profile, label_of: &impl Fn(u64) -> Option<u8
         edge: [p, q],
         ground_z: parts.iter().map(|s| s.ground_z * weight(s)).sum::<f64>() / total,
         point_ids: ids,
-        barrier: height_ok && width >= profile.step.min_width_m - 1e-9,
+        // A piece that is a barrier keeps the whole a barrier (a door's
+        // threshold narrower than the door, `steps_umbral::door_thresholds`).
+        barrier: (height_ok && width >= profile.step.min_width_m - 1e-9)
+            || parts.iter().any(|s| s.barrier),
         evidence: crate::model::StepEvidence::joined(parts.iter().map(|s| &s.evidence)),
     }
 }
@@ -300,6 +303,30 @@ mod tests {
         assert_eq!(m.steps[0].point_ids.len(), 40);
         assert!((m.steps[0].width_m - 3.0).abs() < 1e-9);
         assert!(m.relabel.is_empty());
+    }
+
+    #[test]
+    fn a_doors_threshold_cut_by_the_border_stays_a_barrier() {
+        // A 0.4 m piece that is a barrier in its door
+        // (`steps_umbral::door_thresholds`) and the narrow rest of the same
+        // riser in the next stretch: 0.7 m joined, still a barrier, and the
+        // narrow piece's points become barrier points.
+        let profile = Profile::load("paper").unwrap();
+        let r = vec![
+            result(0, vec![step(0, 4.6, 5.0, 0..8, true)]),
+            result(1, vec![step(1, 5.0, 5.3, 6..12, false)]),
+        ];
+        let narrow = |id: u64| {
+            Some(if id < 8 {
+                label::BARRIER_STEP
+            } else {
+                label::NARROW_STEP
+            })
+        };
+        let m = merge_steps(&r, &profile, LINK_M, narrow);
+        assert_eq!(m.steps.len(), 1);
+        assert!(m.steps[0].barrier && m.steps[0].width_m < 0.8);
+        assert_eq!(m.relabel, (8..12).collect::<Vec<u64>>());
     }
 
     #[test]
