@@ -435,6 +435,7 @@ mod tests {
             point_ids: Vec::new(),
             barrier: true,
             evidence: Default::default(),
+            door_width_m: None,
         };
         let steps = vec![
             step(0, Side::Right, 0.03),
@@ -500,6 +501,7 @@ mod tests {
             point_ids: Vec::new(),
             barrier: true,
             evidence,
+            door_width_m: None,
         };
         let steps = vec![
             step(strong),

@@ -377,6 +377,13 @@ pub struct Step {
     /// for the paper's, which measures no level offset).
     #[serde(default)]
     pub evidence: StepEvidence,
+    /// Width (metres) of the door opening that this step, with the door's
+    /// other barrier risers, leaves no step-free passage through, when that
+    /// and not its own width makes it a barrier (umbral's detector: a step
+    /// narrower than `step.min_width_m`; see
+    /// `steps_umbral::door_thresholds`). None otherwise.
+    #[serde(default)]
+    pub door_width_m: Option<f64>,
 }
 
 /// The evidence behind a step's measured height (umbral's detector): the

@@ -351,6 +351,7 @@ pub fn detect(
             point_ids: m.iter().map(|&k| pts.id[roi.idx[k] as usize]).collect(),
             barrier,
             evidence: Default::default(),
+            door_width_m: None,
         });
     }
     SideDetection {

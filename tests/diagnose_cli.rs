@@ -214,7 +214,13 @@ fn summary_counts_add_up_and_steps_are_in_lon_lat() {
             );
         }
         let pr = &f["properties"];
-        assert!(pr["width_m"].as_f64().unwrap() >= 0.8 - 1e-6);
+        // At least the profile's 0.8 m, or narrower than a door of at
+        // least 0.8 m that it leaves no step-free passage through.
+        let w = pr["width_m"].as_f64().unwrap();
+        match pr["door_width_m"].as_f64() {
+            None => assert!(w >= 0.8 - 1e-6, "{w}"),
+            Some(door) => assert!(w < 0.8 && door >= 0.8 - 1e-6 && w < door, "{w} {door}"),
+        }
         assert!(
             pr["height_m"]["max"].as_f64().unwrap() >= pr["height_m"]["median"].as_f64().unwrap()
         );

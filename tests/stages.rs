@@ -1809,8 +1809,15 @@ fn a_step_narrower_than_its_door_that_leaves_it_no_passage_is_a_barrier() {
     println!("entrance 8: barrier {w:.3} m wide");
     assert!(w > 0.6 && w < 0.8, "{w:.3} m");
     let (mut five, mut pos) = (0, 0);
+    let mut doors = Vec::new();
     for (si, st) in street.stretches.iter().enumerate() {
         let r = detect_stretch(st, &cfg, &prof, Method::Umbral);
+        doors.extend(
+            r.steps
+                .iter()
+                .filter(|s| s.barrier && near(s, e8))
+                .map(|s| s.door_width_m),
+        );
         for i in 0..st.owned {
             if street.positive[si][i] && street.entrance[si][i] == 8 {
                 pos += 1;
@@ -1820,5 +1827,12 @@ fn a_step_narrower_than_its_door_that_leaves_it_no_passage_is_a_barrier() {
     }
     println!("entrance 8: {five} of {pos} riser points labelled 5");
     assert!(pos > 50 && five * 3 >= pos * 2, "{five} of {pos}");
+    // Listed with the door it blocks (1.44 m; the opening is found in
+    // 0.1 m bins).
+    println!("entrance 8: door widths {doors:?}");
+    assert!(!doors.is_empty());
+    assert!(doors
+        .iter()
+        .all(|d| d.is_some_and(|w| (1.3..=1.7).contains(&w))));
     assert_eq!(barrier_width_at(&street, e13, &cfg), 0.0);
 }

@@ -445,6 +445,7 @@ pub(super) fn write_steps(
         CsvColumn::fixed("lower_slope", 3),
         CsvColumn::fixed("lower_rise_m", 4),
         CsvColumn::new("well_supported"),
+        CsvColumn::fixed("door_width_m", 3),
     ];
     let mut csv = CsvWriter::create(out.join("steps.csv"), &cols)?;
     let finite = |v: f64| v.is_finite().then_some(v);
@@ -468,6 +469,7 @@ pub(super) fn write_steps(
                 serde_json::json!({"max": r4(s.height_max_m), "median": r4(s.height_median_m)}),
             )
             .with("width_m", r3(s.width_m))
+            .with("door_width_m", s.door_width_m.map(r3))
             .with("side", side_name(s.side))
             .with("stretch", s.stretch as u64)
             .with("x", r3(cx))
@@ -531,6 +533,7 @@ pub(super) fn write_steps(
             Field::Float(ev.lower_slope),
             Field::Float(ev.lower_rise_m),
             Field::Bool(d.well_supported),
+            s.door_width_m.map_or(Field::Empty, Field::Float),
         ])?;
     }
     if let Some(gj) = gj {

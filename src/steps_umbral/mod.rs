@@ -830,13 +830,15 @@ pub fn detect(
             *c = label::LEVEL_CHANGE;
         }
     }
-    for i in door_thresholds(&extents, &blocking, doors, rules.min_width_m) {
+    let mut door_of: Vec<Option<f64>> = vec![None; risers.len()];
+    for (i, w) in door_thresholds(&extents, &blocking, doors, rules.min_width_m) {
         codes[i] = label::BARRIER_STEP;
         own[i] = label::BARRIER_STEP;
+        door_of[i] = Some(w);
     }
     let mut steps = Vec::new();
     let mut vertical = 0usize;
-    for ((r, &code), &own) in risers.iter().zip(&codes).zip(&own) {
+    for (((r, &code), &own), &door) in risers.iter().zip(&codes).zip(&own).zip(&door_of) {
         vertical += r.points.len();
         let width = r.amax - r.amin;
         for &k in &r.points {
@@ -884,6 +886,7 @@ pub fn detect(
                 .collect(),
             barrier,
             evidence: r.evidence,
+            door_width_m: door,
         });
         let _ = r.upper;
     }
@@ -906,7 +909,10 @@ pub fn detect(
 /// the door is then either a riser lower than a barrier or hidden, and in
 /// neither case a passage that was seen. A riser stands in an opening when
 /// the opening holds `overlap_share` of its extent along the façade;
-/// `extents` are the risers' `(amin, amax)`. Openings narrower than
+/// A door its barrier risers (label 5) already close is left as it is.
+/// `extents` are the risers' `(amin, amax)`; returned: each such riser
+/// with the width of its opening (the widest, if it stands in two).
+/// Openings narrower than
 /// `min_width` are no door a wheelchair passes, and are left alone: a
 /// step narrower than the minimum passage in front of a narrow door is
 /// not an entrance's barrier (the paper's 800 mm rule).
@@ -915,8 +921,8 @@ fn door_thresholds(
     codes: &[u8],
     doors: Doors<'_>,
     min_width: f64,
-) -> Vec<usize> {
-    let mut out = Vec::new();
+) -> Vec<(usize, f64)> {
+    let mut out: Vec<(usize, f64)> = Vec::new();
     for &(o0, o1) in doors.spans {
         if o1 - o0 < min_width {
             continue;
@@ -933,27 +939,36 @@ fn door_thresholds(
         if !inside.iter().any(|&i| codes[i] == label::NARROW_STEP) {
             continue;
         }
-        let mut spans: Vec<(f64, f64)> = inside
-            .iter()
-            .map(|&i| (extents[i].0.max(o0), extents[i].1.min(o1)))
-            .collect();
-        spans.sort_by(|x, y| x.0.total_cmp(&y.0));
-        let (mut free, mut at) = (0.0f64, o0);
-        for (a0, a1) in spans {
-            free = free.max(a0 - at);
-            at = at.max(a1);
-        }
-        free = free.max(o1 - at);
-        if free < min_width {
+        // The widest run of the opening free of the given risers.
+        let free = |with: &dyn Fn(usize) -> bool| {
+            let mut spans: Vec<(f64, f64)> = inside
+                .iter()
+                .filter(|&&i| with(i))
+                .map(|&i| (extents[i].0.max(o0), extents[i].1.min(o1)))
+                .collect();
+            spans.sort_by(|x, y| x.0.total_cmp(&y.0));
+            let (mut free, mut at) = (0.0f64, o0);
+            for (a0, a1) in spans {
+                free = free.max(a0 - at);
+                at = at.max(a1);
+            }
+            free.max(o1 - at)
+        };
+        // A door that its barrier risers close already needs no narrow
+        // one to close it: those stay narrow (a mat or a grating on the
+        // sidewalk in front of a barrier step is no riser of the door).
+        let closed = free(&|i| codes[i] == label::BARRIER_STEP) < min_width;
+        if !closed && free(&|_| true) < min_width {
             out.extend(
                 inside
                     .into_iter()
-                    .filter(|&i| codes[i] == label::NARROW_STEP),
+                    .filter(|&i| codes[i] == label::NARROW_STEP)
+                    .map(|i| (i, o1 - o0)),
             );
         }
     }
-    out.sort_unstable();
-    out.dedup();
+    out.sort_by(|x, y| x.0.cmp(&y.0).then(y.1.total_cmp(&x.1)));
+    out.dedup_by_key(|x| x.0);
     out
 }
 
@@ -1009,6 +1024,10 @@ mod tests {
     const N: u8 = label::NARROW_STEP;
     const B: u8 = label::BARRIER_STEP;
 
+    fn ids(v: Vec<(usize, f64)>) -> Vec<usize> {
+        v.into_iter().map(|x| x.0).collect()
+    }
+
     fn doors(spans: &[(f64, f64)]) -> Doors<'_> {
         Doors {
             spans,
@@ -1022,33 +1041,47 @@ mod tests {
         // reach a barrier's height, 0.68 m are left, under 0.8 m.
         let d = [(3.0, 4.44)];
         assert_eq!(
-            door_thresholds(&[(3.02, 3.78)], &[N], doors(&d), 0.8),
+            ids(door_thresholds(&[(3.02, 3.78)], &[N], doors(&d), 0.8)),
             vec![0]
         );
         // The same riser in a 2.9 m shop front leaves 2.1 m step-free.
         let wide = [(3.0, 5.9)];
-        assert!(door_thresholds(&[(3.02, 3.78)], &[N], doors(&wide), 0.8).is_empty());
+        assert!(ids(door_thresholds(&[(3.02, 3.78)], &[N], doors(&wide), 0.8)).is_empty());
         // Two pieces of one step (a pedestrian between them) leave 0.3 m.
         assert_eq!(
-            door_thresholds(&[(3.0, 3.6), (3.9, 4.44)], &[N, N], doors(&d), 0.8),
+            ids(door_thresholds(
+                &[(3.0, 3.6), (3.9, 4.44)],
+                &[N, N],
+                doors(&d),
+                0.8
+            )),
             vec![0, 1]
         );
-        // A barrier riser in the door and a narrow piece beside it: the
-        // piece is part of the threshold; the barrier is not returned.
-        assert_eq!(
-            door_thresholds(&[(3.0, 3.9), (4.0, 4.4)], &[B, N], doors(&d), 0.8),
-            vec![1]
-        );
+        // A barrier riser that closes the door by itself (0.54 m left):
+        // the narrow block beside or in front of it stays narrow.
+        let (bn, two) = ([B, N], [(3.0, 5.0)]);
+        assert!(ids(door_thresholds(
+            &[(3.0, 3.9), (4.0, 4.4)],
+            &bn,
+            doors(&d),
+            0.8
+        ))
+        .is_empty());
+        // A barrier riser that leaves 1.15 m of a 2 m door, and a narrow
+        // one that closes the rest: the narrow one is the threshold's, the
+        // barrier is not returned.
+        let got = door_thresholds(&[(3.0, 3.85), (4.2, 4.8)], &bn, doors(&two), 0.8);
+        assert_eq!(got, vec![(1, 2.0)]);
         // A riser lower than a barrier (label 4) crosses no threshold.
         let low = label::LEVEL_CHANGE;
-        assert!(door_thresholds(&[(3.0, 3.7)], &[low], doors(&d), 0.8).is_empty());
+        assert!(ids(door_thresholds(&[(3.0, 3.7)], &[low], doors(&d), 0.8)).is_empty());
         // A 0.6 m step in front of a 0.6 m door: no door a wheelchair
         // passes, the step stays narrow.
         let narrow = [(3.0, 3.6)];
-        assert!(door_thresholds(&[(3.0, 3.6)], &[N], doors(&narrow), 0.8).is_empty());
+        assert!(ids(door_thresholds(&[(3.0, 3.6)], &[N], doors(&narrow), 0.8)).is_empty());
         // A riser that lies mostly beside the door is not in it.
-        assert!(door_thresholds(&[(2.3, 3.1)], &[N], doors(&d), 0.8).is_empty());
+        assert!(ids(door_thresholds(&[(2.3, 3.1)], &[N], doors(&d), 0.8)).is_empty());
         // No openings, nothing to promote.
-        assert!(door_thresholds(&[(3.02, 3.78)], &[N], doors(&[]), 0.8).is_empty());
+        assert!(ids(door_thresholds(&[(3.02, 3.78)], &[N], doors(&[]), 0.8)).is_empty());
     }
 }

@@ -732,6 +732,7 @@ mod tests {
                 point_ids: vec![7, 1 << 41, 9],
                 barrier: true,
                 evidence: Default::default(),
+                door_width_m: None,
             }],
             sides: vec![SideReport {
                 side: Side::Left,

@@ -230,6 +230,16 @@ fn join(parts: &[&Step], profile: &Profile, label_of: &impl Fn(u64) -> Option<u8
         // threshold narrower than the door, `steps_umbral::door_thresholds`).
         barrier: (height_ok && width >= profile.step.min_width_m - 1e-9)
             || parts.iter().any(|s| s.barrier),
+        // Still narrower than a door: the widest door a piece was the
+        // threshold of.
+        door_width_m: if width >= profile.step.min_width_m - 1e-9 {
+            None
+        } else {
+            parts
+                .iter()
+                .filter_map(|s| s.door_width_m)
+                .max_by(f64::total_cmp)
+        },
         evidence: crate::model::StepEvidence::joined(parts.iter().map(|s| &s.evidence)),
     }
 }
@@ -254,6 +264,7 @@ mod tests {
             point_ids: ids.collect(),
             barrier,
             evidence: Default::default(),
+            door_width_m: None,
         }
     }
 
@@ -312,8 +323,10 @@ mod tests {
         // riser in the next stretch: 0.7 m joined, still a barrier, and the
         // narrow piece's points become barrier points.
         let profile = Profile::load("paper").unwrap();
+        let mut piece = step(0, 4.6, 5.0, 0..8, true);
+        piece.door_width_m = Some(1.4);
         let r = vec![
-            result(0, vec![step(0, 4.6, 5.0, 0..8, true)]),
+            result(0, vec![piece]),
             result(1, vec![step(1, 5.0, 5.3, 6..12, false)]),
         ];
         let narrow = |id: u64| {
@@ -326,6 +339,7 @@ mod tests {
         let m = merge_steps(&r, &profile, LINK_M, narrow);
         assert_eq!(m.steps.len(), 1);
         assert!(m.steps[0].barrier && m.steps[0].width_m < 0.8);
+        assert_eq!(m.steps[0].door_width_m, Some(1.4));
         assert_eq!(m.relabel, (8..12).collect::<Vec<u64>>());
     }
 
