@@ -823,7 +823,15 @@ pub fn detect(
     // Only a narrow riser of barrier height all along (its lowest running
     // median) blocks its whole extent; one high bin beside a low one (a
     // ramp's side seen across a section) does not.
-    let extents: Vec<(f64, f64)> = risers.iter().map(|r| (r.amin, r.amax)).collect();
+    // Extents along the façade and positions across the street (the
+    // façade model's distance less the riser's, as for the chains).
+    let extents: Vec<(f64, f64, f64)> = risers
+        .iter()
+        .map(|r| {
+            let mid = 0.5 * (r.amin + r.amax);
+            (r.amin, r.amax, model.facade_at(mid) - r.d)
+        })
+        .collect();
     let mut blocking = codes.clone();
     for (c, r) in blocking.iter_mut().zip(&risers) {
         if *c == label::NARROW_STEP && r.hlow < rules.min_height_m {
@@ -831,7 +839,13 @@ pub fn detect(
         }
     }
     let mut door_of: Vec<Option<f64>> = vec![None; risers.len()];
-    for (i, w) in door_thresholds(&extents, &blocking, doors, rules.min_width_m) {
+    for (i, w) in door_thresholds(
+        &extents,
+        &blocking,
+        doors,
+        rules.min_width_m,
+        up.link_across_m,
+    ) {
         codes[i] = label::BARRIER_STEP;
         own[i] = label::BARRIER_STEP;
         door_of[i] = Some(w);
@@ -909,18 +923,23 @@ pub fn detect(
 /// the door is then either a riser lower than a barrier or hidden, and in
 /// neither case a passage that was seen. A riser stands in an opening when
 /// the opening holds `overlap_share` of its extent along the façade;
-/// A door its barrier risers (label 5) already close is left as it is.
-/// `extents` are the risers' `(amin, amax)`; returned: each such riser
+/// A door its barrier risers (label 5) already close takes only the narrow
+/// pieces of those risers (on one's line across the street within
+/// `line_m`: the same riser seen past a pedestrian); a mat or a grating on
+/// the sidewalk in front of a barrier step stays narrow. `extents` are the
+/// risers' `(amin, amax, across)`, `across` their position across the
+/// street; returned: each such riser
 /// with the width of its opening (the widest, if it stands in two).
 /// Openings narrower than
 /// `min_width` are no door a wheelchair passes, and are left alone: a
 /// step narrower than the minimum passage in front of a narrow door is
 /// not an entrance's barrier (the paper's 800 mm rule).
 fn door_thresholds(
-    extents: &[(f64, f64)],
+    extents: &[(f64, f64, f64)],
     codes: &[u8],
     doors: Doors<'_>,
     min_width: f64,
+    line_m: f64,
 ) -> Vec<(usize, f64)> {
     let mut out: Vec<(usize, f64)> = Vec::new();
     for &(o0, o1) in doors.spans {
@@ -929,7 +948,7 @@ fn door_thresholds(
         }
         let inside: Vec<usize> = (0..extents.len())
             .filter(|&i| {
-                let (a0, a1) = extents[i];
+                let (a0, a1, _) = extents[i];
                 let held = a1.min(o1) - a0.max(o0);
                 matches!(codes[i], label::BARRIER_STEP | label::NARROW_STEP)
                     && held > 0.0
@@ -957,14 +976,23 @@ fn door_thresholds(
         // A door that its barrier risers close already needs no narrow
         // one to close it: those stay narrow (a mat or a grating on the
         // sidewalk in front of a barrier step is no riser of the door).
-        let closed = free(&|i| codes[i] == label::BARRIER_STEP) < min_width;
-        if !closed && free(&|_| true) < min_width {
-            out.extend(
+        let barrier = |i: usize| codes[i] == label::BARRIER_STEP;
+        let narrow = inside
+            .iter()
+            .copied()
+            .filter(|&i| codes[i] == label::NARROW_STEP);
+        if free(&barrier) < min_width {
+            // Closed by its barrier risers: only the pieces of one of them
+            // (on its line across the street, within `line_m`: the same
+            // riser seen past a pedestrian) are the threshold's.
+            let on_line = |i: usize| {
                 inside
-                    .into_iter()
-                    .filter(|&i| codes[i] == label::NARROW_STEP)
-                    .map(|i| (i, o1 - o0)),
-            );
+                    .iter()
+                    .any(|&j| barrier(j) && (extents[i].2 - extents[j].2).abs() <= line_m)
+            };
+            out.extend(narrow.filter(|&i| on_line(i)).map(|i| (i, o1 - o0)));
+        } else if free(&|_| true) < min_width {
+            out.extend(narrow.map(|i| (i, o1 - o0)));
         }
     }
     out.sort_by(|x, y| x.0.cmp(&y.0).then(y.1.total_cmp(&x.1)));
@@ -1037,51 +1065,47 @@ mod tests {
 
     #[test]
     fn a_narrow_riser_is_a_doors_threshold_only_when_no_passage_is_left() {
+        let t = |ext: &[(f64, f64, f64)], codes: &[u8], spans: &[(f64, f64)]| {
+            ids(door_thresholds(ext, codes, doors(spans), 0.8, 0.06))
+        };
         // A 1.44 m door whose riser fades out on a grade: 0.76 m of it
         // reach a barrier's height, 0.68 m are left, under 0.8 m.
         let d = [(3.0, 4.44)];
-        assert_eq!(
-            ids(door_thresholds(&[(3.02, 3.78)], &[N], doors(&d), 0.8)),
-            vec![0]
-        );
+        assert_eq!(t(&[(3.02, 3.78, 0.3)], &[N], &d), vec![0]);
         // The same riser in a 2.9 m shop front leaves 2.1 m step-free.
-        let wide = [(3.0, 5.9)];
-        assert!(ids(door_thresholds(&[(3.02, 3.78)], &[N], doors(&wide), 0.8)).is_empty());
+        assert!(t(&[(3.02, 3.78, 0.3)], &[N], &[(3.0, 5.9)]).is_empty());
         // Two pieces of one step (a pedestrian between them) leave 0.3 m.
         assert_eq!(
-            ids(door_thresholds(
-                &[(3.0, 3.6), (3.9, 4.44)],
-                &[N, N],
-                doors(&d),
-                0.8
-            )),
+            t(&[(3.0, 3.6, 0.3), (3.9, 4.44, 0.3)], &[N, N], &d),
             vec![0, 1]
         );
         // A barrier riser that closes the door by itself (0.54 m left):
-        // the narrow block beside or in front of it stays narrow.
-        let (bn, two) = ([B, N], [(3.0, 5.0)]);
-        assert!(ids(door_thresholds(
-            &[(3.0, 3.9), (4.0, 4.4)],
-            &bn,
-            doors(&d),
-            0.8
-        ))
-        .is_empty());
+        // the narrow rest of the same riser (on its line) is the
+        // threshold's; a narrow block 0.3 m in front of it stays narrow.
+        assert_eq!(
+            t(&[(3.0, 3.9, 0.3), (4.0, 4.4, 0.32)], &[B, N], &d),
+            vec![1]
+        );
+        assert!(t(&[(3.0, 3.9, 0.3), (3.2, 3.7, 0.6)], &[B, N], &d).is_empty());
         // A barrier riser that leaves 1.15 m of a 2 m door, and a narrow
-        // one that closes the rest: the narrow one is the threshold's, the
-        // barrier is not returned.
-        let got = door_thresholds(&[(3.0, 3.85), (4.2, 4.8)], &bn, doors(&two), 0.8);
+        // one elsewhere that closes the rest: the narrow one is the
+        // threshold's, with the door's width; the barrier is not returned.
+        let got = door_thresholds(
+            &[(3.0, 3.85, 0.3), (4.2, 4.8, 0.6)],
+            &[B, N],
+            doors(&[(3.0, 5.0)]),
+            0.8,
+            0.06,
+        );
         assert_eq!(got, vec![(1, 2.0)]);
         // A riser lower than a barrier (label 4) crosses no threshold.
-        let low = label::LEVEL_CHANGE;
-        assert!(ids(door_thresholds(&[(3.0, 3.7)], &[low], doors(&d), 0.8)).is_empty());
+        assert!(t(&[(3.0, 3.7, 0.3)], &[label::LEVEL_CHANGE], &d).is_empty());
         // A 0.6 m step in front of a 0.6 m door: no door a wheelchair
         // passes, the step stays narrow.
-        let narrow = [(3.0, 3.6)];
-        assert!(ids(door_thresholds(&[(3.0, 3.6)], &[N], doors(&narrow), 0.8)).is_empty());
+        assert!(t(&[(3.0, 3.6, 0.3)], &[N], &[(3.0, 3.6)]).is_empty());
         // A riser that lies mostly beside the door is not in it.
-        assert!(ids(door_thresholds(&[(2.3, 3.1)], &[N], doors(&d), 0.8)).is_empty());
+        assert!(t(&[(2.3, 3.1, 0.3)], &[N], &d).is_empty());
         // No openings, nothing to promote.
-        assert!(ids(door_thresholds(&[(3.02, 3.78)], &[N], doors(&[]), 0.8)).is_empty());
+        assert!(t(&[(3.02, 3.78, 0.3)], &[N], &[]).is_empty());
     }
 }
