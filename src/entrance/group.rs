@@ -293,6 +293,32 @@ pub fn verdict(
     }
 }
 
+/// `reason` with, for an inaccessible entrance whose barrier is a step
+/// narrower than its door (`Step::door_width_m`), why that step is one:
+/// it leaves the door no step-free passage as wide as the profile needs
+/// (`need`). `attached` are the entrance's steps (index into `steps`).
+pub(super) fn door_note(
+    reason: String,
+    v: Verdict,
+    attached: &[(usize, f64)],
+    steps: &[Step],
+    need: f64,
+) -> String {
+    let door = attached
+        .iter()
+        .filter_map(|&(si, _)| {
+            let s = &steps[si];
+            s.door_width_m.filter(|_| s.barrier).map(|d| (s.width_m, d))
+        })
+        .max_by(|a, b| a.1.total_cmp(&b.1).then(a.0.total_cmp(&b.0)));
+    match door {
+        Some((w, d)) if v == Verdict::Inaccessible => format!(
+            "{reason}; the step is {w:.2} m wide and leaves the {d:.2} m door no {need:.2} m step-free passage"
+        ),
+        _ => reason,
+    }
+}
+
 /// The entrances of a run: candidates joined across borders, merged steps
 /// attached, kinds and verdicts under `profile`.
 pub fn entrances(
@@ -421,6 +447,7 @@ pub fn entrances(
             min_det,
             from_section,
         );
+        let reason = door_note(reason, v, &rs, steps, profile.min_clear_width_m());
         let centre = [
             0.5 * (c.span[0][0] + c.span[1][0]),
             0.5 * (c.span[0][1] + c.span[1][1]),

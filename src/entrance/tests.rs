@@ -316,3 +316,35 @@ fn a_long_ledge_without_an_opening_is_no_entrance() {
         assert!(e.is_empty(), "{prof}: {e:#?}");
     }
 }
+
+#[test]
+fn a_step_narrower_than_its_door_says_why_it_is_a_barrier() {
+    use crate::model::{Side, Step};
+    let mut s = Step {
+        stretch: 0,
+        side: Side::Left,
+        height_max_m: 0.025,
+        height_median_m: 0.025,
+        width_m: 0.7,
+        edge: [[0.0, 5.0, 0.0], [0.7, 5.0, 0.0]],
+        ground_z: 0.0,
+        point_ids: Vec::new(),
+        barrier: true,
+        evidence: Default::default(),
+        door_width_m: Some(1.1),
+    };
+    let base = "single 25 mm step; profile paper allows 15 mm".to_string();
+    let note = |s: &Step, v| {
+        super::group::door_note(base.clone(), v, &[(0, 0.025)], std::slice::from_ref(s), 0.8)
+    };
+    assert_eq!(
+        note(&s, Verdict::Inaccessible),
+        "single 25 mm step; profile paper allows 15 mm; the step is 0.70 m wide and leaves the 1.10 m door no 0.80 m step-free passage"
+    );
+    // Not inaccessible (a riser lower than what the density can tell):
+    // nothing to explain.
+    assert_eq!(note(&s, Verdict::Undetermined), base);
+    // A barrier by its own width.
+    s.door_width_m = None;
+    assert_eq!(note(&s, Verdict::Inaccessible), base);
+}
