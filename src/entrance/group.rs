@@ -447,7 +447,7 @@ pub fn entrances(
             min_det,
             from_section,
         );
-        let reason = door_note(reason, v, &rs, steps, profile.min_clear_width_m());
+        let reason = door_note(reason, v, &rs, steps, profile.step.min_width_m);
         let centre = [
             0.5 * (c.span[0][0] + c.span[1][0]),
             0.5 * (c.span[0][1] + c.span[1][1]),
