@@ -208,26 +208,18 @@ fn stages(c: &mut Criterion) {
     let local = umbral::roi::LocalCoords::of(st);
     // The detector with each side's door openings, as `detect_stretch`
     // runs it (the openings found once, outside the loop).
-    let open: Vec<Vec<(f64, f64)>> = rois
+    let open: Vec<_> = rois
         .iter()
-        .map(|r| {
-            umbral::entrance::find::door_openings(&local, r, &f.cfg.entrances)
-                .iter()
-                .map(|o| (o.0, o.1))
-                .collect()
-        })
+        .map(|r| umbral::entrance::find::door_openings(&local, r, &f.cfg.entrances))
         .collect();
-    let doors = |k: usize| umbral::steps_umbral::Doors {
-        spans: &open[k],
-        overlap_share: f.cfg.entrances.riser_overlap_share,
+    let detect = |k: usize, r| {
+        umbral::steps_umbral::detect_at_openings(st, r, &f.cfg, &f.profile.step, &open[k])
     };
     g.bench_function("umbral_detect", |b| {
         b.iter(|| {
             rois.iter()
                 .enumerate()
-                .map(|(k, r)| {
-                    umbral::steps_umbral::detect(st, r, &f.cfg.umbral, &f.profile.step, doors(k))
-                })
+                .map(|(k, r)| detect(k, r))
                 .collect::<Vec<_>>()
         })
     });
@@ -241,11 +233,7 @@ fn stages(c: &mut Criterion) {
     // Door openings, cross-sections, ramps and foot densities of both
     // sides, from the stretch's local coordinates (computed once, as
     // `detect_stretch` does).
-    let dets: Vec<_> = rois
-        .iter()
-        .enumerate()
-        .map(|(k, r)| umbral::steps_umbral::detect(st, r, &f.cfg.umbral, &f.profile.step, doors(k)))
-        .collect();
+    let dets: Vec<_> = rois.iter().enumerate().map(|(k, r)| detect(k, r)).collect();
     g.bench_function("entrance_candidates", |b| {
         b.iter(|| {
             rois.iter()

@@ -60,12 +60,7 @@ pub fn detect_stretch(
         let mut det = match method {
             Method::Paper => crate::steps::detect(stretch, &roi, &cfg.steps, &profile.step),
             Method::Umbral => {
-                let spans: Vec<(f64, f64)> = open.iter().map(|o| (o.0, o.1)).collect();
-                let doors = crate::steps_umbral::Doors {
-                    spans: &spans,
-                    overlap_share: cfg.entrances.riser_overlap_share,
-                };
-                crate::steps_umbral::detect(stretch, &roi, &cfg.umbral, &profile.step, doors)
+                crate::steps_umbral::detect_at_openings(stretch, &roi, cfg, &profile.step, &open)
             }
         };
         // Entrance candidates (openings, ramps: label 6) at this side's foot.

@@ -268,6 +268,18 @@ pub fn detect_with_doors(
     rules: &StepRules,
 ) -> SideDetection {
     let open = crate::entrance::find::door_openings(local, roi, &cfg.entrances);
+    detect_at_openings(stretch, roi, cfg, rules, &open)
+}
+
+/// [`detect`] with the side's door openings `open`
+/// ([`crate::entrance::find::door_openings`]).
+pub fn detect_at_openings(
+    stretch: &Stretch,
+    roi: &SideRoi,
+    cfg: &crate::config::PipelineConfig,
+    rules: &StepRules,
+    open: &[crate::entrance::find::Opening],
+) -> SideDetection {
     let spans: Vec<(f64, f64)> = open.iter().map(|o| (o.0, o.1)).collect();
     let doors = Doors {
         spans: &spans,
@@ -820,9 +832,6 @@ pub fn detect(
     stair_of_barrier(&geom, &mut codes, up);
     // A step narrower than a door that leaves the door no step-free
     // passage is the door's threshold: a barrier, and listed as a step.
-    // Only a narrow riser of barrier height all along (its lowest running
-    // median) blocks its whole extent; one high bin beside a low one (a
-    // ramp's side seen across a section) does not.
     // Extents along the façade and positions across the street (the
     // façade model's distance less the riser's, as for the chains).
     let extents: Vec<(f64, f64, f64)> = risers
@@ -832,6 +841,9 @@ pub fn detect(
             (r.amin, r.amax, model.facade_at(mid) - r.d)
         })
         .collect();
+    // Only a narrow riser of barrier height all along (its lowest running
+    // median) blocks its whole extent; one high bin beside a low one (a
+    // ramp's side seen across a section) does not.
     let mut blocking = codes.clone();
     for (c, r) in blocking.iter_mut().zip(&risers) {
         if *c == label::NARROW_STEP && r.hlow < rules.min_height_m {
@@ -912,28 +924,29 @@ pub fn detect(
 }
 
 /// The narrow risers (label 7 in `codes`) that stand in a door opening
-/// and leave it no step-free passage: where the door's threshold is
-/// crossed by risers of barrier height (labels 5 and 7; the caller leaves
-/// out, as another label, the narrow ones not of that height all along) so that no run of
-/// it at least `min_width` wide is free of them, the threshold is a
-/// barrier, however narrow each riser is. On a grade a level tread's
-/// riser fades out along the door (its height changes by the grade across
-/// the width, and the part above the smallest barrier height is narrower
-/// than the door); a car or a pedestrian hides part of a step; the rest of
-/// the door is then either a riser lower than a barrier or hidden, and in
-/// neither case a passage that was seen. A riser stands in an opening when
-/// the opening holds `overlap_share` of its extent along the façade;
+/// and leave it no step-free passage, each with the width of its opening
+/// (the widest, if it stands in two).
+///
+/// A riser stands in an opening when the opening holds `overlap_share` of
+/// its extent along the façade. Where the opening's risers of barrier
+/// height (labels 5 and 7; the caller gives, as another label, the narrow
+/// ones not of that height all along) leave no run of it at least
+/// `min_width` wide free of them, its narrow risers are the door's
+/// threshold: a barrier, however narrow each is. On a grade a level
+/// tread's riser fades out along the door (its height changes by the grade
+/// across the width, and the part above the smallest barrier height is
+/// narrower than the door); a car or a pedestrian hides part of a step;
+/// the rest of the door is then either a riser lower than a barrier or
+/// hidden, and in neither case a passage that was seen.
+///
 /// A door its barrier risers (label 5) already close takes only the narrow
 /// pieces of those risers (on one's line across the street within
 /// `line_m`: the same riser seen past a pedestrian); a mat or a grating on
-/// the sidewalk in front of a barrier step stays narrow. `extents` are the
-/// risers' `(amin, amax, across)`, `across` their position across the
-/// street; returned: each such riser
-/// with the width of its opening (the widest, if it stands in two).
-/// Openings narrower than
-/// `min_width` are no door a wheelchair passes, and are left alone: a
-/// step narrower than the minimum passage in front of a narrow door is
-/// not an entrance's barrier (the paper's 800 mm rule).
+/// the sidewalk in front of a barrier step stays narrow. Openings narrower
+/// than `min_width` are no door a wheelchair passes, and are left alone: a
+/// step narrower than the minimum passage in front of a narrow door is no
+/// entrance's barrier (the paper's 800 mm rule). `extents` are the risers'
+/// `(amin, amax, across)`, `across` their position across the street.
 fn door_thresholds(
     extents: &[(f64, f64, f64)],
     codes: &[u8],
